@@ -1,0 +1,56 @@
+"""Fine-simulator speed: per task, the median wall time of one warm rollout and rollouts per second with
+1 and 2 worker processes, measured side by side in one run.
+
+    python benchmarks/fine_sim.py [--rollouts 200] [--seed 0]
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+import numpy as np
+
+from phyplan.core import load_task, make_simulator
+
+TASKS = ("launch", "slide", "bounce", "bridge")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--rollouts", type=int, default=200, help="random-action rollouts per task and setting")
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args()
+
+    serial = make_simulator("pybullet")
+    pool = make_simulator("pybullet", workers=2)
+    head = ("task", "median ms", "p90 ms", "sim s", "1 worker /s", "2 workers /s", "2w / 1w")
+    print(f"{head[0]:<8}", *(f"{h:>{w}}" for h, w in zip(head[1:], (10, 8, 6, 12, 13, 8), strict=True)))
+    for name in TASKS:
+        task = load_task(name)
+        ctx = task.context(args.seed, 0)
+        actions = task.action_space.sample(np.random.default_rng(args.seed), args.rollouts)
+        serial.rollout(task, ctx, actions[:5])  # warm the client
+        pool.rollout(task, ctx, actions[:8])  # start and warm the workers
+        times, sim_time = [], 0.0
+        for a in actions:
+            t0 = time.perf_counter()
+            (outcome,) = serial.rollout(task, ctx, a)
+            times.append(time.perf_counter() - t0)
+            sim_time += outcome.time
+        rate1 = len(actions) / sum(times)
+        t0 = time.perf_counter()
+        pool.rollout(task, ctx, actions)
+        rate2 = len(actions) / (time.perf_counter() - t0)
+        q = np.quantile(times, 0.9)
+        print(
+            f"{name:<8} {statistics.median(times) * 1e3:>10.2f} {q * 1e3:>8.2f} {sim_time / len(actions):>6.2f} "
+            f"{rate1:>12.0f} {rate2:>13.0f} {rate2 / rate1:>8.2f}"
+        )
+    serial.close()
+    pool.close()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,1 @@
+"""An example PhyPlan plugin package."""

@@ -1,0 +1,3 @@
+from phyplan.cli import main
+
+raise SystemExit(main())

@@ -1,0 +1,196 @@
+"""The ``phyplan`` command line."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from phyplan.core.errors import PhyPlanError
+
+DEMO_TASKS = ("launch", "slide", "bounce", "bridge")
+
+
+def _options(pairs: list[str]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for pair in pairs:
+        key, sep, value = pair.partition("=")
+        if not sep or not key:
+            raise PhyPlanError(f"option {pair!r}: expected KEY=VALUE, e.g. workers=2")
+        out[key] = yaml.safe_load(value)
+    return out
+
+
+def cmd_plugins(args: argparse.Namespace) -> int:
+    from phyplan.core.registry import get_registry
+
+    reg = get_registry()
+    rows = [(i.kind, i.id, i.distribution, i.version, i.target) for i in reg.all()]
+    head = ("kind", "id", "distribution", "version", "source")
+    widths = [max(len(str(r[c])) for r in [head, *rows]) for c in range(len(head))]
+    for row in [head, *rows]:
+        print("  ".join(str(v).ljust(w) for v, w in zip(row, widths, strict=True)).rstrip())
+    if reg.failures:
+        print(f"\n{len(reg.failures)} plugin(s) failed to load:")
+        for f in reg.failures:
+            print(f"  {f.plugin} ({f.distribution}) at {f.stage}: {f.error}")
+    return 0
+
+
+def cmd_check(args: argparse.Namespace) -> int:
+    from phyplan.core.factory import load_task
+
+    failed = 0
+    for name in args.files:
+        try:
+            task = load_task(name)
+        except PhyPlanError as exc:
+            print(exc, file=sys.stderr)
+            failed += 1
+            continue
+        spec = task.spec
+        print(
+            f"{name}: ok — task {task.id!r}: {len(spec.objects)} objects, actions "
+            f"{list(task.action_space.names)}, latents {[lat.name for lat in spec.latents]}, "
+            f"skills {spec.skills}"
+        )
+    return 1 if failed else 0
+
+
+def _print_summary(records: list, title: str) -> None:
+    from phyplan.core.stats import format_table, summarize
+
+    print(format_table(summarize(records), title))
+
+
+def _run(task: str, planner: str, args: argparse.Namespace, out: Path) -> list:
+    from tqdm import tqdm
+
+    from phyplan.core.runner import RunConfig, run
+
+    config = RunConfig(
+        task=task,
+        planner=planner,
+        out=out,
+        contexts=args.contexts,
+        trials=args.trials,
+        seed=args.seed,
+        simulator=args.simulator,
+        planner_options=_options(args.option),
+        simulator_options=_options(args.sim_option),
+        log=not args.no_log,
+        resume=getattr(args, "resume", False),
+    )
+    with tqdm(
+        total=config.contexts * config.trials, desc=f"{task} · {planner}", unit="trial", disable=None, leave=False
+    ) as bar:
+
+        def progress(done: int, total: int) -> None:
+            bar.n = done
+            bar.refresh()
+
+        return run(config, progress=progress)
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    records = _run(args.task, args.planner, args, Path(args.out))
+    _print_summary(records, f"{args.task} · planner {args.planner} · seed {args.seed} · results in {args.out}")
+    if not args.no_log:
+        print(f"replay: phyplan replay {args.out}")
+    return 0
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    out = Path(args.out)
+    if out.exists():
+        shutil.rmtree(out)
+    for task in DEMO_TASKS:
+        records = _run(task, args.planner, args, out / task)
+        _print_summary(records, f"\n{task} · planner {args.planner} · seed {args.seed}")
+    print(f"\nresults and Rerun recordings in {out}/<task>; replay one with: phyplan replay {out}/bridge")
+    return 0
+
+
+def _has_display() -> bool:
+    if sys.platform in ("darwin", "win32"):
+        return True
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
+def cmd_replay(args: argparse.Namespace) -> int:
+    from phyplan.core.recording import RECORDINGS
+
+    root = Path(args.dir) / RECORDINGS
+    if not root.is_dir():
+        raise PhyPlanError(f"{args.dir}: no recordings here (expected {root}/); was the run made with --no-log?")
+    pattern = f"context-{args.context:03d}" if args.context is not None else "context-*"
+    trial = f"trial-{args.trial:02d}.rrd" if args.trial is not None else "trial-*.rrd"
+    files = sorted(root.glob(f"{pattern}/{trial}"))
+    if not files:
+        raise PhyPlanError(f"{root}: no recording matches context {args.context}, trial {args.trial}")
+    command = ["rerun", *map(str, files)]
+    if args.print or not _has_display() or shutil.which("rerun") is None:
+        print("No display here; open the recordings on a machine with one:" if not args.print else "", file=sys.stderr)
+        print(" ".join(command))
+        return 0
+    return subprocess.call(command)
+
+
+def _add_run_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--contexts", type=int, default=10, help="contexts (goal placements) to run (default 10)")
+    p.add_argument("--trials", type=int, default=5, help="real trials per context (default 5)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the contexts and the planner (default 0)")
+    p.add_argument("--simulator", default="pybullet", help="fine simulator plugin (default pybullet)")
+    p.add_argument("--option", action="append", default=[], metavar="KEY=VALUE", help="planner option")
+    p.add_argument("--sim-option", action="append", default=[], metavar="KEY=VALUE", help="simulator option")
+    p.add_argument("--no-log", action="store_true", help="write no Rerun recordings")
+
+
+def parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="phyplan", description="Physical task planning with skill networks.")
+    sub = ap.add_subparsers(dest="command", required=True)
+    sub.add_parser("plugins", help="list installed plugins").set_defaults(func=cmd_plugins)
+
+    p = sub.add_parser("check", help="validate task files")
+    p.add_argument("files", nargs="+", help="task files (or task plugin ids)")
+    p.set_defaults(func=cmd_check)
+
+    p = sub.add_parser("run", help="run a planner on a task")
+    p.add_argument("task", help="task plugin id (e.g. bridge) or task file")
+    p.add_argument("--planner", required=True, help="planner plugin id (e.g. random)")
+    p.add_argument("--out", required=True, help="results directory")
+    p.add_argument("--resume", action="store_true", help="continue the run in --out")
+    _add_run_args(p)
+    p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("demo", help="run the four benchmark tasks (the README's main job)")
+    p.add_argument("--out", default="phyplan-demo", help="results directory (replaced; default phyplan-demo)")
+    p.add_argument("--planner", default="random", help="planner plugin id (default random)")
+    _add_run_args(p)
+    p.set_defaults(func=cmd_demo)
+
+    p = sub.add_parser("replay", help="open a run's recordings in the Rerun viewer")
+    p.add_argument("dir", help="results directory")
+    p.add_argument("--context", type=int, help="only this context")
+    p.add_argument("--trial", type=int, help="only this trial")
+    p.add_argument("--print", action="store_true", help="print the viewer command instead of running it")
+    p.set_defaults(func=cmd_replay)
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parser().parse_args(argv)
+    try:
+        return int(args.func(args))
+    except PhyPlanError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("interrupted; finished trials are saved (resume with --resume)", file=sys.stderr)
+        return 130

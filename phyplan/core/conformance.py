@@ -1,0 +1,162 @@
+"""Conformance checks for plugins, in the spirit of Gymnasium's env checker.
+
+Each ``check_*`` raises :class:`ConformanceError` naming the plugin and the broken promise. Plugin authors
+run them in their own tests; PhyPlan's test suite runs them over every registered plugin.
+"""
+
+from __future__ import annotations
+
+import math
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from phyplan.core.errors import ActionError, ConformanceError, PhyPlanError
+from phyplan.core.planner import Planner
+from phyplan.core.simulator import Simulator
+from phyplan.core.skill import Skill
+from phyplan.core.task import Task
+from phyplan.core.types import LandingEvent, Observation, Outcome
+
+
+def _require(ok: bool, who: str, message: str) -> None:
+    if not ok:
+        raise ConformanceError(f"{who}: {message}")
+
+
+def check_task(task: Task, seed: int = 0) -> None:
+    """Metadata, bounds, and contexts that depend on (seed, index) alone."""
+    who = f"task {task.id!r}"
+    space = task.action_space
+    _require(space.dim >= 1, who, "has no action parameters")
+    _require(bool(np.all(space.low < space.high)), who, "has a parameter with low >= high")
+    _require(all(p.unit for p in space.params), who, "has a parameter without a unit")
+    a, b = task.context(seed, 0), task.context(seed, 0)
+    _require(a == b, who, "draws a different context for the same (seed, index)")
+    _require(task.context(seed, 1) != a, who, "draws the same context for two indices")
+    for ctx in task.contexts(seed, 5):
+        _require(all(math.isfinite(v) for v in ctx.goal), who, f"context {ctx.index} has a non-finite goal")
+        _require(ctx.init_distance > 0, who, f"context {ctx.index} has the goal at the piece's start")
+        _require(not ctx.public().latents, who, "public() leaks latent parameters")
+        for lat in task.spec.latents:
+            value = ctx.latents.get(lat.name)
+            _require(
+                value is not None and lat.low <= value <= lat.high,
+                who,
+                f"latent {lat.name!r} = {value!r} is outside [{lat.low}, {lat.high}]",
+            )
+
+
+def _same_outcome(a: Outcome, b: Outcome) -> bool:
+    return (
+        a.landing == b.landing
+        and a.event == b.event
+        and a.time == b.time
+        and np.array_equal(a.piece.positions, b.piece.positions)
+    )
+
+
+def check_simulator(simulator: Simulator, task: Task, seed: int = 0, batch: int = 3) -> None:
+    """Batch shapes, well-formed outcomes, determinism, bound checks and a clean close."""
+    who = f"simulator {simulator.id!r} on task {task.id!r}"
+    _require(bool(simulator.id), who, "has no id")
+    _require(simulator.fidelity in ("fine", "coarse"), who, f"fidelity {simulator.fidelity!r}")
+    context = task.context(seed, 0)
+    actions = task.action_space.sample(np.random.default_rng(seed), batch)
+    outcomes = simulator.rollout(task, context, actions)
+    _require(len(outcomes) == batch, who, f"returned {len(outcomes)} outcomes for {batch} actions")
+    for o in outcomes:
+        _require(isinstance(o, Outcome), who, f"returned {type(o).__name__}, not Outcome")
+        n = len(o.piece.times)
+        _require(
+            n >= 1 and o.piece.positions.shape == (n, 3) and o.piece.velocities.shape == (n, 3),
+            who,
+            "returned a piece track of inconsistent shape",
+        )
+        _require(bool(np.all(np.diff(o.piece.times) > 0)), who, "returned times that do not increase")
+        _require(
+            isinstance(o.event, LandingEvent) and all(math.isfinite(v) for v in o.landing),
+            who,
+            "returned a malformed landing",
+        )
+        _require(o.time <= task.spec.physics.max_time + 1e-9, who, "ran past the task's time limit")
+    again = simulator.rollout(task, context, actions[::-1])[::-1]
+    _require(
+        all(_same_outcome(x, y) for x, y in zip(outcomes, again, strict=True)),
+        who,
+        "is not deterministic: the same actions gave different outcomes",
+    )
+    try:
+        simulator.rollout(task, context, task.action_space.high + 1.0)
+    except ActionError:
+        pass
+    else:
+        raise ConformanceError(f"{who}: accepted an action outside the bounds")
+    simulator.close()
+    simulator.close()
+
+
+def check_planner(planner_cls: type[Planner], task: Task, simulator: Simulator, seed: int = 0, trials: int = 3) -> None:
+    """Actions in bounds, determinism under the runner's generators, no latent leak, a clean close."""
+    who = f"planner {planner_cls.id!r} on task {task.id!r}"
+    _require(issubclass(planner_cls, Planner) and bool(planner_cls.id), who, "is not a Planner with an id")
+    context = task.context(seed, 0)
+    runs = []
+    for _ in range(2):
+        planner = planner_cls(task)
+        planner.start(context)
+        _require(planner.context is not None and not planner.context.latents, who, "sees latent parameters")
+        actions = []
+        for k in range(trials):
+            action = planner.propose(np.random.default_rng([seed, k]))
+            _require(action.shape == (task.action_space.dim,), who, f"proposed shape {action.shape}")
+            task.check_actions(action)
+            outcome = simulator.rollout(task, context, action)[0]
+            planner.observe(Observation(action, outcome, task.score(context, outcome)))
+            actions.append(action)
+        planner.close()
+        planner.close()
+        runs.append(np.array(actions))
+    _require(np.array_equal(runs[0], runs[1]), who, "is not deterministic under the same generators")
+
+
+def check_skill(skill: Skill, seed: int = 0) -> None:
+    """Named inputs and outputs, batched shapes, determinism, residual shape, save/load and NaN errors."""
+    import torch
+
+    who = f"skill {skill.id!r}"
+    _require(bool(skill.id), who, "has no id")
+    for names, what in ((skill.inputs, "inputs"), (skill.outputs, "outputs")):
+        _require(len(names) > 0 and len(set(names)) == len(names), who, f"needs unique, non-empty {what}")
+    _require(set(skill.input_ranges) == set(skill.inputs), who, "input_ranges must name every input")
+    gen = torch.Generator().manual_seed(seed)
+    lo = torch.tensor([skill.input_ranges[n][0] for n in skill.inputs])
+    hi = torch.tensor([skill.input_ranges[n][1] for n in skill.inputs])
+    for batch in (1, 1000):
+        x = lo + torch.rand(batch, len(skill.inputs), generator=gen) * (hi - lo)
+        y = skill.forward(x)
+        _require(
+            tuple(y.shape) == (batch, len(skill.outputs)), who, f"mapped a batch of {batch} to shape {tuple(y.shape)}"
+        )
+        _require(torch.equal(y, skill.forward(x)), who, "is not deterministic")
+    res = skill.residual(x)
+    if res is not None:
+        _require(
+            res.ndim == 2 and res.shape[0] == x.shape[0] and bool(res.isfinite().all()),
+            who,
+            "returned a malformed residual",
+        )
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / f"{skill.id}.pt"
+        skill.save(path)
+        again = type(skill).load(path)
+        _require(torch.equal(again.forward(x), skill.forward(x)), who, "changed its predictions after save/load")
+    bad = x[:2].clone()
+    bad[1, 0] = float("nan")
+    try:
+        skill.forward(bad)
+    except PhyPlanError:
+        pass
+    else:
+        raise ConformanceError(f"{who}: returned a NaN prediction without raising an error")

@@ -1,0 +1,46 @@
+"""Build tasks, simulators, planners and skills by plugin id."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from phyplan.core.errors import PluginLoadError
+from phyplan.core.planner import Planner
+from phyplan.core.registry import Registry, get_registry
+from phyplan.core.simulator import Simulator
+from phyplan.core.skill import Skill
+from phyplan.core.task import Task
+
+
+def load_task(name_or_path: str | Path, registry: Registry | None = None) -> Task:
+    """A task by plugin id (``bridge``) or by the path of a task file (``my_task.yaml``)."""
+    text = str(name_or_path)
+    if text.endswith((".yaml", ".yml")) or Path(text).is_file():
+        return Task.from_file(text)
+    return Task.from_file((registry or get_registry()).load("task", text))
+
+
+def _build(kind: str, base: type, id: str, registry: Registry | None, *args: Any, **options: Any) -> Any:
+    reg = registry or get_registry()
+    cls = reg.load(kind, id)
+    if not (isinstance(cls, type) and issubclass(cls, base)):
+        raise PluginLoadError(f"{kind} {id!r}: target {reg.get(kind, id).target!r} is not a {base.__name__} subclass")
+    try:
+        return cls(*args, **options)
+    except Exception as exc:
+        raise PluginLoadError(
+            f"{kind} {id!r} could not be created with options {options}: {type(exc).__name__}: {exc}"
+        ) from exc
+
+
+def make_simulator(id: str, registry: Registry | None = None, **options: Any) -> Simulator:
+    return _build("simulator", Simulator, id, registry, **options)
+
+
+def make_planner(id: str, task: Task, registry: Registry | None = None, **options: Any) -> Planner:
+    return _build("planner", Planner, id, registry, task, **options)
+
+
+def make_skill(id: str, registry: Registry | None = None, **options: Any) -> Skill:
+    return _build("skill", Skill, id, registry, **options)

@@ -1,0 +1,50 @@
+"""The hooks a PhyPlan plugin implements, and the spec type they return.
+
+A plugin is a module (or object) with ``@hookimpl`` functions, published under the entry-point group
+``phyplan``::
+
+    [project.entry-points.phyplan]
+    my_plugin = "my_package.plugin"
+
+Each hook returns a list of :class:`PluginSpec`. ``target`` is a lazy reference, so listing plugins
+imports neither torch nor pybullet: ``"module:Attribute"`` for code, ``"package:file.yaml"`` for a task.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import pluggy
+
+PROJECT = "phyplan"
+hookspec = pluggy.HookspecMarker(PROJECT)
+hookimpl = pluggy.HookimplMarker(PROJECT)
+
+
+@dataclass(frozen=True, slots=True)
+class PluginSpec:
+    """One plugin: its id, where to find it, and a one-line summary."""
+
+    id: str
+    target: str
+    summary: str = ""
+
+
+@hookspec
+def phyplan_skills() -> list[PluginSpec]:
+    """Skills: targets are :class:`phyplan.core.Skill` subclasses."""
+
+
+@hookspec
+def phyplan_tasks() -> list[PluginSpec]:
+    """Tasks: targets are task files, ``"package:file.yaml"``."""
+
+
+@hookspec
+def phyplan_simulators() -> list[PluginSpec]:
+    """Simulators: targets are :class:`phyplan.core.Simulator` subclasses."""
+
+
+@hookspec
+def phyplan_planners() -> list[PluginSpec]:
+    """Planners: targets are :class:`phyplan.core.Planner` subclasses."""

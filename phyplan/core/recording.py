@@ -1,0 +1,226 @@
+"""Rerun recordings of real trials: one ``.rrd`` file per trial, replayable in the Rerun viewer.
+
+Layout: ``DIR/recordings/context-CCC/trial-KK.rrd``. Every file holds the scene, the piece's trajectory on
+the ``sim_time`` timeline, the goal, the action, and the reward and regret of the context's trials so far on
+the ``trial`` timeline, under the blueprint below. All trials of a context share one recording id, so the
+viewer shows a whole context as one recording when given its files together.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from phyplan.core.scene import Placed, goal_boxes, place, wedge_vertices
+from phyplan.core.task import Task
+from phyplan.core.types import Context, Outcome, Score
+
+APPLICATION_ID = "phyplan"
+RECORDINGS = "recordings"
+
+# entity paths
+WORLD = "world"
+SCENE = "world/scene"
+PIECE = "world/piece"
+TRAJECTORY = "world/trajectory"
+LANDING = "world/landing"
+GOAL = "world/goal"
+METRICS = "metrics"
+LOG = "log"
+
+_PRISM_TRIANGLES = [[0, 2, 1], [0, 3, 2], [0, 1, 5], [0, 5, 4], [3, 4, 5], [3, 5, 2], [0, 4, 3], [1, 2, 5]]
+
+
+def recording_path(directory: str | Path, context: int, trial: int) -> Path:
+    return Path(directory) / RECORDINGS / f"context-{context:03d}" / f"trial-{trial:02d}.rrd"
+
+
+def _rot(yaw: float, v: np.ndarray) -> np.ndarray:
+    c, s = math.cos(yaw), math.sin(yaw)
+    return v @ np.array([[c, s, 0], [-s, c, 0], [0, 0, 1]])
+
+
+def _quaternion(yaw: float) -> list[float]:
+    return [0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2)]
+
+
+def blueprint() -> Any:
+    import rerun.blueprint as rrb
+
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Spatial3DView(origin=f"/{WORLD}", name="scene"),
+            rrb.Vertical(
+                rrb.TimeSeriesView(origin=f"/{METRICS}", name="reward and regret"),
+                rrb.TextLogView(origin=f"/{LOG}", name="trials"),
+            ),
+            column_shares=[3, 2],
+        ),
+        collapse_panels=True,
+    )
+
+
+class TrialRecorder:
+    """Writes the recording of each real trial of a run."""
+
+    def __init__(self, directory: str | Path, run_id: str, task: Task):
+        self.directory = Path(directory)
+        self.run_id = run_id
+        self.task = task
+
+    def record(
+        self,
+        context: Context,
+        trial: int,
+        action: np.ndarray,
+        outcome: Outcome,
+        score: Score,
+        history: Sequence[tuple[float, float]],
+    ) -> Path:
+        """Write ``trial``'s recording; ``history`` is (reward, regret) for trials 0..trial of the context."""
+        import rerun as rr
+
+        path = recording_path(self.directory, context.index, trial)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        rec = rr.RecordingStream(APPLICATION_ID, recording_id=f"{self.run_id}-context{context.index}")
+        rec.save(path, default_blueprint=blueprint())
+        rec.send_recording_name(f"{self.task.id} · context {context.index} · trial {trial}")
+        rec.log(WORLD, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+        placed = place(self.task, context, action, need_latents=False)
+        for name, obj in placed.items():
+            if name != self.task.spec.piece:
+                self._log_object(rec, name, obj, outcome)
+        self._log_piece(rec, placed[self.task.spec.piece], outcome)
+        gx, gy, gz = context.goal
+        rec.log(GOAL, rr.Points3D([[gx, gy, gz]], radii=0.01, colors=[[220, 40, 40]], labels=["goal"]), static=True)
+
+        rec.set_time("trial", sequence=trial)
+        rec.log(TRAJECTORY, rr.LineStrips3D([outcome.piece.positions], radii=0.003, colors=[[30, 90, 220]]))
+        rec.log(
+            LANDING,
+            rr.Points3D([outcome.landing], radii=0.012, colors=[[40, 180, 40] if score.success else [240, 140, 0]]),
+        )
+        for k, (reward, regret) in enumerate(history):
+            rec.set_time("trial", sequence=k)
+            rec.log(f"{METRICS}/reward", rr.Scalars(reward))
+            rec.log(f"{METRICS}/regret", rr.Scalars(regret))
+        rec.set_time("trial", sequence=trial)
+        act = ", ".join(
+            f"{p.name}={v:.4g} {p.unit}" for p, v in zip(self.task.action_space.params, action, strict=True)
+        )
+        x, y = outcome.landing[:2]
+        hidden = ", ".join(f"{k}={v:.3g}" for k, v in context.latents.items())
+        rec.log(
+            LOG,
+            rr.TextLog(
+                f"trial {trial}: {act} -> {outcome.event.value} at ({x:.3f}, {y:.3f}),"
+                f" reward {score.reward:.3f}, {'in the goal' if score.success else 'missed'}"
+                + (f" [hidden: {hidden}]" if hidden else ""),
+                level=rr.TextLogLevel.INFO,
+            ),
+        )
+        rec.flush()
+        rec.disconnect()
+        return path
+
+    def _log_piece(self, rec: Any, piece: Placed, outcome: Outcome) -> None:
+        import rerun as rr
+
+        spec = piece.spec
+        color = [list(spec.color)]
+        if spec.type == "sphere":
+            shape = rr.Ellipsoids3D(half_sizes=[[spec.radius] * 3], colors=color, fill_mode="solid")
+        elif spec.type == "cylinder":
+            shape = rr.Cylinders3D(lengths=[spec.height], radii=[spec.radius], colors=color, fill_mode="solid")
+        else:
+            shape = rr.Boxes3D(half_sizes=[[s / 2 for s in spec.size]], colors=color, fill_mode="solid")
+        rec.log(PIECE, shape, static=True)
+        self._animate(rec, PIECE, outcome.piece.times, outcome.piece.positions)
+
+    @staticmethod
+    def _animate(rec: Any, entity: str, times: np.ndarray, positions: np.ndarray) -> None:
+        import rerun as rr
+
+        rec.send_columns(
+            entity,
+            indexes=[rr.TimeColumn("sim_time", duration=times)],
+            columns=rr.Transform3D.columns(translation=positions),
+        )
+
+    def _log_object(self, rec: Any, name: str, obj: Placed, outcome: Outcome) -> None:
+        import rerun as rr
+
+        spec, path = obj.spec, f"{SCENE}/{name}"
+        color = [list(spec.color)]
+        pos, q = list(obj.position), [_quaternion(obj.yaw)]
+        if spec.type == "plane":
+            rec.log(
+                path,
+                rr.Boxes3D(centers=[[0, 0, pos[2] - 0.005]], half_sizes=[[3, 3, 0.005]], colors=color),
+                static=True,
+            )
+        elif spec.type == "box":
+            rec.log(
+                path,
+                rr.Boxes3D(
+                    centers=[pos],
+                    half_sizes=[[s / 2 for s in spec.size]],
+                    quaternions=q,
+                    colors=color,
+                    fill_mode="solid",
+                ),
+                static=True,
+            )
+        elif spec.type == "sphere":
+            rec.log(
+                path,
+                rr.Ellipsoids3D(centers=[pos], half_sizes=[[spec.radius] * 3], colors=color, fill_mode="solid"),
+                static=True,
+            )
+        elif spec.type == "cylinder":
+            rec.log(
+                path,
+                rr.Cylinders3D(
+                    centers=[pos], lengths=[spec.height], radii=[spec.radius], colors=color, fill_mode="solid"
+                ),
+                static=True,
+            )
+        elif spec.type == "wedge":
+            verts = _rot(obj.yaw, wedge_vertices(spec.size, spec.incline)) + np.array(pos)
+            rec.log(
+                path,
+                rr.Mesh3D(vertex_positions=verts, triangle_indices=_PRISM_TRIANGLES, albedo_factor=list(spec.color)),
+                static=True,
+            )
+        elif spec.type == "goal":
+            boxes = goal_boxes(spec.size, spec.thickness, spec.wall_height)
+            rec.log(
+                path,
+                rr.Boxes3D(
+                    centers=[np.add(pos, c) for c, _ in boxes],
+                    half_sizes=[h for _, h in boxes],
+                    colors=color,
+                    fill_mode="solid",
+                ),
+                static=True,
+            )
+        elif spec.type == "pendulum":
+            rec.log(f"{path}/pivot", rr.Points3D([pos], radii=0.006, colors=color), static=True)
+            rec.log(
+                f"{path}/bob",
+                rr.Boxes3D(half_sizes=[[spec.bob_size / 2] * 3], colors=color, fill_mode="solid"),
+                static=True,
+            )
+            track = outcome.tracks.get(name)
+            if track is not None:
+                self._animate(rec, f"{path}/bob", track.times, track.positions)
+                rod = np.stack([np.broadcast_to(pos, track.positions.shape), track.positions], axis=1)
+                rec.send_columns(
+                    f"{path}/rod",
+                    indexes=[rr.TimeColumn("sim_time", duration=track.times)],
+                    columns=rr.LineStrips3D.columns(strips=list(rod)),
+                )

@@ -1,0 +1,142 @@
+"""The trial runner: contexts from the seed, one planner episode per context, every trial scored, saved and logged."""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from phyplan.core.errors import ResultsError
+from phyplan.core.factory import load_task, make_planner, make_simulator
+from phyplan.core.recording import TrialRecorder, recording_path
+from phyplan.core.registry import Registry
+from phyplan.core.results import ResultsStore
+from phyplan.core.types import Observation, TrialRecord
+
+_PLANNER_STREAM = 0x9E37  # planner randomness is independent of the context draws
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """What ``phyplan run`` runs."""
+
+    task: str
+    planner: str
+    out: Path
+    contexts: int = 10
+    trials: int = 5
+    seed: int = 0
+    simulator: str = "pybullet"
+    planner_options: dict[str, Any] = field(default_factory=dict)
+    simulator_options: dict[str, Any] = field(default_factory=dict)
+    log: bool = True
+    resume: bool = False
+
+    def __post_init__(self) -> None:
+        for name in ("contexts", "trials"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or value < 1:
+                raise ValueError(f"{name} must be a positive integer, got {value!r}")
+
+
+def planner_rng(seed: int, context: int, trial: int) -> np.random.Generator:
+    """The generator a planner gets for one trial: a function of (seed, context, trial) alone."""
+    return np.random.default_rng([_PLANNER_STREAM, seed, context, trial])
+
+
+def run(
+    config: RunConfig, *, registry: Registry | None = None, progress: Callable[[int, int], None] | None = None
+) -> list[TrialRecord]:
+    """Run (or resume) every context's episode of ``config.trials`` trials; return all trial records.
+
+    ``progress(done, total)`` is called after each trial.
+    """
+    task = load_task(config.task, registry)
+    identity = {
+        "task": task.id,
+        "task_sha256": hashlib.sha256(task.spec.model_dump_json().encode()).hexdigest(),
+        "planner": config.planner,
+        "planner_options": config.planner_options,
+        "seed": config.seed,
+        "simulator": config.simulator,
+    }
+    store = ResultsStore(config.out, identity, resume=config.resume)
+    done = store.by_context()
+    total = config.contexts * config.trials
+    finished = sum(min(len(v), config.trials) for c, v in done.items() if c < config.contexts)
+    run_id = f"{task.id}-{config.planner}-seed{config.seed}"
+    recorder = TrialRecorder(config.out, run_id, task) if config.log else None
+    simulator = make_simulator(config.simulator, registry, **config.simulator_options)
+    planner = make_planner(config.planner, task, registry, **config.planner_options)
+    if progress is not None:
+        progress(finished, total)
+    try:
+        for c in range(config.contexts):
+            previous = done.get(c, [])[: config.trials]
+            if len(previous) == config.trials:
+                continue
+            context = task.context(config.seed, c)
+            planner.start(context)
+            history: list[tuple[float, float]] = []
+            solved = False
+            # replay finished trials through the (deterministic) simulator so the planner learns them again
+            for rec in previous:
+                action = task.action_space.from_dict(rec.action)
+                outcome = simulator.rollout(task, context, action)[0]
+                score = task.score(context, outcome)
+                if not math.isclose(score.reward, rec.reward, rel_tol=1e-9, abs_tol=1e-12):
+                    raise ResultsError(
+                        f"{store.results_path}: context {c} trial {rec.trial} replays to reward {score.reward!r}, "
+                        f"but the record says {rec.reward!r}; the simulator or task changed since the run began"
+                    )
+                planner.observe(Observation(action, outcome, score))
+                history.append((rec.reward, rec.regret))
+                solved = rec.solved
+                if recorder is not None and not recording_path(config.out, c, rec.trial).exists():
+                    recorder.record(context, rec.trial, action, outcome, score, history)
+            for k in range(len(previous), config.trials):
+                t0 = time.perf_counter()
+                action = planner.propose(planner_rng(config.seed, c, k))
+                t1 = time.perf_counter()
+                outcome = simulator.rollout(task, context, action)[0]
+                t2 = time.perf_counter()
+                score = task.score(context, outcome)
+                planner.observe(Observation(action, outcome, score))
+                best = max([score.reward] + [r for r, _ in history])
+                solved = solved or score.success
+                record = TrialRecord(
+                    task=task.id,
+                    planner=config.planner,
+                    seed=config.seed,
+                    context=c,
+                    trial=k,
+                    action=task.action_space.to_dict(action),
+                    reward=score.reward,
+                    regret=1.0 - best,
+                    success=score.success,
+                    solved=solved,
+                    distance=score.distance,
+                    landing=list(outcome.landing),
+                    event=outcome.event.value,
+                    goal=list(context.goal),
+                    plan_seconds=t1 - t0,
+                    sim_seconds=t2 - t1,
+                )
+                store.append(record)
+                history.append((score.reward, record.regret))
+                if recorder is not None:
+                    recorder.record(context, k, action, outcome, score, history)
+                finished += 1
+                if progress is not None:
+                    progress(finished, total)
+    finally:
+        planner.close()
+        simulator.close()
+    kept = [r for r in store.records if r.context < config.contexts and r.trial < config.trials]
+    return sorted(kept, key=lambda r: (r.context, r.trial))

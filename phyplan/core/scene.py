@@ -1,0 +1,114 @@
+"""Where every object of a task stands for one context and one action.
+
+Simulators and loggers share this, so an action means the same thing to all of them:
+
+* ``x``, ``y``, ``z`` set that coordinate of the object's position;
+* ``yaw`` rotates the object about the vertical axis through the parameter's ``pivot`` (default: the
+  object's own position), turning its yaw by the same angle;
+* ``release_angle`` sets a pendulum's angle from the vertical at release.
+
+Latent parameters from the context replace the properties they name.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from phyplan.core.errors import SimulationError
+from phyplan.core.task import Task
+from phyplan.core.types import Context
+
+
+@dataclass(frozen=True, slots=True)
+class Placed:
+    """One object, placed: its spec (latents applied), position, yaw, and a pendulum's release angle."""
+
+    spec: Any
+    position: tuple[float, float, float]
+    yaw: float
+    angle: float = 0.0
+
+
+def place(task: Task, context: Context, action: np.ndarray, *, need_latents: bool = True) -> dict[str, Placed]:
+    """Place every object of ``task`` for ``context`` and one (checked) ``action`` vector."""
+    spec = task.spec
+    missing = [lat.name for lat in spec.latents if lat.name not in context.latents]
+    if missing and need_latents:
+        raise SimulationError(
+            f"task {task.id!r}: the context has no value for latent parameters {missing}; a fine simulator "
+            "needs the full context from Task.context(), not the planner's context.public()"
+        )
+    updates: dict[str, dict[str, float]] = {}
+    for lat in spec.latents:
+        if lat.name in context.latents:
+            updates.setdefault(lat.object, {})[lat.property] = float(context.latents[lat.name])
+
+    state: dict[str, dict[str, Any]] = {}
+    for obj in spec.objects:
+        if obj.type == "pendulum":
+            pos = list(obj.pivot)
+        elif obj.type == "plane":
+            pos = [0.0, 0.0, obj.height]
+        elif obj.name == spec.goal:
+            pos = [context.goal[0], context.goal[1], obj.z]
+        else:
+            pos = list(obj.position)
+        state[obj.name] = {"position": [float(v) for v in pos], "yaw": float(getattr(obj, "yaw", 0.0)), "angle": 0.0}
+
+    for param, value in zip(task.action_space.params, np.asarray(action, dtype=np.float64), strict=True):
+        s = state[param.object]
+        value = float(value)
+        if param.mode in ("x", "y", "z"):
+            s["position"]["xyz".index(param.mode)] = value
+        elif param.mode == "yaw":
+            pivot = spec.actions[task.action_space.names.index(param.name)].pivot
+            px, py = pivot if pivot is not None else s["position"][:2]
+            dx, dy = s["position"][0] - px, s["position"][1] - py
+            c, sn = math.cos(value), math.sin(value)
+            s["position"][0] = px + c * dx - sn * dy
+            s["position"][1] = py + sn * dx + c * dy
+            s["yaw"] += value
+        elif param.mode == "release_angle":
+            s["angle"] = value
+        else:  # the task-file schema admits no other mode
+            raise SimulationError(f"task {task.id!r}: unknown action mode {param.mode!r}")
+
+    return {
+        obj.name: Placed(
+            spec=obj.model_copy(update=updates[obj.name]) if obj.name in updates else obj,
+            position=tuple(state[obj.name]["position"]),  # type: ignore[arg-type]
+            yaw=state[obj.name]["yaw"],
+            angle=state[obj.name]["angle"],
+        )
+        for obj in spec.objects
+    }
+
+
+def wedge_vertices(size: tuple[float, float], incline: float) -> np.ndarray:
+    """The six corners of a wedge in its own frame: footprint centred at the origin, rising toward +y."""
+    sx, sy = size[0] / 2, size[1] / 2
+    h = size[1] * math.tan(incline)
+    return np.array(
+        [[-sx, -sy, 0], [sx, -sy, 0], [sx, sy, 0], [-sx, sy, 0], [-sx, sy, h], [sx, sy, h]], dtype=np.float64
+    )
+
+
+def goal_boxes(
+    size: tuple[float, float], thickness: float, wall_height: float, wall: float = 0.01
+) -> list[tuple[tuple[float, float, float], tuple[float, float, float]]]:
+    """The goal as boxes (centre offset from its base centre, half extents): a floor plate and its walls."""
+    hx, hy, ht = size[0] / 2, size[1] / 2, thickness / 2
+    boxes = [((0.0, 0.0, ht), (hx, hy, ht))]
+    if wall_height > 0:
+        zc, hz, hw = thickness + wall_height / 2, wall_height / 2, wall / 2
+        boxes += [
+            ((0.0, hy - hw, zc), (hx, hw, hz)),
+            ((0.0, -hy + hw, zc), (hx, hw, hz)),
+            ((hx - hw, 0.0, zc), (hw, hy, hz)),
+            ((-hx + hw, 0.0, zc), (hw, hy, hz)),
+        ]
+    return boxes

@@ -1,0 +1,44 @@
+"""The Simulator interface: a batch of actions in, a batch of outcomes out."""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Sequence
+from typing import ClassVar, Literal
+
+import numpy as np
+
+from phyplan.core.errors import SimulationError
+from phyplan.core.task import Task
+from phyplan.core.types import Context, Outcome
+
+
+class Simulator(ABC):
+    """Turns a (B, n) batch of actions for one context into B outcomes.
+
+    The fine simulator (pybullet) and the coarse one (composed skill networks) implement the same
+    interface. Subclasses implement :meth:`_rollout`; :meth:`rollout` checks the actions first.
+    """
+
+    id: ClassVar[str] = ""
+    fidelity: ClassVar[Literal["fine", "coarse"]] = "fine"
+
+    def rollout(self, task: Task, context: Context, actions: Sequence[float] | np.ndarray) -> list[Outcome]:
+        """Simulate each action from the context's initial state; actions are checked against the bounds."""
+        batch = task.check_actions(actions)
+        outcomes = self._rollout(task, context, batch)
+        if len(outcomes) != len(batch):
+            raise SimulationError(f"simulator {self.id!r} returned {len(outcomes)} outcomes for {len(batch)} actions")
+        return outcomes
+
+    @abstractmethod
+    def _rollout(self, task: Task, context: Context, actions: np.ndarray) -> list[Outcome]: ...
+
+    def close(self) -> None:
+        """Release clients and worker processes. Safe to call twice."""
+
+    def __enter__(self) -> Simulator:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

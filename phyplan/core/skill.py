@@ -1,0 +1,131 @@
+"""The Skill interface: a batched, named model of one physical interaction (throw, slide, swing, ...)."""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from abc import ABC, abstractmethod
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, ClassVar
+
+from phyplan.core.errors import PhyPlanError, WeightsError
+
+if TYPE_CHECKING:
+    import torch
+
+
+def atomic_write(path: Path, write: Any) -> None:
+    """Write a file through a temporary sibling and rename it, so a crash never leaves half a file."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            write(fh)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+class Skill(ABC):
+    """Predicts named outputs from named inputs for a whole batch at once: ``(B, n_in) -> (B, n_out)``.
+
+    ``residual`` returns the governing equation's residual at the inputs (zero where the physics holds),
+    or ``None`` for a data-driven skill. ``config`` and ``state_dict`` are what :meth:`save` writes: a JSON
+    config beside a tensor file, both replaced atomically and read back with ``weights_only=True``.
+    """
+
+    id: ClassVar[str] = ""
+    version: ClassVar[int] = 1
+    inputs: ClassVar[tuple[str, ...]] = ()
+    outputs: ClassVar[tuple[str, ...]] = ()
+    #: the range of each input the skill is meant for (its training range for a learned skill)
+    input_ranges: ClassVar[dict[str, tuple[float, float]]] = {}
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """Evaluate a batch; raises PhyPlanError on a wrong shape or a non-finite prediction."""
+        if x.ndim != 2 or x.shape[1] != len(self.inputs):
+            raise PhyPlanError(
+                f"skill {self.id!r}: expected inputs of shape (B, {len(self.inputs)}) for {list(self.inputs)}, "
+                f"got {tuple(x.shape)}"
+            )
+        y = self._forward(x)
+        if not bool(y.isfinite().all()):
+            row = int((~y.isfinite()).any(dim=1).nonzero()[0, 0])
+            raise PhyPlanError(
+                f"skill {self.id!r} predicted a non-finite value for input row {row}: "
+                f"{dict(zip(self.inputs, x[row].tolist(), strict=True))}"
+            )
+        return y
+
+    @abstractmethod
+    def _forward(self, x: torch.Tensor) -> torch.Tensor: ...
+
+    def residual(self, x: torch.Tensor) -> torch.Tensor | None:
+        """Residual of the governing equations at ``x``; ``None`` for a data-driven skill."""
+        return None
+
+    def config(self) -> dict[str, Any]:
+        """Everything needed to rebuild this skill besides its tensors (JSON-serialisable)."""
+        return {}
+
+    def state_dict(self) -> dict[str, torch.Tensor]:
+        """The skill's tensors (empty for an analytic skill)."""
+        return {}
+
+    @classmethod
+    def from_config(cls, config: dict[str, Any], state: dict[str, torch.Tensor]) -> Skill:
+        """Rebuild a skill from what :meth:`save` wrote."""
+        if state:
+            raise WeightsError(f"skill {cls.id!r} has no tensors but the file holds {sorted(state)}")
+        return cls(**config)
+
+    def save(self, path: str | Path) -> None:
+        """Write ``path`` (tensors) and ``path.json`` (config), each atomically."""
+        import torch
+
+        path = Path(path)
+        meta = {
+            "skill": self.id,
+            "version": self.version,
+            "inputs": list(self.inputs),
+            "outputs": list(self.outputs),
+            "config": self.config(),
+        }
+        atomic_write(path, lambda fh: torch.save(self.state_dict(), fh))
+        atomic_write(
+            path.with_suffix(path.suffix + ".json"),
+            lambda fh: fh.write(json.dumps(meta, indent=2, sort_keys=True).encode()),
+        )
+
+    @classmethod
+    def load(cls, path: str | Path) -> Skill:
+        """Read what :meth:`save` wrote; every failure names the file and what was wrong."""
+        import torch
+
+        path = Path(path)
+        meta_path = path.with_suffix(path.suffix + ".json")
+        for p in (path, meta_path):
+            if not p.is_file():
+                raise WeightsError(f"{p}: weights file not found (regenerate it or check the path)")
+        try:
+            meta = json.loads(meta_path.read_text())
+        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+            raise WeightsError(f"{meta_path}: corrupt skill config ({exc})") from None
+        expected = {"skill": cls.id, "version": cls.version, "inputs": list(cls.inputs), "outputs": list(cls.outputs)}
+        for key, want in expected.items():
+            if meta.get(key) != want:
+                raise WeightsError(f"{meta_path}: {key} is {meta.get(key)!r}, but this code expects {want!r}")
+        try:
+            state = torch.load(path, weights_only=True, map_location="cpu")
+        except Exception as exc:
+            raise WeightsError(f"{path}: corrupt weights file ({type(exc).__name__}: {exc})") from None
+        try:
+            return cls.from_config(meta.get("config", {}), state)
+        except WeightsError:
+            raise
+        except Exception as exc:
+            raise WeightsError(f"{path}: weights do not match skill {cls.id!r} ({exc})") from None

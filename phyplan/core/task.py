@@ -1,0 +1,100 @@
+"""A task: a validated task file plus its action space, context sampler and scoring."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from phyplan.core.space import ActionParam, ActionSpace
+from phyplan.core.taskspec import TaskSpec, load_task_spec
+from phyplan.core.types import Context, Outcome, Score
+
+_CONTEXT_STREAM = 0x7A5C  # keeps context draws independent of any other use of the same seed
+
+
+class Task:
+    """One physical reasoning task, built from a :class:`TaskSpec`.
+
+    Contexts depend on ``(seed, index)`` alone, so every planner given the same seed sees the same contexts,
+    and asking for more contexts extends the list without changing the first ones.
+    """
+
+    def __init__(self, spec: TaskSpec, source: str = "<memory>"):
+        self.spec = spec
+        self.source = source
+        self.action_space = ActionSpace(
+            tuple(ActionParam(a.name, a.object, a.mode, a.low, a.high, a.unit, a.description) for a in spec.actions)
+        )
+        piece = spec.object(spec.piece)
+        self.piece_start: tuple[float, float, float] = tuple(map(float, piece.position))  # type: ignore[assignment]
+        self.goal_size = tuple(spec.object(spec.goal).size)
+
+    @classmethod
+    def from_file(cls, path: str | Path) -> Task:
+        """Load and validate a task file."""
+        return cls(load_task_spec(path), str(path))
+
+    @property
+    def id(self) -> str:
+        return self.spec.name
+
+    def __repr__(self) -> str:
+        return f"Task({self.id!r}, source={self.source!r})"
+
+    def context(self, seed: int, index: int) -> Context:
+        """The ``index``-th context drawn from ``seed``."""
+        rng = np.random.default_rng([_CONTEXT_STREAM, seed, index])
+        goal_xy = self._sample_goal(rng)
+        goal_z = float(self.spec.object(self.spec.goal).z)
+        latents = {lat.name: float(rng.uniform(lat.low, lat.high)) for lat in self.spec.latents}
+        start = self.piece_start
+        return Context(
+            index=index,
+            goal=(float(goal_xy[0]), float(goal_xy[1]), goal_z),
+            piece_start=start,
+            init_distance=float(math.hypot(goal_xy[0] - start[0], goal_xy[1] - start[1])),
+            latents=latents,
+        )
+
+    def contexts(self, seed: int, n: int) -> list[Context]:
+        return [self.context(seed, i) for i in range(n)]
+
+    def _sample_goal(self, rng: np.random.Generator) -> np.ndarray:
+        sampler = self.spec.context.goal
+        if sampler.polar is not None:
+            p = sampler.polar
+            a = rng.uniform(p.angle.low, p.angle.high)
+            d = rng.uniform(p.distance.low, p.distance.high)
+            return np.array(p.origin) + d * np.array([math.cos(a), math.sin(a)])
+        regions = sampler.regions or []
+        areas = np.array([(r.x.high - r.x.low) * (r.y.high - r.y.low) for r in regions])
+        r = regions[int(rng.choice(len(regions), p=areas / areas.sum()))]
+        return np.array([rng.uniform(r.x.low, r.x.high), rng.uniform(r.y.low, r.y.high)])
+
+    def score(self, context: Context, outcome: Outcome) -> Score:
+        """Reward r = 1 - d_final / d_init at the landing point; success if it lies in the goal's footprint."""
+        dx = outcome.landing[0] - context.goal[0]
+        dy = outcome.landing[1] - context.goal[1]
+        distance = math.hypot(dx, dy)
+        hx, hy = self.goal_size[0] / 2, self.goal_size[1] / 2
+        return Score(
+            reward=1.0 - distance / context.init_distance,
+            distance=distance,
+            success=abs(dx) <= hx and abs(dy) <= hy,
+        )
+
+    def check_actions(self, actions: Sequence[float] | np.ndarray) -> np.ndarray:
+        """Actions as a (B, n) array within bounds, or an ActionError naming the parameter."""
+        return self.action_space.check(actions, who=f"{self.id} action")
+
+
+def regret_curve(rewards: Sequence[float]) -> list[float]:
+    """Best-so-far regret after each trial: 1 - max_{i<=k} r_i."""
+    out, best = [], -math.inf
+    for r in rewards:
+        best = max(best, r)
+        out.append(1.0 - best)
+    return out

@@ -1,0 +1,445 @@
+"""The task-file schema and its loader.
+
+A task file is YAML read with ``yaml.safe_load`` and validated here. Unknown keys are rejected and every
+problem is reported with the file, the YAML path (``objects[2].mass``), what was expected and what was found.
+Numbers may be written as arithmetic on ``pi`` (``pi/2``, ``-3*pi/4``, ``0.835*pi/2``).
+"""
+
+from __future__ import annotations
+
+import ast
+import math
+import operator
+import typing
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import yaml
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, model_validator
+
+from phyplan.core.errors import TaskFileError
+
+_OPS = {ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul, ast.Div: operator.truediv}
+
+
+def _eval_expr(node: ast.AST) -> float:
+    if isinstance(node, ast.Constant) and isinstance(node.value, int | float) and not isinstance(node.value, bool):
+        return float(node.value)
+    if isinstance(node, ast.Name) and node.id == "pi":
+        return math.pi
+    if isinstance(node, ast.UnaryOp) and isinstance(node.op, ast.USub | ast.UAdd):
+        v = _eval_expr(node.operand)
+        return -v if isinstance(node.op, ast.USub) else v
+    if isinstance(node, ast.BinOp) and type(node.op) in _OPS:
+        return _OPS[type(node.op)](_eval_expr(node.left), _eval_expr(node.right))
+    raise ValueError("unsupported expression")
+
+
+def parse_number(value: Any) -> float:
+    """A YAML number, or a string of + - * / over numbers and ``pi``."""
+    if isinstance(value, bool):
+        raise ValueError(f"expected a number, found {value!r}")
+    if isinstance(value, int | float):
+        return float(value)
+    if isinstance(value, str):
+        try:
+            result = _eval_expr(ast.parse(value.strip(), mode="eval").body)
+        except (SyntaxError, ValueError, ZeroDivisionError):
+            raise ValueError(f"expected a number or an expression like 'pi/2', found {value!r}") from None
+        if math.isfinite(result):
+            return result
+    raise ValueError(f"expected a finite number, found {value!r}")
+
+
+Num = Annotated[float, BeforeValidator(parse_number)]
+Positive = Annotated[Num, Field(gt=0)]
+NonNegative = Annotated[Num, Field(ge=0)]
+Vec2 = tuple[Num, Num]
+Vec3 = tuple[Num, Num, Num]
+Color = tuple[
+    Annotated[int, Field(ge=0, le=255)], Annotated[int, Field(ge=0, le=255)], Annotated[int, Field(ge=0, le=255)]
+]
+Name = Annotated[str, Field(pattern=r"^[a-z][a-z0-9_]*$")]
+
+
+class Range(BaseModel):
+    """A closed interval [low, high] with low < high."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    low: Num
+    high: Num
+
+    @model_validator(mode="before")
+    @classmethod
+    def _from_pair(cls, value: Any) -> Any:
+        if isinstance(value, list | tuple):
+            if len(value) != 2:
+                raise ValueError(f"expected [low, high], found {value!r}")
+            return {"low": value[0], "high": value[1]}
+        return value
+
+    @model_validator(mode="after")
+    def _ordered(self) -> Range:
+        if not self.low < self.high:
+            raise ValueError(f"expected low < high, found [{self.low}, {self.high}]")
+        return self
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class PhysicsSpec(_Strict):
+    """World settings shared by all simulators."""
+
+    gravity: Positive = 9.8
+    timestep: Positive = 1 / 240
+    max_time: Positive = 4.0
+
+
+class _Body(_Strict):
+    name: Name
+    position: Vec3 = (0.0, 0.0, 0.0)
+    yaw: Num = 0.0
+    fixed: bool = False
+    mass: Positive | None = None
+    friction: NonNegative = 0.5
+    restitution: Annotated[Num, Field(ge=0, le=1.5)] = 0.0
+    velocity: Vec3 = (0.0, 0.0, 0.0)
+    inertia: tuple[Positive, Positive, Positive] | None = None  # principal moments; None: from the shape
+    color: Color = (160, 160, 160)
+
+    @model_validator(mode="after")
+    def _mass_if_moving(self) -> _Body:
+        if not self.fixed and self.mass is None:
+            raise ValueError("a body that is not fixed needs a mass (kg); set `mass:` or `fixed: true`")
+        return self
+
+
+class SphereSpec(_Body):
+    type: Literal["sphere"]
+    radius: Positive
+
+
+class CylinderSpec(_Body):
+    """A cylinder with its axis along z (a puck, a round table)."""
+
+    type: Literal["cylinder"]
+    radius: Positive
+    height: Positive
+
+
+class BoxSpec(_Body):
+    type: Literal["box"]
+    size: tuple[Positive, Positive, Positive]
+
+
+class WedgeSpec(_Body):
+    """A triangular prism: footprint ``size`` (x, y), rising at ``incline`` toward +y, base at position z."""
+
+    type: Literal["wedge"]
+    size: tuple[Positive, Positive]
+    incline: Annotated[Num, Field(gt=0, lt=math.pi / 2)]
+    fixed: bool = True
+
+
+class PendulumSpec(_Strict):
+    """A bob on a massless rod, hinged at ``pivot``; it swings in the plane of yaw ``yaw`` (0: the x-z plane).
+
+    Released at angle theta from the vertical on the +x side of its plane, it swings toward -x.
+    """
+
+    type: Literal["pendulum"]
+    name: Name
+    pivot: Vec3
+    yaw: Num = 0.0
+    length: Positive
+    bob_size: Positive
+    bob_mass: Positive
+    friction: NonNegative = 0.0
+    restitution: Annotated[Num, Field(ge=0, le=1.5)] = 1.0
+    color: Color = (90, 90, 200)
+
+
+class PlaneSpec(_Strict):
+    """An infinite horizontal plane at ``height``: the floor."""
+
+    type: Literal["plane"]
+    name: Name
+    height: Num = 0.0
+    friction: NonNegative = 1.0
+    restitution: Annotated[Num, Field(ge=0, le=1.5)] = 0.0
+    color: Color = (200, 200, 200)
+
+
+class GoalSpec(_Strict):
+    """The goal region: a ``size`` (x, y) footprint whose xy comes from the context, base at ``z``.
+
+    With ``wall_height`` > 0 it is a box the piece falls into; ``collide: false`` makes it a marked patch.
+    """
+
+    type: Literal["goal"]
+    name: Name
+    size: tuple[Positive, Positive]
+    z: Num
+    thickness: Positive = 0.01
+    wall_height: NonNegative = 0.0
+    collide: bool = True
+    friction: NonNegative = 1.0
+    restitution: Annotated[Num, Field(ge=0, le=1.5)] = 0.0
+    color: Color = (220, 40, 40)
+
+
+ObjectSpec = Annotated[
+    SphereSpec | CylinderSpec | BoxSpec | WedgeSpec | PendulumSpec | PlaneSpec | GoalSpec,
+    Field(discriminator="type"),
+]
+OBJECT_TYPES = ("sphere", "cylinder", "box", "wedge", "pendulum", "plane", "goal")
+
+#: The modes an action parameter may set, by object type.
+MODES: dict[str, tuple[str, ...]] = {
+    "sphere": ("x", "y", "z", "yaw"),
+    "cylinder": ("x", "y", "z", "yaw"),
+    "box": ("x", "y", "z", "yaw"),
+    "wedge": ("x", "y", "yaw"),
+    "pendulum": ("yaw", "release_angle"),
+}
+
+
+class _Bounded(_Strict):
+    low: Num
+    high: Num
+
+    @model_validator(mode="after")
+    def _ordered(self) -> _Bounded:
+        if not self.low < self.high:
+            raise ValueError(f"expected low < high, found low={self.low}, high={self.high}")
+        return self
+
+
+class ActionSpec(_Bounded):
+    """One action parameter: it sets ``mode`` of ``object`` to a value in [low, high].
+
+    ``yaw`` rotates the object about the vertical axis through ``pivot`` (xy; default: the object itself).
+    """
+
+    name: Name
+    object: Name
+    mode: str
+    unit: str
+    pivot: Vec2 | None = None
+    description: str = ""
+
+
+class PolarGoal(_Strict):
+    """goal = origin + d·(cos a, sin a), a ~ U(angle), d ~ U(distance)."""
+
+    origin: Vec2 = (0.0, 0.0)
+    angle: Range
+    distance: Range
+
+
+class Region(_Strict):
+    x: Range
+    y: Range
+
+
+class GoalSampler(_Strict):
+    """Exactly one of ``polar`` or ``regions`` (uniform over a union of rectangles, area-weighted)."""
+
+    polar: PolarGoal | None = None
+    regions: list[Region] | None = None
+
+    @model_validator(mode="after")
+    def _one(self) -> GoalSampler:
+        if (self.polar is None) == (self.regions is None):
+            raise ValueError("expected exactly one of `polar` or `regions`")
+        if self.regions is not None and not self.regions:
+            raise ValueError("expected at least one region")
+        return self
+
+
+class ContextSpec(_Strict):
+    goal: GoalSampler
+
+
+class LatentSpec(_Bounded):
+    """A hidden physical parameter drawn per context, uniform in [low, high]."""
+
+    name: Name
+    object: Name
+    property: Literal["friction", "restitution", "mass"]
+    low: NonNegative
+    high: NonNegative
+    description: str = ""
+
+
+class ScoringSpec(_Strict):
+    """The landing event, defined once for every simulator.
+
+    The piece lands at the first of: touching one of ``landing_surfaces``; coming to rest (speed below
+    ``rest_speed`` for ``rest_time`` after it had moved); the time limit. Its xy then is the landing point.
+    """
+
+    landing_surfaces: list[Name]
+    rest_speed: Positive = 0.01
+    rest_time: Positive = 0.05
+
+
+class TaskSpec(_Strict):
+    """A whole task: scene, piece, goal, actions, context and latent distributions, skill chain, scoring.
+
+    ``ignore_collisions`` lists pairs of objects that pass through each other (e.g. a pendulum bob that
+    grazes the table so that it can strike a thin puck at its centre).
+    """
+
+    name: Name
+    description: str = ""
+    version: Annotated[int, Field(ge=1)] = 1
+    physics: PhysicsSpec = PhysicsSpec()
+    objects: list[ObjectSpec]
+    piece: Name
+    goal: Name
+    actions: list[ActionSpec]
+    context: ContextSpec
+    latents: list[LatentSpec] = []
+    ignore_collisions: list[tuple[Name, Name]] = []
+    skills: list[Name] = []
+    scoring: ScoringSpec
+
+    def object(self, name: str) -> Any:
+        """The object spec called ``name``."""
+        for obj in self.objects:
+            if obj.name == name:
+                return obj
+        raise KeyError(name)
+
+
+def _cross_check(spec: TaskSpec) -> list[tuple[str, str]]:
+    """Checks that span several fields: names that must exist, modes that must fit their object."""
+    problems: list[tuple[str, str]] = []
+    names: dict[str, Any] = {}
+    for i, obj in enumerate(spec.objects):
+        if obj.name in names:
+            problems.append((f"objects[{i}].name", f"duplicate object name {obj.name!r}"))
+        names[obj.name] = obj
+    known = sorted(names)
+
+    def ref(path: str, name: str, types: tuple[str, ...]) -> Any:
+        obj = names.get(name)
+        if obj is None:
+            problems.append((path, f"no object named {name!r}; objects are {known}"))
+        elif obj.type not in types:
+            problems.append((path, f"{name!r} is a {obj.type}; expected one of {list(types)}"))
+        else:
+            return obj
+        return None
+
+    piece = ref("piece", spec.piece, ("sphere", "cylinder", "box"))
+    if piece is not None and piece.fixed:
+        problems.append(("piece", f"the piece {spec.piece!r} must not be fixed"))
+    ref("goal", spec.goal, ("goal",))
+    seen: set[str] = set()
+    for i, act in enumerate(spec.actions):
+        if act.name in seen:
+            problems.append((f"actions[{i}].name", f"duplicate action name {act.name!r}"))
+        seen.add(act.name)
+        obj = ref(f"actions[{i}].object", act.object, tuple(MODES))
+        if obj is not None and act.mode not in MODES[obj.type]:
+            problems.append(
+                (
+                    f"actions[{i}].mode",
+                    f"{act.mode!r} is not a mode of a {obj.type}; expected one of {list(MODES[obj.type])}",
+                )
+            )
+    if not spec.actions:
+        problems.append(("actions", "expected at least one action parameter"))
+    for i, lat in enumerate(spec.latents):
+        ref(f"latents[{i}].object", lat.object, tuple(t for t in OBJECT_TYPES if t != "plane"))
+    for i, pair in enumerate(spec.ignore_collisions):
+        for j, name in enumerate(pair):
+            ref(f"ignore_collisions[{i}][{j}]", name, OBJECT_TYPES)
+    for i, surface in enumerate(spec.scoring.landing_surfaces):
+        ref(f"scoring.landing_surfaces[{i}]", surface, OBJECT_TYPES)
+    return problems
+
+
+def _models_in(annotation: Any) -> list[type[BaseModel]]:
+    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+        return [annotation]
+    return [m for arg in typing.get_args(annotation) for m in _models_in(arg)]
+
+
+def _tag(model: type[BaseModel]) -> str | None:
+    field = model.model_fields.get("type")
+    return typing.get_args(field.annotation)[0] if field is not None else None
+
+
+def _describe(loc: tuple[Any, ...]) -> tuple[str, type[BaseModel] | None]:
+    """Turn a pydantic location into a YAML path, and find the model that holds its last key."""
+    path, holders = "", [TaskSpec]
+    for part in loc:
+        if isinstance(part, int):
+            path += f"[{part}]"
+            continue
+        tags = {_tag(m): m for m in holders}
+        if len(holders) > 1 and part in tags:  # a discriminated union's tag, not a YAML key
+            holders = [tags[part]]
+            continue
+        owners = [m for m in holders if part in m.model_fields]
+        path = f"{path}.{part}" if path else str(part)
+        if not owners:
+            break
+        holders = _models_in(owners[0].model_fields[part].annotation)
+    return path, holders[0] if len(holders) == 1 else None
+
+
+def _message(err: dict[str, Any], holder: type[BaseModel] | None) -> str:
+    kind, found = err["type"], err.get("input")
+    if kind == "extra_forbidden":
+        allowed = f"; allowed keys: {sorted(holder.model_fields)}" if holder is not None else ""
+        return f"unknown key{allowed}"
+    if kind == "missing":
+        return "required key is missing"
+    if kind == "union_tag_invalid":
+        return f"unknown object type {found.get('type')!r}; expected one of {list(OBJECT_TYPES)}"
+    if kind == "union_tag_not_found":
+        return f"missing `type`; expected one of {list(OBJECT_TYPES)}"
+    msg = err["msg"].removeprefix("Value error, ")
+    if "found" not in msg:
+        msg += f", found {found!r}"
+    return msg
+
+
+def validate_task_dict(data: Any, file: str) -> TaskSpec:
+    """Validate a parsed task file; raise TaskFileError listing every problem."""
+    if not isinstance(data, dict):
+        raise TaskFileError(file, [("", f"expected a mapping of task keys, found {type(data).__name__}")])
+    try:
+        spec = TaskSpec.model_validate(data)
+    except ValidationError as exc:
+        problems = []
+        for err in exc.errors():
+            path, holder = _describe(tuple(err["loc"]))
+            problems.append((path, _message(err, holder)))
+        raise TaskFileError(file, problems) from None
+    problems = _cross_check(spec)
+    if problems:
+        raise TaskFileError(file, problems)
+    return spec
+
+
+def load_task_spec(path: str | Path) -> TaskSpec:
+    """Read and validate a task file."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise TaskFileError(str(path), [("", f"cannot read the file: {exc.strerror or exc}")]) from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        raise TaskFileError(str(path), [(where, f"not valid YAML: {getattr(exc, 'problem', exc)}")]) from None
+    return validate_task_dict(data, str(path))

@@ -1,0 +1,105 @@
+"""Value types that plugins exchange: contexts, outcomes, scores and trial records."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass, field, replace
+from enum import StrEnum
+from typing import Any
+
+import numpy as np
+
+
+@dataclass(frozen=True, slots=True)
+class Context:
+    """One sampled instance of a task.
+
+    ``goal`` and ``piece_start`` are observable; ``latents`` are the hidden physical parameters
+    (e.g. table friction) that only a fine simulator may read. Planners get ``public()``.
+    """
+
+    index: int
+    goal: tuple[float, float, float]
+    piece_start: tuple[float, float, float]
+    init_distance: float
+    latents: Mapping[str, float] = field(default_factory=dict)
+
+    def public(self) -> Context:
+        """The context as a planner may see it: latent parameters removed."""
+        return replace(self, latents={})
+
+    def with_latents(self, latents: Mapping[str, float]) -> Context:
+        """A copy conditioned on (estimated) latent parameters, e.g. for a coarse simulator."""
+        return replace(self, latents=dict(latents))
+
+
+@dataclass(frozen=True, slots=True)
+class Track:
+    """Positions and velocities of one body at the times of a rollout."""
+
+    times: np.ndarray  # (n,)
+    positions: np.ndarray  # (n, 3)
+    velocities: np.ndarray  # (n, 3)
+
+
+class LandingEvent(StrEnum):
+    """How a rollout ended. The landing point is the piece's position at that moment."""
+
+    CONTACT = "contact"  # the piece first touched one of the task's landing surfaces
+    REST = "rest"  # the piece came to rest after it had moved
+    TIMEOUT = "timeout"  # neither happened within the task's time limit
+
+
+@dataclass(frozen=True, slots=True)
+class Outcome:
+    """What one action did: the piece's track, where and how it landed, and other moving bodies."""
+
+    piece: Track
+    landing: tuple[float, float, float]
+    event: LandingEvent
+    time: float
+    surface: str | None = None  # the landing surface touched, for CONTACT
+    tracks: Mapping[str, Track] = field(default_factory=dict)  # other moving bodies, for logging
+
+
+@dataclass(frozen=True, slots=True)
+class Score:
+    """The task's score of one outcome: r = 1 - d_final / d_init, and whether it landed in the goal."""
+
+    reward: float
+    distance: float
+    success: bool
+
+
+@dataclass(frozen=True, slots=True)
+class Observation:
+    """What a planner learns after a real trial."""
+
+    action: np.ndarray
+    outcome: Outcome
+    score: Score
+
+
+@dataclass(frozen=True, slots=True)
+class TrialRecord:
+    """One line of ``results.jsonl``."""
+
+    task: str
+    planner: str
+    seed: int
+    context: int
+    trial: int
+    action: dict[str, float]
+    reward: float
+    regret: float  # best-so-far regret after this trial: 1 - max_{i<=k} r_i
+    success: bool
+    solved: bool  # success at this or any earlier trial of the context
+    distance: float
+    landing: list[float]
+    event: str
+    goal: list[float]
+    plan_seconds: float
+    sim_seconds: float
+
+    def to_json(self) -> dict[str, Any]:
+        return asdict(self)

@@ -1,0 +1,248 @@
+"""The fine simulator: any task's scene in pybullet (DIRECT mode), built from its spec, one builder per object type.
+
+Every rollout resets the world and rebuilds the scene, so an outcome depends on (task, context, action) alone:
+the same inputs give bitwise identical outcomes in any process and in any order. Batches can run on worker
+processes, each with its own pybullet client.
+"""
+
+from __future__ import annotations
+
+import math
+import multiprocessing
+from concurrent.futures import ProcessPoolExecutor
+from typing import Any
+
+import numpy as np
+import pybullet as pb
+
+from phyplan.core.scene import Placed, goal_boxes, place, wedge_vertices
+from phyplan.core.simulator import Simulator
+from phyplan.core.task import Task
+from phyplan.core.types import Context, LandingEvent, Outcome, Track
+
+
+def _quat(yaw: float) -> list[float]:
+    return [0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2)]
+
+
+class Engine:
+    """One pybullet client and the code that builds scenes and runs rollouts in it."""
+
+    def __init__(self) -> None:
+        self.cid = pb.connect(pb.DIRECT)
+
+    def close(self) -> None:
+        if self.cid >= 0:
+            pb.disconnect(physicsClientId=self.cid)
+            self.cid = -1
+
+    # -- building -------------------------------------------------------------------------------------
+    def _dynamics(self, body: int, link: int, spec: Any) -> None:
+        pb.changeDynamics(
+            body,
+            link,
+            lateralFriction=spec.friction,
+            restitution=spec.restitution,
+            rollingFriction=0.0,
+            spinningFriction=0.0,
+            linearDamping=0.0,
+            angularDamping=0.0,
+            physicsClientId=self.cid,
+        )
+
+    def _body(self, placed: Placed, shape: int, mass: float) -> int:
+        spec, cid = placed.spec, self.cid
+        body = pb.createMultiBody(
+            baseMass=mass,
+            baseCollisionShapeIndex=shape,
+            basePosition=placed.position,
+            baseOrientation=_quat(placed.yaw),
+            physicsClientId=cid,
+        )
+        self._dynamics(body, -1, spec)
+        if getattr(spec, "inertia", None) is not None and mass > 0:
+            pb.changeDynamics(body, -1, localInertiaDiagonal=list(spec.inertia), physicsClientId=cid)
+        if mass > 0 and any(spec.velocity):
+            pb.resetBaseVelocity(body, list(spec.velocity), [0, 0, 0], physicsClientId=cid)
+        return body
+
+    def build(self, placed: Placed) -> int | None:
+        """Create one object's body; None for an object without collision (a marked goal patch)."""
+        spec, cid = placed.spec, self.cid
+        kind = spec.type
+        if kind == "plane":
+            shape = pb.createCollisionShape(pb.GEOM_PLANE, physicsClientId=cid)
+            return self._body(placed, shape, 0.0)
+        if kind == "pendulum":
+            return self._pendulum(placed)
+        if kind == "goal":
+            if not spec.collide:
+                return None
+            boxes = goal_boxes(spec.size, spec.thickness, spec.wall_height)
+            shape = pb.createCollisionShapeArray(
+                [pb.GEOM_BOX] * len(boxes),
+                halfExtents=[list(h) for _, h in boxes],
+                collisionFramePositions=[list(c) for c, _ in boxes],
+                physicsClientId=cid,
+            )
+            return self._body(placed, shape, 0.0)
+        if kind == "sphere":
+            shape = pb.createCollisionShape(pb.GEOM_SPHERE, radius=spec.radius, physicsClientId=cid)
+        elif kind == "cylinder":
+            shape = pb.createCollisionShape(
+                pb.GEOM_CYLINDER, radius=spec.radius, height=spec.height, physicsClientId=cid
+            )
+        elif kind == "box":
+            shape = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=[s / 2 for s in spec.size], physicsClientId=cid)
+        elif kind == "wedge":
+            shape = pb.createCollisionShape(
+                pb.GEOM_MESH, vertices=wedge_vertices(spec.size, spec.incline).tolist(), physicsClientId=cid
+            )
+        else:  # the task-file schema admits no other type
+            raise ValueError(f"no pybullet builder for object type {kind!r}")
+        return self._body(placed, shape, 0.0 if spec.fixed else float(spec.mass))
+
+    def _pendulum(self, placed: Placed) -> int:
+        """A fixed base at the pivot and one revolute link carrying the bob, motor off, no damping."""
+        spec, cid = placed.spec, self.cid
+        half = spec.bob_size / 2
+        bob = pb.createCollisionShape(
+            pb.GEOM_BOX, halfExtents=[half] * 3, collisionFramePosition=[0, 0, -spec.length], physicsClientId=cid
+        )
+        body = pb.createMultiBody(
+            baseMass=0,
+            baseCollisionShapeIndex=-1,
+            basePosition=placed.position,
+            baseOrientation=_quat(placed.yaw),
+            linkMasses=[spec.bob_mass],
+            linkCollisionShapeIndices=[bob],
+            linkVisualShapeIndices=[-1],
+            linkPositions=[[0, 0, 0]],
+            linkOrientations=[[0, 0, 0, 1]],
+            linkInertialFramePositions=[[0, 0, -spec.length]],
+            linkInertialFrameOrientations=[[0, 0, 0, 1]],
+            linkParentIndices=[0],
+            linkJointTypes=[pb.JOINT_REVOLUTE],
+            linkJointAxis=[[0, -1, 0]],
+            physicsClientId=cid,
+        )
+        # -y axis: a positive angle puts the bob on the +x side of its plane, so it swings toward -x
+        pb.setJointMotorControl2(body, 0, pb.VELOCITY_CONTROL, force=0, physicsClientId=cid)
+        pb.changeDynamics(body, 0, jointDamping=0.0, physicsClientId=cid)
+        self._dynamics(body, 0, spec)
+        pb.resetJointState(body, 0, placed.angle, 0.0, physicsClientId=cid)
+        return body
+
+    # -- running --------------------------------------------------------------------------------------
+    def rollout(self, task: Task, context: Context, action: np.ndarray) -> Outcome:
+        """Reset the world, build the scene for this action, and step until the piece lands."""
+        cid, spec = self.cid, task.spec
+        phys, scoring = spec.physics, spec.scoring
+        pb.resetSimulation(physicsClientId=cid)
+        pb.setGravity(0, 0, -phys.gravity, physicsClientId=cid)
+        pb.setTimeStep(phys.timestep, physicsClientId=cid)
+        placed = place(task, context, action)
+        bodies = {name: self.build(p) for name, p in placed.items()}
+        for a, b in spec.ignore_collisions:
+            if bodies[a] is not None and bodies[b] is not None:
+                for link_a in range(-1, pb.getNumJoints(bodies[a], physicsClientId=cid)):
+                    for link_b in range(-1, pb.getNumJoints(bodies[b], physicsClientId=cid)):
+                        pb.setCollisionFilterPair(bodies[a], bodies[b], link_a, link_b, 0, physicsClientId=cid)
+        piece = bodies[spec.piece]
+        surfaces = [(name, bodies[name]) for name in scoring.landing_surfaces if bodies[name] is not None]
+        movers = {
+            name: b
+            for name, b in bodies.items()
+            if b is not None
+            and name != spec.piece
+            and (placed[name].spec.type == "pendulum" or not getattr(placed[name].spec, "fixed", True))
+        }
+
+        n_max = round(phys.max_time / phys.timestep)
+        pos = np.empty((n_max + 1, 3))
+        vel = np.empty((n_max + 1, 3))
+        tracks = {name: (np.empty((n_max + 1, 3)), np.empty((n_max + 1, 3))) for name in movers}
+
+        def record(k: int) -> None:
+            pos[k] = pb.getBasePositionAndOrientation(piece, physicsClientId=cid)[0]
+            vel[k] = pb.getBaseVelocity(piece, physicsClientId=cid)[0]
+            for name, body in movers.items():
+                if placed[name].spec.type == "pendulum":
+                    state = pb.getLinkState(body, 0, computeLinkVelocity=1, physicsClientId=cid)
+                    tracks[name][0][k], tracks[name][1][k] = state[0], state[6]
+                else:
+                    tracks[name][0][k] = pb.getBasePositionAndOrientation(body, physicsClientId=cid)[0]
+                    tracks[name][1][k] = pb.getBaseVelocity(body, physicsClientId=cid)[0]
+
+        record(0)
+        need_rest = max(1, math.ceil(scoring.rest_time / phys.timestep))
+        moved, still, event, surface, k = False, 0, LandingEvent.TIMEOUT, None, n_max
+        for step in range(1, n_max + 1):
+            pb.stepSimulation(physicsClientId=cid)
+            record(step)
+            hit = next(
+                (name for name, b in surfaces if pb.getContactPoints(bodyA=piece, bodyB=b, physicsClientId=cid)), None
+            )
+            if hit is not None:
+                event, surface, k = LandingEvent.CONTACT, hit, step
+                break
+            speed = float(np.linalg.norm(vel[step]))
+            if speed > scoring.rest_speed:
+                moved, still = True, 0
+            elif moved:
+                still += 1
+                if still >= need_rest:
+                    event, k = LandingEvent.REST, step
+                    break
+
+        times = np.arange(k + 1) * phys.timestep
+        return Outcome(
+            piece=Track(times, pos[: k + 1].copy(), vel[: k + 1].copy()),
+            landing=tuple(float(v) for v in pos[k]),  # type: ignore[arg-type]
+            event=event,
+            time=float(times[-1]),
+            surface=surface,
+            tracks={name: Track(times, p[: k + 1].copy(), v[: k + 1].copy()) for name, (p, v) in tracks.items()},
+        )
+
+
+_WORKER: Engine | None = None
+
+
+def _worker_rollout(job: tuple[Task, Context, np.ndarray]) -> Outcome:
+    global _WORKER
+    if _WORKER is None:
+        _WORKER = Engine()
+    return _WORKER.rollout(*job)
+
+
+class PybulletSimulator(Simulator):
+    """The pybullet fine simulator. ``workers > 1`` spreads each batch over that many processes."""
+
+    id = "pybullet"
+    fidelity = "fine"
+
+    def __init__(self, workers: int = 1):
+        if not isinstance(workers, int) or workers < 1:
+            raise ValueError(f"workers must be a positive integer, got {workers!r}")
+        self.workers = workers
+        self._engine: Engine | None = None
+        self._pool: ProcessPoolExecutor | None = None
+
+    def _rollout(self, task: Task, context: Context, actions: np.ndarray) -> list[Outcome]:
+        if self.workers > 1 and len(actions) > 1:
+            if self._pool is None:
+                self._pool = ProcessPoolExecutor(self.workers, mp_context=multiprocessing.get_context("spawn"))
+            jobs = [(task, context, a) for a in actions]
+            return list(self._pool.map(_worker_rollout, jobs, chunksize=max(1, len(jobs) // (4 * self.workers))))
+        if self._engine is None:
+            self._engine = Engine()
+        return [self._engine.rollout(task, context, a) for a in actions]
+
+    def close(self) -> None:
+        if self._engine is not None:
+            self._engine.close()
+            self._engine = None
+        if self._pool is not None:
+            self._pool.shutdown()
+            self._pool = None

@@ -1,0 +1,30 @@
+# Bounce: drop a ball onto a 45-degree wedge whose yaw sends it toward the goal box.
+name: bounce
+description: >
+  A ball is released above a wedge; it falls, bounces off the incline and must land in a goal box.
+  Actions: the wedge's yaw and the ball's release height. The initial distance is measured from the
+  release point (the reference code measured it from the ball's parking spot).
+physics: {gravity: 9.8, timestep: 1/240, max_time: 4.0}
+objects:
+  - {name: floor, type: plane, height: 0.1, friction: 1.0, restitution: 0.0}
+  - {name: wedge, type: wedge, size: [0.3, 0.3], incline: pi/4, position: [0, 0, 0.1], fixed: true,
+     friction: 0.0, restitution: 1.0, color: [200, 160, 60]}
+  - {name: ball, type: sphere, radius: 0.02, mass: 0.0335, position: [0, 0, 1.0],
+     friction: 0.0, restitution: 1.0, color: [30, 90, 220]}
+  - {name: goal, type: goal, size: [0.1, 0.1], z: 0.1, wall_height: 0.02}
+piece: ball
+goal: goal
+actions:
+  - {name: psi, object: wedge, mode: yaw, low: -pi, high: pi, unit: rad,
+     description: "wedge yaw; the ball leaves along (sin psi, -cos psi)"}
+  - {name: height, object: ball, mode: z, low: 0.5, high: 1.5, unit: m,
+     description: "height of the ball's centre at release, above the wedge"}
+context:
+  goal:
+    # the reference's rejection sampler: x ~ U(-0.75, 0.75), y ~ U(-0.75, 0) until |x| > 0.3 and |y| > 0.3
+    regions:
+      - {x: [-0.75, -0.3], y: [-0.75, -0.3]}
+      - {x: [0.3, 0.75], y: [-0.75, -0.3]}
+skills: [throw, bounce, throw]
+scoring:
+  landing_surfaces: [floor, goal]

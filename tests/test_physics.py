@@ -1,0 +1,134 @@
+"""Physics checks of the pybullet fine simulator against closed forms, and its determinism."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from phyplan.core import LandingEvent, load_task, make_simulator, make_skill
+
+from .conftest import write_task
+
+G = 9.8
+
+
+@pytest.mark.parametrize("theta", [math.pi / 12, math.pi / 4, math.pi / 3, math.pi / 2])
+def test_bob_speed_at_the_bottom(tasks, sim, theta):
+    task = tasks["launch"]
+    outcome = sim.rollout(task, task.context(0, 0), [0.3, theta])[0]
+    bob = outcome.tracks["pendulum"]
+    bottom = int(np.argmin(bob.positions[:, 2]))
+    assert 0 < bottom < len(bob.times) - 1, "the bob reached its lowest point during the rollout"
+    speed = float(np.linalg.norm(bob.velocities[bottom]))
+    length = task.spec.object("pendulum").length
+    expected = math.sqrt(2 * G * length * (1 - math.cos(theta)))
+    assert speed == pytest.approx(expected, rel=0.02)
+
+
+SLIDE = """\
+name: slide_check
+objects:
+  - {{name: floor, type: plane}}
+  - {{name: table, type: box, size: [8, 8, 0.2], position: [0, 0, 0.1], fixed: true, friction: {mu}}}
+  - {{name: puck, type: cylinder, radius: 0.02, height: 0.01, mass: 0.0025, position: [-2, 0, 0.205],
+     friction: 1.0, inertia: [1, 1, 1], velocity: [{v0}, 0, 0]}}
+  - {{name: goal, type: goal, size: [0.1, 0.1], z: 0.2, collide: false}}
+piece: puck
+goal: goal
+actions:
+  - {{name: turn, object: puck, mode: yaw, low: 0, high: 1, unit: rad}}
+context:
+  goal:
+    polar: {{angle: [0, 1], distance: [1, 2]}}
+scoring:
+  landing_surfaces: [floor]
+"""
+
+
+@pytest.mark.parametrize(("mu", "v0"), [(0.2, 1.5), (0.3, 2.5), (0.45, 3.0)])
+def test_puck_sliding_distance(tmp_path, sim, mu, v0):
+    task = load_task(write_task(tmp_path, SLIDE.format(mu=mu, v0=v0)))
+    outcome = sim.rollout(task, task.context(0, 0), [0.0])[0]
+    assert outcome.event is LandingEvent.REST
+    distance = outcome.landing[0] - (-2.0)
+    assert distance == pytest.approx(v0**2 / (2 * mu * G), rel=0.06)
+    assert abs(outcome.landing[1]) < 1e-3, "the puck slides straight"
+
+
+THROW = """\
+name: throw_check
+physics: {max_time: 2.0}
+objects:
+  - {name: floor, type: plane}
+  - {name: ball, type: sphere, radius: 0.02, mass: 0.03, position: [0, 0, 0.5], velocity: [1.5, 0.5, 0.5]}
+  - {name: goal, type: goal, size: [0.1, 0.1], z: 0}
+piece: ball
+goal: goal
+actions:
+  - {name: x0, object: ball, mode: x, low: -0.5, high: 0.5, unit: m}
+context:
+  goal:
+    polar: {angle: [0, 1], distance: [1, 2]}
+scoring:
+  landing_surfaces: [floor]
+"""
+
+
+def test_projectile_matches_the_closed_form(tmp_path, sim):
+    """A flight as long as Launch's (~0.37 s). Bullet's semi-implicit Euler lags the closed form by g·dt·t/2."""
+    task = load_task(write_task(tmp_path, THROW))
+    outcome = sim.rollout(task, task.context(0, 0), [0.2])[0]
+    assert outcome.event is LandingEvent.CONTACT and outcome.time > 0.3
+    track = outcome.piece
+    skill = make_skill("projectile")
+    for axis, v in ((0, 1.5), (1, 0.5)):
+        inputs = torch.tensor([[t, (0.2 if axis == 0 else 0.0), 0.5, v, 0.5] for t in track.times], dtype=torch.float64)
+        predicted = skill.forward(inputs).numpy()
+        assert np.abs(track.positions[:, axis] - predicted[:, 0]).max() < 0.01
+        assert np.abs(track.positions[:, 2] - predicted[:, 1]).max() < 0.01
+
+
+def test_the_same_inputs_give_bitwise_identical_outcomes(tasks, sim):
+    task = tasks["bridge"]
+    ctx = task.context(3, 1)
+    actions = task.action_space.sample(np.random.default_rng(5), 6)
+    first = sim.rollout(task, ctx, actions)
+    again = sim.rollout(task, ctx, actions[::-1])[::-1]
+    with make_simulator("pybullet", workers=2) as pool:
+        parallel = pool.rollout(task, ctx, actions)
+    for a, b, c in zip(first, again, parallel, strict=True):
+        assert a.landing == b.landing == c.landing
+        assert np.array_equal(a.piece.positions, b.piece.positions)
+        assert np.array_equal(a.piece.positions, c.piece.positions)
+
+
+def test_latents_come_from_the_context(tasks, sim):
+    task = tasks["slide"]
+    ctx = task.context(0, 0)
+    action = [0.8, 0.6]
+    slippery = sim.rollout(task, ctx.with_latents({"table_friction": 0.15}), action)[0]
+    sticky = sim.rollout(task, ctx.with_latents({"table_friction": 0.45}), action)[0]
+    d = [math.hypot(*o.landing[:2]) for o in (slippery, sticky)]
+    assert d[0] == pytest.approx(3 * d[1], rel=0.1), "slide distance goes as 1/mu"
+
+
+def test_a_planner_context_cannot_drive_the_fine_simulator(tasks, sim):
+    from phyplan.core import SimulationError
+
+    task = tasks["slide"]
+    with pytest.raises(SimulationError, match="table_friction"):
+        sim.rollout(task, task.context(0, 0).public(), [0.8, 0.6])
+
+
+def test_each_task_reaches_its_goals(tasks, sim):
+    # a sanity check of the geometry: random actions land across the goal distribution's range
+    for name, task in tasks.items():
+        ctx = task.context(0, 0)
+        actions = task.action_space.sample(np.random.default_rng(0), 24)
+        outcomes = sim.rollout(task, ctx, actions)
+        reach = [math.hypot(o.landing[0] - ctx.piece_start[0], o.landing[1] - ctx.piece_start[1]) for o in outcomes]
+        assert max(reach) > ctx.init_distance, f"{name}: no action reaches as far as the goal"
+        assert max(task.score(ctx, o).reward for o in outcomes) > 0.5, name
