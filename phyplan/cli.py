@@ -142,6 +142,77 @@ def cmd_replay(args: argparse.Namespace) -> int:
     return subprocess.call(command)
 
 
+def _network_skills(ids: list[str] | None) -> list[type]:
+    from phyplan.core.registry import get_registry
+    from phyplan.pinn import NetworkSkill
+
+    reg = get_registry()
+    chosen = ids or reg.ids("skill")
+    classes = [reg.load("skill", i) for i in chosen]
+    for i, cls in zip(chosen, classes, strict=True):
+        if ids and not (isinstance(cls, type) and issubclass(cls, NetworkSkill)):
+            raise PhyPlanError(f"skill {i!r} is not a learned skill: nothing to train or evaluate")
+    return [c for c in classes if isinstance(c, type) and issubclass(c, NetworkSkill)]
+
+
+def _variants(cls: type, wanted: list[str] | None) -> list[str]:
+    from phyplan.pinn import SHIPPED_VARIANTS
+
+    return [v for v in (wanted or SHIPPED_VARIANTS) if v in cls.variants]
+
+
+def cmd_skills_train(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from phyplan.pinn import relative_l2, train_skill, validation_data
+
+    print(f"{'skill':<8} {'variant':<8} {'rollouts':>8} {'seconds':>8} {'val rel L2':>11}")
+    for cls in _network_skills(args.skill):
+        validation, _ = validation_data(cls)
+        data = cls.generate(args.rollouts or cls.default_rollouts, args.seed)
+        for variant in _variants(cls, args.variant):
+            with tqdm(
+                total=args.steps + args.lbfgs_steps, desc=f"{cls.id} {variant}", unit="step", disable=None, leave=False
+            ) as bar:
+
+                def progress(done: int, total: int) -> None:
+                    bar.n = done
+                    bar.refresh()
+
+                skill = train_skill(
+                    cls,
+                    variant,
+                    data=data,
+                    seed=args.seed,
+                    steps=args.steps,
+                    lbfgs_steps=args.lbfgs_steps,
+                    progress=progress,
+                )
+            out = Path(args.out) / f"{cls.id}-{variant}.pt" if args.out else cls.shipped_weights(variant)
+            skill.save(out)
+            print(
+                f"{cls.id:<8} {variant:<8} {skill.training['rollouts']:>8} {skill.training['seconds']:>8.1f} "
+                f"{relative_l2(skill, validation):>11.2e}"
+            )
+    return 0
+
+
+def cmd_skills_eval(args: argparse.Namespace) -> int:
+    from phyplan.pinn import relative_l2, validation_data
+
+    print(f"{'skill':<8} {'variant':<8} {'rollouts':>8} {'val rel L2':>11} {'extrap rel L2':>14}")
+    for cls in _network_skills(args.skill):
+        validation, extrapolation = validation_data(cls)
+        for variant in _variants(cls, args.variant):
+            path = Path(args.weights) / f"{cls.id}-{variant}.pt" if args.weights else "shipped"
+            skill = cls(variant, weights=path)
+            print(
+                f"{cls.id:<8} {variant:<8} {skill.training.get('rollouts', 0):>8} "
+                f"{relative_l2(skill, validation):>11.2e} {relative_l2(skill, extrapolation):>14.2e}"
+            )
+    return 0
+
+
 def _add_run_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--contexts", type=int, default=10, help="contexts (goal placements) to run (default 10)")
     p.add_argument("--trials", type=int, default=5, help="real trials per context (default 5)")
@@ -174,6 +245,29 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--planner", default="random", help="planner plugin id (default random)")
     _add_run_args(p)
     p.set_defaults(func=cmd_demo)
+
+    skills = sub.add_parser("skills", help="train or evaluate the learned skills").add_subparsers(
+        dest="action", required=True
+    )
+    p = skills.add_parser("train", help="regenerate skill weights from fine-simulator rollouts")
+    p.add_argument("--skill", action="append", help="skill id (repeatable; default: every learned skill)")
+    p.add_argument(
+        "--variant",
+        action="append",
+        choices=["pinn", "nn", "physics"],
+        help="variant (repeatable; default: pinn and nn, the shipped ones)",
+    )
+    p.add_argument("--rollouts", type=int, help="fine-simulator rollouts of training data (default: per skill)")
+    p.add_argument("--steps", type=int, default=2000, help="Adam steps (default 2000)")
+    p.add_argument("--lbfgs-steps", type=int, default=500, help="L-BFGS iterations after Adam (default 500)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the data and the initialisation")
+    p.add_argument("--out", help="write weights here (default: the package's shipped weights)")
+    p.set_defaults(func=cmd_skills_train)
+    p = skills.add_parser("eval", help="validation error of the skill weights on held-out rollouts")
+    p.add_argument("--skill", action="append", help="skill id (repeatable; default: every learned skill)")
+    p.add_argument("--variant", action="append", choices=["pinn", "nn", "physics"], help="variant (repeatable)")
+    p.add_argument("--weights", help="a folder of weights from `phyplan skills train --out` (default: shipped)")
+    p.set_defaults(func=cmd_skills_eval)
 
     p = sub.add_parser("replay", help="open a run's recordings in the Rerun viewer")
     p.add_argument("dir", help="results directory")

@@ -66,13 +66,14 @@ def test_a_failing_hook_and_a_duplicate_id(tmp_path, monkeypatch):
     def phyplan_skills():
         raise RuntimeError("boom")
     """
+    builtin_skills = Registry(autoload=True, blocked=()).ids("skill")
     fake_distribution(tmp_path, "fake-hook", {"fake_hook_mod": bad_hook}, {"hooky": "fake_hook_mod"})
     fake_distribution(
         tmp_path, "fake-dupe", {"fake_dupe_mod": GOOD_PLUGIN.format(id="random")}, {"dupe": "fake_dupe_mod"}
     )
     monkeypatch.syspath_prepend(str(tmp_path))
     reg = Registry(autoload=True, blocked=())
-    assert reg.ids("skill") == ["projectile"]
+    assert reg.ids("skill") == builtin_skills and "projectile" in builtin_skills
     stages = {f.plugin: (f.stage, f.error) for f in reg.failures}
     assert stages["hooky"][0] == "hook" and "boom" in stages["hooky"][1]
     assert stages["dupe"][0] == "duplicate" and "already provided by 'builtin'" in stages["dupe"][1]

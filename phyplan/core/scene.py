@@ -5,7 +5,9 @@ Simulators and loggers share this, so an action means the same thing to all of t
 * ``x``, ``y``, ``z`` set that coordinate of the object's position;
 * ``yaw`` rotates the object about the vertical axis through the parameter's ``pivot`` (default: the
   object's own position), turning its yaw by the same angle;
-* ``release_angle`` sets a pendulum's angle from the vertical at release.
+* ``vx``, ``vy``, ``vz`` set that component of the object's initial velocity;
+* ``release_angle`` and ``release_velocity`` set a pendulum's angle from the vertical and its angular
+  velocity at release.
 
 Latent parameters from the context replace the properties they name.
 """
@@ -25,12 +27,14 @@ from phyplan.core.types import Context
 
 @dataclass(frozen=True, slots=True)
 class Placed:
-    """One object, placed: its spec (latents applied), position, yaw, and a pendulum's release angle."""
+    """One object, placed: its spec (latents applied), position, yaw, initial velocity, a pendulum's angle."""
 
     spec: Any
     position: tuple[float, float, float]
     yaw: float
+    velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
     angle: float = 0.0
+    spin: float = 0.0
 
 
 def place(task: Task, context: Context, action: np.ndarray, *, need_latents: bool = True) -> dict[str, Placed]:
@@ -57,13 +61,21 @@ def place(task: Task, context: Context, action: np.ndarray, *, need_latents: boo
             pos = [context.goal[0], context.goal[1], obj.z]
         else:
             pos = list(obj.position)
-        state[obj.name] = {"position": [float(v) for v in pos], "yaw": float(getattr(obj, "yaw", 0.0)), "angle": 0.0}
+        state[obj.name] = {
+            "position": [float(v) for v in pos],
+            "yaw": float(getattr(obj, "yaw", 0.0)),
+            "velocity": [float(v) for v in getattr(obj, "velocity", (0.0, 0.0, 0.0))],
+            "angle": 0.0,
+            "spin": 0.0,
+        }
 
     for param, value in zip(task.action_space.params, np.asarray(action, dtype=np.float64), strict=True):
         s = state[param.object]
         value = float(value)
         if param.mode in ("x", "y", "z"):
             s["position"]["xyz".index(param.mode)] = value
+        elif param.mode in ("vx", "vy", "vz"):
+            s["velocity"]["xyz".index(param.mode[1])] = value
         elif param.mode == "yaw":
             pivot = spec.actions[task.action_space.names.index(param.name)].pivot
             px, py = pivot if pivot is not None else s["position"][:2]
@@ -74,6 +86,8 @@ def place(task: Task, context: Context, action: np.ndarray, *, need_latents: boo
             s["yaw"] += value
         elif param.mode == "release_angle":
             s["angle"] = value
+        elif param.mode == "release_velocity":
+            s["spin"] = value
         else:  # the task-file schema admits no other mode
             raise SimulationError(f"task {task.id!r}: unknown action mode {param.mode!r}")
 
@@ -82,7 +96,9 @@ def place(task: Task, context: Context, action: np.ndarray, *, need_latents: boo
             spec=obj.model_copy(update=updates[obj.name]) if obj.name in updates else obj,
             position=tuple(state[obj.name]["position"]),  # type: ignore[arg-type]
             yaw=state[obj.name]["yaw"],
+            velocity=tuple(state[obj.name]["velocity"]),  # type: ignore[arg-type]
             angle=state[obj.name]["angle"],
+            spin=state[obj.name]["spin"],
         )
         for obj in spec.objects
     }

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import os
 import tempfile
 from abc import ABC, abstractmethod
@@ -24,6 +25,9 @@ def atomic_write(path: Path, write: Any) -> None:
             write(fh)
             fh.flush()
             os.fsync(fh.fileno())
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp creates 0600; give the file the usual permissions
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
@@ -44,6 +48,8 @@ class Skill(ABC):
     outputs: ClassVar[tuple[str, ...]] = ()
     #: the range of each input the skill is meant for (its training range for a learned skill)
     input_ranges: ClassVar[dict[str, tuple[float, float]]] = {}
+    #: inputs that are hidden physical parameters, which :meth:`estimate_latents` can recover
+    latents: ClassVar[tuple[str, ...]] = ()
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """Evaluate a batch; raises PhyPlanError on a wrong shape or a non-finite prediction."""
@@ -102,11 +108,10 @@ class Skill(ABC):
         )
 
     @classmethod
-    def load(cls, path: str | Path) -> Skill:
-        """Read what :meth:`save` wrote; every failure names the file and what was wrong."""
+    def _read(cls, path: Path) -> tuple[dict[str, Any], dict[str, torch.Tensor]]:
+        """The config and tensors :meth:`save` wrote; every failure names the file and what was wrong."""
         import torch
 
-        path = Path(path)
         meta_path = path.with_suffix(path.suffix + ".json")
         for p in (path, meta_path):
             if not p.is_file():
@@ -123,9 +128,78 @@ class Skill(ABC):
             state = torch.load(path, weights_only=True, map_location="cpu")
         except Exception as exc:
             raise WeightsError(f"{path}: corrupt weights file ({type(exc).__name__}: {exc})") from None
+        return meta, state
+
+    @classmethod
+    def load(cls, path: str | Path) -> Skill:
+        """Read what :meth:`save` wrote; every failure names the file and what was wrong."""
+        path = Path(path)
+        meta, state = cls._read(path)
         try:
             return cls.from_config(meta.get("config", {}), state)
         except WeightsError:
             raise
         except Exception as exc:
             raise WeightsError(f"{path}: weights do not match skill {cls.id!r} ({exc})") from None
+
+    def estimate_latents(
+        self,
+        x: torch.Tensor,
+        observed: dict[str, torch.Tensor],
+        latents: dict[str, tuple[float, float]] | None = None,
+        *,
+        candidates: int = 256,
+        steps: int = 60,
+        restarts: int = 3,
+    ) -> dict[str, float]:
+        """Estimate input parameters that are constant over an observation (e.g. friction) from observed outputs.
+
+        ``x`` holds the query rows (the latent columns' values are ignored), ``observed`` maps output names to
+        (B,) observed values, ``latents`` maps the input names to estimate to the range to search (default: the
+        skill's ``latents`` over their ``input_ranges``). The fit minimises
+        the squared error between the skill's predictions and the observation: a batched search over
+        grid of ``candidates`` points, then L-BFGS through the skill from the best ``restarts`` of them.
+        """
+        import torch
+
+        if latents is None:
+            latents = {n: self.input_ranges[n] for n in self.latents}
+        if not latents:
+            raise PhyPlanError(f"skill {self.id!r} has no latent parameters to estimate")
+        cols = [self.inputs.index(n) for n in latents]
+        outs = [self.outputs.index(n) for n in observed]
+        target = torch.stack([observed[n].to(torch.float32) for n in observed], dim=1)
+        lo = torch.tensor([latents[n][0] for n in latents], dtype=torch.float32)
+        hi = torch.tensor([latents[n][1] for n in latents], dtype=torch.float32)
+        scale = target.abs().mean(dim=0).clamp_min(1e-6)
+
+        def loss_of(values: torch.Tensor) -> torch.Tensor:  # values: (K, n_latents) -> (K,)
+            k, b = len(values), len(x)
+            rows = x.to(torch.float32).repeat(k, 1)
+            rows[:, cols] = values.repeat_interleave(b, dim=0)
+            pred = self._forward(rows)[:, outs].reshape(k, b, len(outs))
+            return (((pred - target) / scale) ** 2).mean(dim=(1, 2))
+
+        side = max(2, round(candidates ** (1 / len(cols))))  # a regular grid over the box of ranges
+        axes = torch.meshgrid(*[torch.linspace(0, 1, side)] * len(cols), indexing="ij")
+        grid = torch.stack([a.flatten() for a in axes], dim=1)
+        with torch.no_grad():
+            starts = grid[torch.argsort(loss_of(lo + grid * (hi - lo)))[:restarts]]
+        best, best_loss = starts[0], math.inf
+        for start in starts:  # refine the best few grid points by L-BFGS, keep the best fit
+            u = torch.logit(start.clamp(1e-3, 1 - 1e-3)).clone().requires_grad_(True)
+            opt = torch.optim.LBFGS([u], lr=1.0, max_iter=steps, line_search_fn="strong_wolfe")
+
+            def closure(u: torch.Tensor = u, opt: torch.optim.LBFGS = opt) -> torch.Tensor:
+                opt.zero_grad()
+                loss = loss_of(lo + torch.sigmoid(u)[None] * (hi - lo))[0]
+                loss.backward()
+                return loss
+
+            opt.step(closure)
+            with torch.no_grad():
+                value = lo + torch.sigmoid(u) * (hi - lo)
+                loss = float(loss_of(value[None])[0])
+            if loss < best_loss:
+                best, best_loss = value, loss
+        return {n: float(v) for n, v in zip(latents, best, strict=True)}

@@ -198,11 +198,11 @@ OBJECT_TYPES = ("sphere", "cylinder", "box", "wedge", "pendulum", "plane", "goal
 
 #: The modes an action parameter may set, by object type.
 MODES: dict[str, tuple[str, ...]] = {
-    "sphere": ("x", "y", "z", "yaw"),
-    "cylinder": ("x", "y", "z", "yaw"),
-    "box": ("x", "y", "z", "yaw"),
+    "sphere": ("x", "y", "z", "yaw", "vx", "vy", "vz"),
+    "cylinder": ("x", "y", "z", "yaw", "vx", "vy", "vz"),
+    "box": ("x", "y", "z", "yaw", "vx", "vy", "vz"),
     "wedge": ("x", "y", "yaw"),
-    "pendulum": ("yaw", "release_angle"),
+    "pendulum": ("yaw", "release_angle", "release_velocity"),
 }
 
 

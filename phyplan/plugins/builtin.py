@@ -40,10 +40,16 @@ def phyplan_planners() -> list[PluginSpec]:
     ]
 
 
+_SKILLS = {
+    "projectile": ("projectile:Projectile", "closed-form drag-free projectile (analytic)"),
+    "swing": ("swing:Swing", "pendulum angle and angular velocity over time (PINN)"),
+    "throw": ("throw:Throw", "projectile displacement and velocity over time (PINN)"),
+    "slide": ("slide:Slide", "puck sliding distance and speed under friction (PINN; estimates mu)"),
+    "hit": ("hit:Hit", "piece and bob speeds after the bob strikes the piece (data + momentum prior)"),
+    "bounce": ("bounce:Bounce", "ball velocity after striking an incline (data + restitution prior)"),
+}
+
+
 @hookimpl
 def phyplan_skills() -> list[PluginSpec]:
-    return [
-        PluginSpec(
-            "projectile", "phyplan.plugins.skills.projectile:Projectile", "closed-form drag-free projectile (analytic)"
-        )
-    ]
+    return [PluginSpec(name, f"phyplan.plugins.skills.{target}", about) for name, (target, about) in _SKILLS.items()]

@@ -62,8 +62,8 @@ class Engine:
         self._dynamics(body, -1, spec)
         if getattr(spec, "inertia", None) is not None and mass > 0:
             pb.changeDynamics(body, -1, localInertiaDiagonal=list(spec.inertia), physicsClientId=cid)
-        if mass > 0 and any(spec.velocity):
-            pb.resetBaseVelocity(body, list(spec.velocity), [0, 0, 0], physicsClientId=cid)
+        if mass > 0 and any(placed.velocity):
+            pb.resetBaseVelocity(body, list(placed.velocity), [0, 0, 0], physicsClientId=cid)
         return body
 
     def build(self, placed: Placed) -> int | None:
@@ -130,7 +130,7 @@ class Engine:
         pb.setJointMotorControl2(body, 0, pb.VELOCITY_CONTROL, force=0, physicsClientId=cid)
         pb.changeDynamics(body, 0, jointDamping=0.0, physicsClientId=cid)
         self._dynamics(body, 0, spec)
-        pb.resetJointState(body, 0, placed.angle, 0.0, physicsClientId=cid)
+        pb.resetJointState(body, 0, placed.angle, placed.spin, physicsClientId=cid)
         return body
 
     # -- running --------------------------------------------------------------------------------------

@@ -1,0 +1,202 @@
+"""NetworkSkill: a Skill whose prediction is an MLP inside a hard-constrained ansatz.
+
+A subclass states the problem:
+
+* ``inputs``, ``outputs``, ``input_ranges`` (the training range), ``time_input`` for ODE skills;
+* ``features(x)``: the network's inputs (normalised or dimensionless);
+* ``ansatz(x, n)``: the outputs from the inputs and the raw network output ``n``; initial conditions are built
+  in here, so they hold exactly;
+* ``physics(x, y, dy_dt)``: the governing equations' residual, scaled to order one (omit it for a data-driven
+  skill); ``dy_dt`` is the time derivative of the outputs, by forward-mode automatic differentiation;
+* ``generate(rollouts, seed, ranges)``: training data from the fine simulator.
+
+Three variants share one architecture: ``pinn`` (data + physics loss), ``nn`` (data only) and ``physics``
+(physics only).
+"""
+
+from __future__ import annotations
+
+import itertools
+import warnings
+from collections.abc import Mapping
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, ClassVar
+
+import torch
+from torch import nn
+
+from phyplan.core.errors import WeightsError
+from phyplan.core.skill import Skill
+
+if TYPE_CHECKING:
+    from phyplan.pinn.train import Dataset
+
+VARIANTS = ("pinn", "nn", "physics")
+
+
+class OutOfRangeWarning(UserWarning):
+    """A skill was queried outside the range it was trained on."""
+
+
+def mlp(n_in: int, n_out: int, hidden: tuple[int, ...], seed: int) -> nn.Sequential:
+    """A tanh MLP with Xavier-normal weights and zero biases, initialised from ``seed``."""
+    gen = torch.Generator().manual_seed(seed)
+    layers: list[nn.Module] = []
+    sizes = (n_in, *hidden, n_out)
+    for i, (a, b) in enumerate(itertools.pairwise(sizes)):
+        lin = nn.Linear(a, b)
+        std = (2.0 / (a + b)) ** 0.5
+        with torch.no_grad():
+            lin.weight.copy_(torch.randn(b, a, generator=gen) * std)
+            lin.bias.zero_()
+        layers.append(lin)
+        if i < len(sizes) - 2:
+            layers.append(nn.Tanh())
+    return nn.Sequential(*layers)
+
+
+class NetworkSkill(Skill):
+    """A learned skill. ``weights="shipped"`` loads the package's weights for ``variant``; ``None`` starts untrained."""
+
+    variants: ClassVar[tuple[str, ...]] = VARIANTS
+    hidden: ClassVar[tuple[int, ...]] = (48, 48, 48)
+    time_input: ClassVar[str | None] = None
+    net_outputs: ClassVar[int | None] = None  # width of the raw network output; default len(outputs)
+    weights_dir: ClassVar[Path | None] = None
+    #: inputs sampled just outside the training range, for the extrapolation benchmark
+    extrapolation_ranges: ClassVar[dict[str, tuple[float, float]]] = {}
+    default_rollouts: ClassVar[int] = 100  # rollouts the shipped weights were trained on
+    eps: ClassVar[float] = 1.0  # weight of the physics loss in the pinn variant
+
+    def __init__(
+        self, variant: str = "pinn", weights: str | Path | None = "shipped", gravity: float = 9.8, seed: int = 0
+    ):
+        if variant not in self.variants:
+            raise ValueError(f"skill {self.id!r} has variants {list(self.variants)}, not {variant!r}")
+        if variant == "physics" and not self.has_physics():
+            raise ValueError(f"skill {self.id!r} is data-driven: it has no physics-only variant")
+        self.variant = variant
+        self.gravity = float(gravity)
+        self.seed = seed
+        self.net = mlp(len(self.inputs), self.net_outputs or len(self.outputs), self.hidden, seed)
+        self.net.requires_grad_(False)  # inference by default; the trainer switches gradients on while it fits
+        self.output_scale = torch.ones(len(self.outputs))
+        self.training: dict[str, Any] = {}
+        self._lo = torch.tensor([self.input_ranges[n][0] for n in self.inputs])
+        self._hi = torch.tensor([self.input_ranges[n][1] for n in self.inputs])
+        self._t = self.inputs.index(self.time_input) if self.time_input else None
+        if weights == "shipped":
+            weights = self.shipped_weights(variant)
+        if weights is not None:
+            meta, state = self._read(Path(weights))
+            if meta["config"].get("variant") != variant:
+                raise WeightsError(f"{weights}: holds variant {meta['config'].get('variant')!r}, not {variant!r}")
+            self._restore(Path(weights), meta["config"], state)
+
+    @classmethod
+    def shipped_weights(cls, variant: str) -> Path:
+        if cls.weights_dir is None:
+            raise WeightsError(f"skill {cls.id!r} ships no weights; train it with `phyplan skills train`")
+        return cls.weights_dir / f"{cls.id}-{variant}.pt"
+
+    @classmethod
+    def has_physics(cls) -> bool:
+        return cls.physics is not NetworkSkill.physics
+
+    # -- the problem a subclass states ------------------------------------------------------------------
+    def features(self, x: torch.Tensor) -> torch.Tensor:
+        """Network inputs; by default each input mapped from its training range to [-1, 1]."""
+        return 2 * (x - self._lo) / (self._hi - self._lo) - 1
+
+    def ansatz(self, x: torch.Tensor, n: torch.Tensor) -> torch.Tensor:
+        """Outputs from inputs and the raw network output; by default the network output itself."""
+        return n
+
+    def physics(self, x: torch.Tensor, y: torch.Tensor, dy: torch.Tensor | None) -> torch.Tensor:
+        """Residual of the governing equations, (B, k), scaled to order one."""
+        raise NotImplementedError
+
+    @classmethod
+    def generate(
+        cls, rollouts: int, seed: int, ranges: Mapping[str, tuple[float, float]] | None = None, simulator: Any = None
+    ) -> Dataset:
+        """Training data from fine-simulator rollouts."""
+        raise NotImplementedError(f"skill {cls.id!r} has no data generator")
+
+    # -- the Skill interface ----------------------------------------------------------------------------
+    def _forward(self, x: torch.Tensor) -> torch.Tensor:
+        x = x.to(torch.float32)
+        return self.ansatz(x, self.net(self.features(x)))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """Batched prediction; warns with OutOfRangeWarning for rows outside the training range."""
+        outside = (x < self._lo - 1e-6) | (x > self._hi + 1e-6)
+        if bool(outside.any()):
+            cols = [self.inputs[i] for i in outside.any(dim=0).nonzero().flatten().tolist()]
+            warnings.warn(
+                f"skill {self.id!r}: {int(outside.any(dim=1).sum())} of {len(x)} queries lie outside the training "
+                f"range in {cols} ({ {c: self.input_ranges[c] for c in cols} }); predictions there are extrapolated",
+                OutOfRangeWarning,
+                stacklevel=2,
+            )
+        return super().forward(x)
+
+    def in_range(self, x: torch.Tensor) -> torch.Tensor:
+        """A (B,) mask: True where a query lies inside the training range."""
+        return ((x >= self._lo - 1e-6) & (x <= self._hi + 1e-6)).all(dim=1)
+
+    def residual(self, x: torch.Tensor) -> torch.Tensor | None:
+        if not self.has_physics():
+            return None
+        x = x.to(torch.float32)
+        if self._t is None:
+            return self.physics(x, self._forward(x), None)
+        tangent = torch.zeros_like(x)
+        tangent[:, self._t] = 1.0
+        y, dy = torch.func.jvp(self._forward, (x,), (tangent,))
+        return self.physics(x, y, dy)
+
+    def parameters(self) -> Any:
+        return self.net.parameters()
+
+    def config(self) -> dict[str, Any]:
+        return {
+            "variant": self.variant,
+            "hidden": list(self.hidden),
+            "gravity": self.gravity,
+            "seed": self.seed,
+            "input_ranges": {k: list(v) for k, v in self.input_ranges.items()},
+            "output_scale": self.output_scale.tolist(),
+            "training": self.training,
+        }
+
+    def state_dict(self) -> dict[str, torch.Tensor]:
+        return self.net.state_dict()
+
+    @classmethod
+    def from_config(cls, config: dict[str, Any], state: dict[str, torch.Tensor]) -> Skill:
+        skill = cls(
+            variant=config.get("variant", "pinn"),
+            weights=None,
+            gravity=config.get("gravity", 9.8),
+            seed=config.get("seed", 0),
+        )
+        skill._restore(None, config, state)
+        return skill
+
+    def _restore(self, path: Path | None, config: dict[str, Any], state: dict[str, torch.Tensor]) -> None:
+        where = str(path) if path is not None else f"skill {self.id!r}"
+        if list(config.get("hidden", [])) != list(self.hidden):
+            raise WeightsError(
+                f"{where}: hidden layers {config.get('hidden')} do not match the code's {list(self.hidden)}"
+            )
+        ranges = {k: tuple(v) for k, v in config.get("input_ranges", {}).items()}
+        if ranges != {k: tuple(v) for k, v in self.input_ranges.items()}:
+            raise WeightsError(f"{where}: trained on input ranges {ranges}, but the code declares {self.input_ranges}")
+        try:
+            self.net.load_state_dict(state)
+        except RuntimeError as exc:
+            raise WeightsError(f"{where}: tensors do not fit the network ({exc})") from None
+        self.gravity = float(config.get("gravity", self.gravity))
+        self.output_scale = torch.tensor(config["output_scale"], dtype=torch.float32)
+        self.training = dict(config.get("training", {}))

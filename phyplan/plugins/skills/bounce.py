@@ -1,0 +1,116 @@
+"""bounce: the ball's velocity just after it strikes an incline, from its velocity just before.
+
+Velocities are in the vertical plane of the incline's downhill direction: ``vh`` along downhill, ``v_in`` the
+downward speed before, ``vz_out`` the upward velocity after. Data-driven, with an optional physics prior for the
+pinn variant: the normal component reverses with restitution e, v_n' = -e·v_n, for the incline normal
+n = (sin α, cos α). Friction μ acts on the tangential component and is learned from data. Hard constraint:
+the velocities scale with v_in.
+
+Training data: a ball dropped with a horizontal velocity onto a fixed wedge of incline α, restitution e and
+friction μ in the pybullet fine simulator; the velocities just before and after the first contact are measured
+from the track (the inputs are the measured ones).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+import torch
+
+from phyplan.pinn import Dataset, NetworkSkill
+from phyplan.pinn.data import rollouts, scene
+
+G = 9.8
+DEPTH = 0.2  # the wedge's extent along its slope direction
+RADIUS = 0.02
+
+
+class Bounce(NetworkSkill):
+    id = "bounce"
+    inputs = ("v_in", "vh_in", "alpha", "e", "mu")
+    outputs = ("vh_out", "vz_out")
+    input_ranges: ClassVar[dict[str, tuple[float, float]]] = {
+        "v_in": (1.0, 5.5),
+        "vh_in": (-1.0, 1.0),
+        "alpha": (math.pi / 12, 5 * math.pi / 12),
+        "e": (0.5, 1.0),
+        "mu": (0.0, 0.5),
+    }
+    extrapolation_ranges: ClassVar[dict[str, tuple[float, float]]] = {"v_in": (5.5, 6.5), "alpha": (1.31, 1.4)}
+    weights_dir = Path(__file__).parent / "weights"
+    default_rollouts = 250
+    eps = 0.1
+    # the one residual fixes only the normal component, so physics alone does not determine the bounce
+    variants = ("pinn", "nn")
+
+    def ansatz(self, x: torch.Tensor, n: torch.Tensor) -> torch.Tensor:
+        return x[:, :1] * n
+
+    def physics(self, x: torch.Tensor, y: torch.Tensor, dy: torch.Tensor | None) -> torch.Tensor:
+        v_in, vh_in, alpha, e, _ = x.unbind(dim=1)
+        s, c = torch.sin(alpha), torch.cos(alpha)
+        vn_in = vh_in * s - v_in * c
+        vn_out = y[:, 0] * s + y[:, 1] * c
+        return ((vn_out + e * vn_in) / v_in)[:, None]
+
+    @classmethod
+    def generate(
+        cls, rollouts_: int, seed: int, ranges: Mapping[str, tuple[float, float]] | None = None, simulator: Any = None
+    ) -> Dataset:
+        r = {**cls.input_ranges, **(ranges or {})}
+        rng = np.random.default_rng(seed)
+        dt = 1 / 240
+        rows, outs = [], []
+        for _ in range(rollouts_):
+            v_in, vh_in, alpha, e, mu = (rng.uniform(*r[k]) for k in cls.inputs)
+            fall = v_in / G
+            z_contact = (DEPTH / 2) * math.tan(alpha) + RADIUS / math.cos(alpha)
+            task = scene(
+                "bounce_data",
+                [
+                    {"name": "floor", "type": "plane"},
+                    {
+                        "name": "wedge",
+                        "type": "wedge",
+                        "size": [0.3, DEPTH],
+                        "incline": alpha,
+                        "fixed": True,
+                        "restitution": e,
+                        "friction": mu,
+                    },
+                    {
+                        "name": "ball",
+                        "type": "sphere",
+                        "radius": RADIUS,
+                        "mass": 0.0335,
+                        "restitution": 1.0,
+                        "friction": 1.0,
+                        "position": [0, vh_in * fall, z_contact + v_in**2 / (2 * G)],
+                    },
+                ],
+                "ball",
+                [{"name": "vy", "object": "ball", "mode": "vy", "low": -5, "high": 5, "unit": "m/s"}],
+                landing=["floor"],
+                max_time=fall + 0.3,
+            )
+            (o,) = rollouts(task, np.array([[-vh_in]]), simulator=simulator)
+            v = o.piece.velocities
+            jump = np.linalg.norm(np.diff(v, axis=0) - np.array([0, 0, -G * dt]), axis=1)
+            hits = np.nonzero(jump > 0.02 * v_in)[0]
+            if len(hits) == 0 or hits[0] + 4 >= len(v):
+                continue
+            k = int(hits[0])  # v[k] is the last velocity before the contact
+            after = v[k + 4] + np.array([0, 0, G * 3 * dt])  # undo three steps of gravity after the contact
+            rows.append([-v[k, 2], -v[k, 1], alpha, e, mu])
+            outs.append([-after[1], after[2]])
+        x = torch.tensor(rows, dtype=torch.float32)
+        lo = torch.tensor([r[k][0] for k in cls.inputs])
+        hi = torch.tensor([r[k][1] for k in cls.inputs])
+        keep = ((x >= lo) & (x <= hi)).all(dim=1)
+        return Dataset(
+            x[keep], torch.tensor(outs, dtype=torch.float32)[keep], torch.arange(len(x))[keep], rollouts_, seed
+        )

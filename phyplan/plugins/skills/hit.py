@@ -1,0 +1,135 @@
+"""hit: the piece's speed after the pendulum bob strikes it at rest, and the bob's speed after.
+
+Data-driven, with an optional physics prior for the pinn variant: momentum, m_b·u = m_b·v_b + m_p·v_p, and
+restitution, v_p - v_b = e·u (an idealised point impact; the fine simulator's box bob departs from it by a few
+percent, so the prior is weighted lightly). Hard constraint: nothing moves when u = 0 (v = u·N).
+
+Training data: the Launch arrangement (a ball at rest on a frictionless pillar, the bob's lowest point touching
+it) in the pybullet fine simulator, over bob speed u at impact, bob mass, piece mass and restitution e (the
+product of the two bodies' values, as pybullet combines them). Speeds are measured from the tracks.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+import torch
+
+from phyplan.pinn import Dataset, NetworkSkill
+from phyplan.pinn.data import rollouts, scene
+
+LENGTH = 0.3
+BALL_Z = 0.32
+
+
+class Hit(NetworkSkill):
+    id = "hit"
+    inputs = ("u", "m_bob", "m_piece", "e")
+    outputs = ("v_piece", "v_bob")
+    input_ranges: ClassVar[dict[str, tuple[float, float]]] = {
+        "u": (0.3, 3.0),
+        "m_bob": (0.1, 2.0),
+        "m_piece": (1e-5, 0.05),
+        "e": (0.5, 1.0),
+    }
+    extrapolation_ranges: ClassVar[dict[str, tuple[float, float]]] = {"u": (3.0, 3.3), "m_piece": (0.05, 0.08)}
+    weights_dir = Path(__file__).parent / "weights"
+    default_rollouts = 250
+    eps = 0.1
+
+    def features(self, x: torch.Tensor) -> torch.Tensor:
+        logs = torch.log(x[:, 1:3])
+        lo, hi = torch.log(self._lo[1:3]), torch.log(self._hi[1:3])
+        base = super().features(x)
+        return torch.cat([base[:, :1], 2 * (logs - lo) / (hi - lo) - 1, base[:, 3:]], dim=1)
+
+    def ansatz(self, x: torch.Tensor, n: torch.Tensor) -> torch.Tensor:
+        u = x[:, :1]
+        return u * (n + torch.tensor([1.5, 0.5]))
+
+    def physics(self, x: torch.Tensor, y: torch.Tensor, dy: torch.Tensor | None) -> torch.Tensor:
+        u, mb, mp, e = x.unbind(dim=1)
+        vp, vb = y.unbind(dim=1)
+        return torch.stack([(mb * (u - vb) - mp * vp) / (mb * u), (vp - vb - e * u) / u], dim=1)
+
+    @classmethod
+    def generate(
+        cls, rollouts_: int, seed: int, ranges: Mapping[str, tuple[float, float]] | None = None, simulator: Any = None
+    ) -> Dataset:
+        r = {**cls.input_ranges, **(ranges or {})}
+        rng = np.random.default_rng(seed)
+        g = 9.8
+        rows, outs = [], []
+        for _ in range(rollouts_):
+            u = rng.uniform(*r["u"])
+            mb, mp = (float(np.exp(rng.uniform(np.log(r[k][0]), np.log(r[k][1])))) for k in ("m_bob", "m_piece"))
+            e = rng.uniform(*r["e"])
+            theta = math.acos(max(-1.0, 1 - u * u / (2 * g * LENGTH)))
+            task = scene(
+                "hit_data",
+                [
+                    {"name": "floor", "type": "plane"},
+                    {
+                        "name": "pillar",
+                        "type": "box",
+                        "size": [0.05, 0.05, 0.3],
+                        "position": [0, 0, 0.15],
+                        "fixed": True,
+                        "friction": 0.0,
+                        "restitution": 1.0,
+                    },
+                    {
+                        "name": "ball",
+                        "type": "sphere",
+                        "radius": 0.02,
+                        "mass": mp,
+                        "position": [0, 0, BALL_Z],
+                        "friction": 0.0,
+                        "restitution": e,
+                    },
+                    {
+                        "name": "pendulum",
+                        "type": "pendulum",
+                        "pivot": [0.035, 0, BALL_Z + LENGTH],
+                        "length": LENGTH,
+                        "bob_size": 0.03,
+                        "bob_mass": mb,
+                        "restitution": 1.0,
+                    },
+                ],
+                "ball",
+                [
+                    {
+                        "name": "theta",
+                        "object": "pendulum",
+                        "mode": "release_angle",
+                        "low": 0,
+                        "high": 3.2,
+                        "unit": "rad",
+                    }
+                ],
+                landing=["floor"],
+                max_time=2.0,
+            )
+            (o,) = rollouts(task, np.array([[theta]]), simulator=simulator)
+            ball, bob = o.piece, o.tracks["pendulum"]
+            moving = np.nonzero(np.abs(ball.velocities[:, 0]) > 1e-3)[0]  # horizontal: the ball settles first
+            if len(moving) == 0 or moving[0] + 2 >= len(bob.times):
+                continue
+            k = int(moving[0])
+            u_hit = float(np.linalg.norm(bob.velocities[k - 1]))
+            v_piece = float(np.max(-ball.velocities[:, 0]))
+            v_bob = float(-bob.velocities[k + 1, 0])
+            rows.append([u_hit, mb, mp, e])
+            outs.append([v_piece, v_bob])
+        x = torch.tensor(rows, dtype=torch.float32)
+        lo = torch.tensor([r[k][0] for k in cls.inputs])
+        hi = torch.tensor([r[k][1] for k in cls.inputs])
+        keep = ((x >= lo) & (x <= hi)).all(dim=1)  # the measured bob speed can stray past the range's edge
+        return Dataset(
+            x[keep], torch.tensor(outs, dtype=torch.float32)[keep], torch.arange(len(x))[keep], rollouts_, seed
+        )

@@ -1,0 +1,104 @@
+"""slide: a puck decelerating on a surface with friction μ: S'' = -μg while v > 0, then at rest.
+
+The network works in dimensionless time τ = t·μg/v0 (1 at the ideal stop), held at 1.25 beyond it, so the puck
+stays at rest after it stops. Hard initial conditions: s = τ + τ²·N0 and u = 1 + τ·N1, with S = s·v0²/(μg)
+and v = v0·max(u, 0). The residual: dS/dt = v, and dv/dt = -μg while v > 0.
+
+Training data: a puck launched at v0 on a large table of friction μ in the pybullet fine simulator; its track
+is read at 20 random times per rollout (after it stops, at its resting place).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+import torch
+
+from phyplan.pinn import Dataset, NetworkSkill
+from phyplan.pinn.data import rollouts, scene, uniform
+
+SAMPLES = 20
+START_X = -15.0
+TAU_MAX = 1.25  # past the ideal stop (τ = 1) by more than the fine simulator's one-step lag
+
+
+class Slide(NetworkSkill):
+    id = "slide"
+    inputs = ("t", "v0", "mu")
+    outputs = ("s", "v")
+    time_input = "t"
+    latents = ("mu",)
+    input_ranges: ClassVar[dict[str, tuple[float, float]]] = {"t": (0.0, 4.0), "v0": (0.2, 5.5), "mu": (0.1, 0.5)}
+    extrapolation_ranges: ClassVar[dict[str, tuple[float, float]]] = {"v0": (5.5, 6.5), "mu": (0.5, 0.6)}
+    weights_dir = Path(__file__).parent / "weights"
+
+    def _tau(self, x: torch.Tensor) -> torch.Tensor:
+        return torch.clamp(x[:, 0] * x[:, 2] * self.gravity / x[:, 1], max=TAU_MAX)
+
+    def features(self, x: torch.Tensor) -> torch.Tensor:
+        base = super().features(x)
+        return torch.stack([2 * self._tau(x) / TAU_MAX - 1, base[:, 1], base[:, 2]], dim=1)
+
+    def ansatz(self, x: torch.Tensor, n: torch.Tensor) -> torch.Tensor:
+        tau, v0, mu = self._tau(x), x[:, 1], x[:, 2]
+        s = tau + tau * tau * n[:, 0]
+        u = 1 + tau * n[:, 1]
+        return torch.stack([s * v0 * v0 / (mu * self.gravity), v0 * torch.relu(u)], dim=1)
+
+    def physics(self, x: torch.Tensor, y: torch.Tensor, dy: torch.Tensor | None) -> torch.Tensor:
+        assert dy is not None
+        v0, mug = x[:, 1], x[:, 2] * self.gravity
+        moving = (y[:, 1] > 0).to(y.dtype)
+        return torch.stack([(dy[:, 0] - y[:, 1]) / v0, dy[:, 1] / mug + moving], dim=1)
+
+    @classmethod
+    def generate(
+        cls, rollouts_: int, seed: int, ranges: Mapping[str, tuple[float, float]] | None = None, simulator: Any = None
+    ) -> Dataset:
+        r = {**cls.input_ranges, **(ranges or {})}
+        rng = np.random.default_rng(seed)
+        draws = uniform(rng, r, ("v0", "mu"), rollouts_)
+        task = scene(
+            "slide_data",
+            [
+                {"name": "floor", "type": "plane"},
+                {"name": "table", "type": "box", "size": [60, 4, 0.2], "position": [0, 0, 0.1], "fixed": True},
+                {
+                    "name": "puck",
+                    "type": "cylinder",
+                    "radius": 0.02,
+                    "height": 0.01,
+                    "mass": 0.0025,
+                    "position": [START_X, 0, 0.205],
+                    "friction": 1.0,
+                    "restitution": 0.0,
+                    "inertia": [1, 1, 1],
+                },
+            ],
+            "puck",
+            [{"name": "v0", "object": "puck", "mode": "vx", "low": 0, "high": 10, "unit": "m/s"}],
+            latents=[{"name": "mu", "object": "table", "property": "friction", "low": 0.0, "high": 1.0}],
+            landing=["floor"],
+            max_time=r["t"][1] + 0.01,
+        )
+        outcomes = rollouts(task, draws["v0"][:, None], [{"mu": float(m)} for m in draws["mu"]], simulator=simulator)
+        xs, ys, ids = [], [], []
+        for i, o in enumerate(outcomes):
+            tr = o.piece
+            dt = tr.times[1] - tr.times[0]
+            t = np.round(rng.uniform(0.0, r["t"][1], SAMPLES) / dt) * dt  # at simulated steps
+            k = np.minimum(np.round(t / dt).astype(int), len(tr.times) - 1)  # past the end the puck is at rest
+            v = np.where(t <= tr.times[-1], tr.velocities[k, 0], 0.0)
+            xs.append(np.stack([t, np.full(SAMPLES, draws["v0"][i]), np.full(SAMPLES, draws["mu"][i])], axis=1))
+            ys.append(np.stack([tr.positions[k, 0] - START_X, v], axis=1))
+            ids.append(np.full(SAMPLES, i))
+        return Dataset(
+            torch.tensor(np.concatenate(xs), dtype=torch.float32),
+            torch.tensor(np.concatenate(ys), dtype=torch.float32),
+            torch.tensor(np.concatenate(ids)),
+            rollouts_,
+            seed,
+        )

@@ -1,0 +1,88 @@
+"""throw: drag-free flight from an initial velocity, z'' = -g and h'' = 0 (h: horizontal, along the heading).
+
+Hard initial conditions: Δh = t·vh0 + t²·N0, Δz = t·vz0 + t²·N1, vh = vh0 + t·N2, vz = vz0 + t·N3. Translation
+invariance keeps the start position out of the inputs: the outputs are displacements.
+
+Training data: a ball launched at (vh0, vz0) high above the floor in the pybullet fine simulator; its track is
+read at 20 random times per rollout.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+import torch
+
+from phyplan.pinn import Dataset, NetworkSkill
+from phyplan.pinn.data import rollouts, scene, uniform
+
+SAMPLES = 20
+START_Z = 20.0
+
+
+class Throw(NetworkSkill):
+    id = "throw"
+    inputs = ("t", "vh0", "vz0")
+    outputs = ("dh", "dz", "vh", "vz")
+    time_input = "t"
+    input_ranges: ClassVar[dict[str, tuple[float, float]]] = {"t": (0.0, 1.0), "vh0": (0.0, 6.0), "vz0": (-6.0, 6.0)}
+    extrapolation_ranges: ClassVar[dict[str, tuple[float, float]]] = {"vh0": (6.0, 7.0), "vz0": (6.0, 7.0)}
+    weights_dir = Path(__file__).parent / "weights"
+
+    def ansatz(self, x: torch.Tensor, n: torch.Tensor) -> torch.Tensor:
+        t, vh0, vz0 = x.unbind(dim=1)
+        return torch.stack(
+            [t * vh0 + t * t * n[:, 0], t * vz0 + t * t * n[:, 1], vh0 + t * n[:, 2], vz0 + t * n[:, 3]], dim=1
+        )
+
+    def physics(self, x: torch.Tensor, y: torch.Tensor, dy: torch.Tensor | None) -> torch.Tensor:
+        assert dy is not None
+        g = self.gravity
+        return torch.stack(
+            [(dy[:, 0] - y[:, 2]) / 6.0, (dy[:, 1] - y[:, 3]) / 6.0, dy[:, 2] / g, dy[:, 3] / g + 1], dim=1
+        )
+
+    @classmethod
+    def generate(
+        cls, rollouts_: int, seed: int, ranges: Mapping[str, tuple[float, float]] | None = None, simulator: Any = None
+    ) -> Dataset:
+        r = {**cls.input_ranges, **(ranges or {})}
+        rng = np.random.default_rng(seed)
+        draws = uniform(rng, r, ("vh0", "vz0"), rollouts_)
+        task = scene(
+            "throw_data",
+            [
+                {"name": "floor", "type": "plane"},
+                {"name": "ball", "type": "sphere", "radius": 0.02, "mass": 0.03, "position": [0, 0, START_Z]},
+            ],
+            "ball",
+            [
+                {"name": "vh0", "object": "ball", "mode": "vx", "low": -10, "high": 10, "unit": "m/s"},
+                {"name": "vz0", "object": "ball", "mode": "vz", "low": -10, "high": 10, "unit": "m/s"},
+            ],
+            landing=["floor"],
+            max_time=r["t"][1] + 0.01,
+        )
+        outcomes = rollouts(task, np.stack([draws["vh0"], draws["vz0"]], axis=1), simulator=simulator)
+        xs, ys, ids = [], [], []
+        for i, o in enumerate(outcomes):
+            tr = o.piece
+            k = rng.integers(0, len(tr.times), SAMPLES)
+            k = k[tr.times[k] <= r["t"][1]]
+            xs.append(np.stack([tr.times[k], np.full(len(k), draws["vh0"][i]), np.full(len(k), draws["vz0"][i])], 1))
+            ys.append(
+                np.stack(
+                    [tr.positions[k, 0], tr.positions[k, 2] - START_Z, tr.velocities[k, 0], tr.velocities[k, 2]], axis=1
+                )
+            )
+            ids.append(np.full(len(k), i))
+        return Dataset(
+            torch.tensor(np.concatenate(xs), dtype=torch.float32),
+            torch.tensor(np.concatenate(ys), dtype=torch.float32),
+            torch.tensor(np.concatenate(ids)),
+            rollouts_,
+            seed,
+        )
