@@ -35,7 +35,7 @@ def test_unknown_id_suggests_the_closest():
         reg.get("task", "brige")
     msg = str(info.value)
     assert "Did you mean 'bridge'?" in msg and "launch" in msg
-    with pytest.raises(UnknownPluginError, match="Installed planners: random"):
+    with pytest.raises(UnknownPluginError, match=r"Installed planners: .*phyplan.*random"):
         reg.get("planner", "zzz")
 
 

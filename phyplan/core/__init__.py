@@ -23,7 +23,16 @@ from phyplan.core.skill import Skill
 from phyplan.core.space import ActionParam, ActionSpace
 from phyplan.core.task import Task, regret_curve
 from phyplan.core.taskspec import TaskSpec, load_task_spec
-from phyplan.core.types import Context, LandingEvent, Observation, Outcome, Score, Track, TrialRecord
+from phyplan.core.types import (
+    Context,
+    LandingEvent,
+    Observation,
+    Outcome,
+    PlanReport,
+    Score,
+    Track,
+    TrialRecord,
+)
 
 __all__ = [
     "ActionError",
@@ -35,6 +44,7 @@ __all__ = [
     "Observation",
     "Outcome",
     "PhyPlanError",
+    "PlanReport",
     "Planner",
     "PluginLoadError",
     "PluginSpec",

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -97,14 +98,20 @@ def check_simulator(simulator: Simulator, task: Task, seed: int = 0, batch: int 
     simulator.close()
 
 
-def check_planner(planner_cls: type[Planner], task: Task, simulator: Simulator, seed: int = 0, trials: int = 3) -> None:
-    """Actions in bounds, determinism under the runner's generators, no latent leak, a clean close."""
-    who = f"planner {planner_cls.id!r} on task {task.id!r}"
-    _require(issubclass(planner_cls, Planner) and bool(planner_cls.id), who, "is not a Planner with an id")
+def check_planner(
+    factory: Callable[[Task], Planner], task: Task, simulator: Simulator, seed: int = 0, trials: int = 3
+) -> None:
+    """Actions in bounds, determinism under the runner's generators, no latent leak, a clean close.
+
+    ``factory(task)`` builds a fresh planner: a Planner subclass, or e.g. ``lambda t: make_planner(id, t)``.
+    """
     context = task.context(seed, 0)
     runs = []
+    who = f"planner on task {task.id!r}"
     for _ in range(2):
-        planner = planner_cls(task)
+        planner = factory(task)
+        who = f"planner {getattr(planner, 'id', '?')!r} on task {task.id!r}"
+        _require(isinstance(planner, Planner) and bool(planner.id), who, "is not a Planner with an id")
         planner.start(context)
         _require(planner.context is not None and not planner.context.latents, who, "sees latent parameters")
         actions = []

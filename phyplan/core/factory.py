@@ -24,6 +24,7 @@ def load_task(name_or_path: str | Path, registry: Registry | None = None) -> Tas
 def _build(kind: str, base: type, id: str, registry: Registry | None, *args: Any, **options: Any) -> Any:
     reg = registry or get_registry()
     cls = reg.load(kind, id)
+    options = {**reg.get(kind, id).options, **options}  # a preset's defaults, overridden by the caller
     if not (isinstance(cls, type) and issubclass(cls, base)):
         raise PluginLoadError(f"{kind} {id!r}: target {reg.get(kind, id).target!r} is not a {base.__name__} subclass")
     try:

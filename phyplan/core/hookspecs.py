@@ -12,7 +12,9 @@ imports neither torch nor pybullet: ``"module:Attribute"`` for code, ``"package:
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
 
 import pluggy
 
@@ -23,11 +25,15 @@ hookimpl = pluggy.HookimplMarker(PROJECT)
 
 @dataclass(frozen=True, slots=True)
 class PluginSpec:
-    """One plugin: its id, where to find it, and a one-line summary."""
+    """One plugin: its id, where to find it, a one-line summary, and default options for its constructor.
+
+    ``options`` makes presets: several ids for one class with different defaults (e.g. a planner's ablations).
+    """
 
     id: str
     target: str
     summary: str = ""
+    options: Mapping[str, Any] = field(default_factory=dict)
 
 
 @hookspec

@@ -8,7 +8,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from phyplan.core.task import Task
-from phyplan.core.types import Context, Observation
+from phyplan.core.types import Context, Observation, PlanReport
 
 
 class Planner(ABC):
@@ -29,11 +29,13 @@ class Planner(ABC):
         self.task = task
         self.context: Context | None = None
         self.history: list[Observation] = []
+        self.report: PlanReport | None = None  # set by planners that can say what they considered
 
     def start(self, context: Context) -> None:
         """Begin a new context; forget the previous one."""
         self.context = context.public()
         self.history = []
+        self.report = None
         self._start(self.context)
 
     def propose(self, rng: np.random.Generator) -> np.ndarray:

@@ -17,7 +17,7 @@ import numpy as np
 
 from phyplan.core.scene import Placed, goal_boxes, place, wedge_vertices
 from phyplan.core.task import Task
-from phyplan.core.types import Context, Outcome, Score
+from phyplan.core.types import Context, Outcome, PlanReport, Score
 
 APPLICATION_ID = "phyplan"
 RECORDINGS = "recordings"
@@ -29,6 +29,8 @@ PIECE = "world/piece"
 TRAJECTORY = "world/trajectory"
 LANDING = "world/landing"
 GOAL = "world/goal"
+CANDIDATES = "world/plan/candidates"
+PREDICTED = "world/plan/predicted"
 METRICS = "metrics"
 LOG = "log"
 
@@ -80,6 +82,8 @@ class TrialRecorder:
         outcome: Outcome,
         score: Score,
         history: Sequence[tuple[float, float]],
+        report: PlanReport | None = None,
+        plan_seconds: float | None = None,
     ) -> Path:
         """Write ``trial``'s recording; ``history`` is (reward, regret) for trials 0..trial of the context."""
         import rerun as rr
@@ -109,6 +113,10 @@ class TrialRecorder:
             rec.log(f"{METRICS}/reward", rr.Scalars(reward))
             rec.log(f"{METRICS}/regret", rr.Scalars(regret))
         rec.set_time("trial", sequence=trial)
+        if plan_seconds is not None:
+            rec.log(f"{METRICS}/plan_seconds", rr.Scalars(plan_seconds))
+        if report is not None:
+            self._log_report(rec, report, context)
         act = ", ".join(
             f"{p.name}={v:.4g} {p.unit}" for p, v in zip(self.task.action_space.params, action, strict=True)
         )
@@ -126,6 +134,24 @@ class TrialRecorder:
         rec.flush()
         rec.disconnect()
         return path
+
+    def _log_report(self, rec: Any, report: PlanReport, context: Context) -> None:
+        """What the planner considered: its candidates' predicted landings by value, its prediction, its GP."""
+        import rerun as rr
+
+        v = np.clip(report.values, -1.0, 1.0)
+        shade = ((v - v.min()) / max(float(v.max() - v.min()), 1e-9))[:, None]
+        colors = (shade * np.array([40, 200, 40]) + (1 - shade) * np.array([90, 90, 90])).astype(np.uint8)
+        rec.log(CANDIDATES, rr.Points3D(report.landings, radii=0.004, colors=colors))
+        if report.predicted is not None:
+            rec.log(PREDICTED, rr.LineStrips3D([report.predicted.piece.positions], radii=0.003, colors=[[240, 140, 0]]))
+        rec.log(f"{METRICS}/predicted_reward", rr.Scalars(report.predicted_reward))
+        for name, value in report.scalars.items():
+            rec.log(f"{METRICS}/{name}", rr.Scalars(value))
+        for name, value in report.latents.items():
+            rec.log(f"{METRICS}/latents/{name}/estimate", rr.Scalars(value))
+            if name in context.latents:
+                rec.log(f"{METRICS}/latents/{name}/truth", rr.Scalars(context.latents[name]))
 
     def _log_piece(self, rec: Any, piece: Placed, outcome: Outcome) -> None:
         import rerun as rr

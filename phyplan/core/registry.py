@@ -15,8 +15,8 @@ import importlib
 import importlib.metadata as md
 import importlib.resources
 import os
-from collections.abc import Iterable
-from dataclasses import dataclass
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -49,6 +49,7 @@ class PluginInfo:
     plugin: str  # the entry-point (or registration) name that provided it
     distribution: str
     version: str
+    options: Mapping[str, Any] = field(default_factory=dict)
 
 
 @dataclass(frozen=True, slots=True)
@@ -145,7 +146,7 @@ class Registry:
                         )
                         continue
                     entries[kind][spec.id] = PluginInfo(
-                        kind, spec.id, spec.target, spec.summary, impl.plugin_name, dist, version
+                        kind, spec.id, spec.target, spec.summary, impl.plugin_name, dist, version, dict(spec.options)
                     )
         return entries
 

@@ -131,7 +131,7 @@ def run(
                 store.append(record)
                 history.append((score.reward, record.regret))
                 if recorder is not None:
-                    recorder.record(context, k, action, outcome, score, history)
+                    recorder.record(context, k, action, outcome, score, history, planner.report, t1 - t0)
                 finished += 1
                 if progress is not None:
                     progress(finished, total)

@@ -34,6 +34,14 @@ class Simulator(ABC):
     @abstractmethod
     def _rollout(self, task: Task, context: Context, actions: np.ndarray) -> list[Outcome]: ...
 
+    def landings(self, task: Task, context: Context, actions: Sequence[float] | np.ndarray) -> np.ndarray:
+        """Only the landing points, (B, 3): what a planner's inner loop needs. Override where it can be faster."""
+        return np.array([o.landing for o in self.rollout(task, context, actions)])
+
+    def infer_latents(self, task: Task, context: Context, action: np.ndarray, outcome: Outcome) -> dict[str, float]:
+        """Estimates of the task's latent parameters from one observed outcome; {} if this simulator cannot."""
+        return {}
+
     def close(self) -> None:
         """Release clients and worker processes. Safe to call twice."""
 

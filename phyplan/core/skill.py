@@ -13,7 +13,10 @@ from typing import TYPE_CHECKING, Any, ClassVar
 from phyplan.core.errors import PhyPlanError, WeightsError
 
 if TYPE_CHECKING:
+    import numpy as np
     import torch
+
+    from phyplan.core.compose import PieceBatch, World
 
 
 def atomic_write(path: Path, write: Any) -> None:
@@ -73,6 +76,14 @@ class Skill(ABC):
     def residual(self, x: torch.Tensor) -> torch.Tensor | None:
         """Residual of the governing equations at ``x``; ``None`` for a data-driven skill."""
         return None
+
+    def compose(self, world: World, batch: PieceBatch, rows: np.ndarray) -> None:
+        """Advance the pieces in ``rows`` through this skill: one step of a coarse simulator's skill chain.
+
+        Read the scene from ``world``, move the pieces in ``batch`` and mark those that land. A skill without this
+        method can be trained and queried but not chained.
+        """
+        raise NotImplementedError(f"skill {self.id!r} cannot be chained: it does not implement compose()")
 
     def config(self) -> dict[str, Any]:
         """Everything needed to rebuild this skill besides its tensors (JSON-serialisable)."""

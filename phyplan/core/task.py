@@ -86,6 +86,10 @@ class Task:
             success=abs(dx) <= hx and abs(dy) <= hy,
         )
 
+    def nominal_latents(self) -> dict[str, float]:
+        """Each latent parameter's value in the task file: a planner's prior guess before it has observed any."""
+        return {lat.name: float(getattr(self.spec.object(lat.object), lat.property)) for lat in self.spec.latents}
+
     def check_actions(self, actions: Sequence[float] | np.ndarray) -> np.ndarray:
         """Actions as a (B, n) array within bounds, or an ActionError naming the parameter."""
         return self.action_space.check(actions, who=f"{self.id} action")

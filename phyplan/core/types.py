@@ -81,6 +81,20 @@ class Observation:
 
 
 @dataclass(frozen=True, slots=True)
+class PlanReport:
+    """What a planner considered for one trial, for logging: scored candidates, the chosen one, diagnostics."""
+
+    candidates: np.ndarray  # (N, n) actions the planner's model evaluated
+    values: np.ndarray  # (N,) the planner's value of each
+    landings: np.ndarray  # (N, 3) the model's predicted landing points
+    chosen: int  # index of the executed action among the candidates
+    predicted_reward: float  # the model's reward for it, before any correction
+    scalars: Mapping[str, float] = field(default_factory=dict)  # e.g. gp_mean, gp_std
+    latents: Mapping[str, float] = field(default_factory=dict)  # the planner's estimates of latent parameters
+    predicted: Outcome | None = None  # the model's predicted outcome of the chosen action
+
+
+@dataclass(frozen=True, slots=True)
 class TrialRecord:
     """One line of ``results.jsonl``."""
 

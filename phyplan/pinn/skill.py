@@ -22,6 +22,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, ClassVar
 
+import numpy as np
 import torch
 from torch import nn
 
@@ -140,6 +141,17 @@ class NetworkSkill(Skill):
                 stacklevel=2,
             )
         return super().forward(x)
+
+    def predict(self, x: np.ndarray) -> np.ndarray:
+        """Batched prediction on a numpy array, with inputs held to the training range (for skill chains).
+
+        A chain asks about states it cannot choose (e.g. the speed a hit produced); rather than extrapolate, the
+        queries are clamped to the range the skill was trained on, which :meth:`in_range` can tell beforehand.
+        """
+        lo, hi = self._lo.numpy(), self._hi.numpy()
+        with torch.inference_mode():
+            y = self._forward(torch.as_tensor(np.clip(x, lo, hi), dtype=torch.float32))
+        return y.numpy().astype(np.float64)
 
     def in_range(self, x: torch.Tensor) -> torch.Tensor:
         """A (B,) mask: True where a query lies inside the training range."""

@@ -25,19 +25,33 @@ def phyplan_simulators() -> list[PluginSpec]:
             "pybullet",
             "phyplan.plugins.simulators.pybullet_sim:PybulletSimulator",
             "fine simulator: pybullet, DIRECT mode, 240 Hz",
-        )
+        ),
+        PluginSpec(
+            "skills",
+            "phyplan.plugins.simulators.skills_sim:SkillsSimulator",
+            "coarse simulator: the task's skill chain of learned skills, batched",
+        ),
     ]
+
+
+_PHYPLAN = "phyplan.plugins.planners.phyplan_planner:PhyPlanPlanner"
+_PLANNERS = {
+    "random": ("phyplan.plugins.planners.random_planner:RandomPlanner", "uniform random actions within the bounds", {}),
+    "phyplan": (_PHYPLAN, "MCTS over composed skill networks, GP adaptation, latent inference", {}),
+    "phyplan-noadapt": (_PHYPLAN, "phyplan without the GP correction", {"adapt": False}),
+    "phyplan-nolatent": (_PHYPLAN, "phyplan without latent-parameter inference", {"infer_latents": False}),
+    "phyplan-nn": (_PHYPLAN, "phyplan with skills trained without physics (nn variant)", {"skills": "nn"}),
+    "hifi-mcts": (
+        _PHYPLAN,
+        "the same search with every rollout in the pybullet fine simulator",
+        {"simulator": "pybullet", "infer_latents": False},
+    ),
+}
 
 
 @hookimpl
 def phyplan_planners() -> list[PluginSpec]:
-    return [
-        PluginSpec(
-            "random",
-            "phyplan.plugins.planners.random_planner:RandomPlanner",
-            "uniform random actions within the bounds",
-        )
-    ]
+    return [PluginSpec(name, target, about, options) for name, (target, about, options) in _PLANNERS.items()]
 
 
 _SKILLS = {

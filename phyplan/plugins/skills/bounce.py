@@ -3,8 +3,8 @@
 Velocities are in the vertical plane of the incline's downhill direction: ``vh`` along downhill, ``v_in`` the
 downward speed before, ``vz_out`` the upward velocity after. Data-driven, with an optional physics prior for the
 pinn variant: the normal component reverses with restitution e, v_n' = -e·v_n, for the incline normal
-n = (sin α, cos α). Friction μ acts on the tangential component and is learned from data. Hard constraint:
-the velocities scale with v_in.
+n = (sin α, cos α). Friction μ acts on the tangential component and is learned from data. The ansatz is the
+frictionless reflection plus a learned correction scaled by v_in, for every variant.
 
 Training data: a ball dropped with a horizontal velocity onto a fixed wedge of incline α, restitution e and
 friction μ in the pybullet fine simulator; the velocities just before and after the first contact are measured
@@ -42,13 +42,18 @@ class Bounce(NetworkSkill):
     }
     extrapolation_ranges: ClassVar[dict[str, tuple[float, float]]] = {"v_in": (5.5, 6.5), "alpha": (1.31, 1.4)}
     weights_dir = Path(__file__).parent / "weights"
-    default_rollouts = 250
+    default_rollouts = 1000
     eps = 0.1
     # the one residual fixes only the normal component, so physics alone does not determine the bounce
     variants = ("pinn", "nn")
 
     def ansatz(self, x: torch.Tensor, n: torch.Tensor) -> torch.Tensor:
-        return x[:, :1] * n
+        # the frictionless reflection (normal component reversed with e, tangential kept) plus a learned correction
+        v_in, vh_in, alpha, e, _ = x.unbind(dim=1)
+        s, c = torch.sin(alpha), torch.cos(alpha)
+        vn = -e * (vh_in * s - v_in * c)
+        vt = vh_in * c + v_in * s
+        return torch.stack([vt * c + vn * s, -vt * s + vn * c], dim=1) + x[:, :1] * n
 
     def physics(self, x: torch.Tensor, y: torch.Tensor, dy: torch.Tensor | None) -> torch.Tensor:
         v_in, vh_in, alpha, e, _ = x.unbind(dim=1)
@@ -114,3 +119,29 @@ class Bounce(NetworkSkill):
         return Dataset(
             x[keep], torch.tensor(outs, dtype=torch.float32)[keep], torch.arange(len(x))[keep], rollouts_, seed
         )
+
+    def compose(self, world: Any, batch: Any, rows: np.ndarray) -> None:
+        """A piece that struck a wedge (the previous flight ended on its incline) leaves it with a new velocity."""
+        rows = rows[[c != "" and world.bodies[c].spec.type == "wedge" for c in batch.contact[rows]]]
+        for name in set(batch.contact[rows]):
+            on = rows[batch.contact[rows] == name]
+            body, piece = world.bodies[name], world.piece.spec
+            yaw = body.yaw[on]
+            downhill = np.stack([np.sin(yaw), -np.cos(yaw)], axis=1)  # R(yaw)·(0, -1)
+            v = batch.velocity[on]
+            vh = (v[:, :2] * downhill).sum(axis=1)
+            lateral = v[:, :2] - vh[:, None] * downhill
+            n = len(on)
+            x = np.stack(
+                [
+                    -v[:, 2],
+                    vh,
+                    np.full(n, body.spec.incline),
+                    np.full(n, piece.restitution * body.spec.restitution),
+                    np.full(n, piece.friction * body.spec.friction),
+                ],
+                axis=1,
+            )
+            y = self.predict(x)
+            batch.velocity[on] = np.concatenate([y[:, :1] * downhill + lateral, y[:, 1:2]], axis=1)
+            batch.contact[on] = ""

@@ -2,7 +2,8 @@
 
 Data-driven, with an optional physics prior for the pinn variant: momentum, m_b·u = m_b·v_b + m_p·v_p, and
 restitution, v_p - v_b = e·u (an idealised point impact; the fine simulator's box bob departs from it by a few
-percent, so the prior is weighted lightly). Hard constraint: nothing moves when u = 0 (v = u·N).
+percent, so the prior is weighted lightly). The ansatz is that ideal impact plus a learned correction scaled by u
+(so nothing moves when u = 0), for every variant.
 
 Training data: the Launch arrangement (a ball at rest on a frictionless pillar, the bob's lowest point touching
 it) in the pybullet fine simulator, over bob speed u at impact, bob mass, piece mass and restitution e (the
@@ -48,8 +49,10 @@ class Hit(NetworkSkill):
         return torch.cat([base[:, :1], 2 * (logs - lo) / (hi - lo) - 1, base[:, 3:]], dim=1)
 
     def ansatz(self, x: torch.Tensor, n: torch.Tensor) -> torch.Tensor:
-        u = x[:, :1]
-        return u * (n + torch.tensor([1.5, 0.5]))
+        # the ideal point impact plus a learned correction scaled by u, for every variant
+        u, mb, mp, e = x.unbind(dim=1)
+        ideal = torch.stack([(1 + e) * mb / (mb + mp), (mb - e * mp) / (mb + mp)], dim=1)
+        return u[:, None] * (ideal + n)
 
     def physics(self, x: torch.Tensor, y: torch.Tensor, dy: torch.Tensor | None) -> torch.Tensor:
         u, mb, mp, e = x.unbind(dim=1)
@@ -133,3 +136,19 @@ class Hit(NetworkSkill):
         return Dataset(
             x[keep], torch.tensor(outs, dtype=torch.float32)[keep], torch.arange(len(x))[keep], rollouts_, seed
         )
+
+    def compose(self, world: Any, batch: Any, rows: np.ndarray) -> None:
+        """The striking tool (from the previous skill) sets the piece moving along its own velocity."""
+        from phyplan.core.errors import SimulationError
+
+        if not batch.striker_body:
+            raise SimulationError("skill 'hit' needs a striking tool before it in the chain (e.g. swing)")
+        bob, piece = world.bodies[batch.striker_body].spec, world.piece.spec
+        strike = batch.striker[rows]
+        u = np.linalg.norm(strike, axis=1)
+        moving = u > 1e-9
+        direction = np.where(moving[:, None], strike / np.maximum(u, 1e-9)[:, None], 0.0)
+        e = piece.restitution * bob.restitution
+        x = np.stack([u, np.full(len(rows), bob.bob_mass), np.full(len(rows), piece.mass), np.full(len(rows), e)], 1)
+        v_piece = np.where(moving, self.predict(x)[:, 0], 0.0)
+        batch.velocity[rows] = v_piece[:, None] * direction

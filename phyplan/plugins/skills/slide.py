@@ -102,3 +102,79 @@ class Slide(NetworkSkill):
             rollouts_,
             seed,
         )
+
+    def compose(self, world: Any, batch: Any, rows: np.ndarray) -> None:
+        """The piece slides on its support, and on to any support of the same height it crosses onto, until it
+        stops (a landing at rest) or leaves the last one's edge (in flight, for the next skill)."""
+        from phyplan.core.types import LandingEvent
+
+        radius, piece = world.piece_radius(), world.piece.spec
+        reach = world.piece_reach()
+        t = np.linspace(*self.input_ranges["t"], 65)
+        m = len(t)
+        active = rows[batch.support[rows] != ""]
+        for _ in range(8):  # at most this many hand-overs between supports
+            if len(active) == 0:
+                break
+            v = batch.velocity[active]
+            v0 = np.linalg.norm(v[:, :2], axis=1)
+            slow = v0 < self.input_ranges["v0"][0]
+            if slow.any():  # too slow to slide: at rest where it is
+                batch.land(active[slow], batch.position[active[slow]], LandingEvent.REST)
+                active, v, v0 = active[~slow], v[~slow], v0[~slow]
+            if len(active) == 0:
+                break
+            heading = v[:, :2] / v0[:, None]
+            p = batch.position[active]
+            mu = np.array([world.bodies[s].spec.friction for s in batch.support[active]]) * piece.friction
+            edge = np.array(
+                [
+                    world.exit_distance(s, p[i : i + 1, :2], heading[i : i + 1], active[i : i + 1])[0]
+                    for i, s in enumerate(batch.support[active])
+                ]
+            )
+            n = len(active)
+            y = self.predict(np.stack([np.tile(t, n), np.repeat(v0, m), np.repeat(mu, m)], axis=1)).reshape(n, m, 2)
+            s, speed = y[..., 0], y[..., 1]
+            crosses = (s >= edge[:, None]) & (np.arange(m)[None, :] > 0)
+            k = np.where(crosses.any(axis=1), crosses.argmax(axis=1), -1)
+            r = np.arange(n)
+            kk = np.maximum(k, 1)
+            frac = np.where(k > 0, (edge - s[r, kk - 1]) / np.maximum(s[r, kk] - s[r, kk - 1], 1e-12), 1.0)
+            dist = np.where(k > 0, edge, s[:, -1])
+            v_end = np.where(k > 0, speed[r, kk - 1] + frac * (speed[r, kk] - speed[r, kk - 1]), 0.0)
+            t_end = np.where(k > 0, t[kk - 1] + frac * (t[1] - t[0]), t[-1])
+            end_k = np.where(k > 0, kk, m - 1)
+            mask = np.arange(m)[None, :] <= end_k[:, None]
+            along = np.minimum(s, dist[:, None])
+            seg = np.concatenate(
+                [p[:, None, :2] + along[..., None] * heading[:, None, :], np.broadcast_to(p[:, None, 2:], (n, m, 1))],
+                axis=2,
+            )
+            seg_v = np.concatenate([speed[..., None] * heading[:, None, :], np.zeros((n, m, 1))], axis=2)
+            batch.add_segment(
+                active,
+                np.where(mask, batch.time[active, None] + t, np.nan),
+                np.where(mask[..., None], seg, np.nan),
+                np.where(mask[..., None], seg_v, np.nan),
+            )
+            end = p.copy()
+            end[:, :2] += dist[:, None] * heading
+            batch.time[active] += t_end
+            stopped = k < 0
+            batch.land(active[stopped], end[stopped], LandingEvent.REST)
+            moving = active[~stopped]
+            batch.position[moving] = end[~stopped]
+            batch.velocity[moving] = np.concatenate(
+                [v_end[~stopped, None] * heading[~stopped], np.zeros((len(moving), 1))], axis=1
+            )
+            # onto another support of the same height just past the edge, or off into the air
+            current = batch.support[moving].copy()
+            nxt = np.full(len(moving), "", dtype=object)
+            for gap in (0.05, 0.25, 0.5, 0.75, 1.0):  # a piece bridges a gap narrower than itself
+                look = end[~stopped].copy()
+                look[:, :2] += gap * reach * heading[~stopped]
+                found = world.support(look[:, :2], look[:, 2], moving, radius)
+                nxt = np.where((nxt == "") & (found != current), found, nxt)
+            batch.support[moving] = nxt
+            active = moving[nxt != ""]

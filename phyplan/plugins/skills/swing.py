@@ -135,3 +135,31 @@ class Swing(NetworkSkill):
             rollouts_,
             seed,
         )
+
+    def compose(self, world: Any, batch: Any, rows: np.ndarray) -> None:
+        """The scene's pendulum swings from its release to the bottom, where it strikes the piece."""
+        from phyplan.core.compose import first_crossing
+        from phyplan.core.errors import SimulationError
+
+        names = world.of_type("pendulum")
+        if not names:
+            raise SimulationError("skill 'swing' needs a pendulum in the scene")
+        body = world.bodies[names[0]]
+        length = body.spec.length
+        t = np.linspace(*self.input_ranges["t"], 41)
+        theta0, omega0 = body.angle[rows], body.spin[rows]
+        n = len(rows)
+        x = np.stack(
+            [np.tile(t, n), np.repeat(theta0, len(t)), np.repeat(omega0, len(t)), np.full(n * len(t), length)], 1
+        )
+        y = self.predict(x).reshape(n, len(t), 2)
+        side = np.where(theta0 >= 0, 1.0, -1.0)[:, None]
+        k, frac = first_crossing(y[..., 0] * side, np.zeros((n, len(t))))
+        reached = k > 0
+        kk = np.maximum(k, 1)
+        r = np.arange(n)
+        omega = y[r, kk - 1, 1] + frac * (y[r, kk, 1] - y[r, kk - 1, 1])
+        heading = np.stack([np.cos(body.yaw[rows]), np.sin(body.yaw[rows]), np.zeros(n)], axis=1)
+        batch.striker[rows] = np.where(reached[:, None], length * omega[:, None] * heading, 0.0)
+        batch.striker_body = names[0]
+        batch.time[rows] += np.where(reached, t[kk - 1] + frac * (t[1] - t[0]), t[-1])

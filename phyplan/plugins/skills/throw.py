@@ -86,3 +86,57 @@ class Throw(NetworkSkill):
             rollouts_,
             seed,
         )
+
+    def compose(self, world: Any, batch: Any, rows: np.ndarray) -> None:
+        """Flight until the piece meets a surface: a landing surface ends the rollout, a wedge hands over to bounce.
+
+        A piece that starts on a support (a ball on its pillar) first glides to the support's edge.
+        """
+        from phyplan.core.compose import first_crossing
+        from phyplan.core.types import LandingEvent
+
+        radius = world.piece_radius()
+        p, v = batch.position[rows].copy(), batch.velocity[rows].copy()
+        speed = np.linalg.norm(v[:, :2], axis=1)
+        heading = np.where(speed[:, None] > 1e-9, v[:, :2] / np.maximum(speed, 1e-9)[:, None], 0.0)
+        for support in set(batch.support[rows]) - {""}:
+            on = (batch.support[rows] == support) & (speed > 1e-9)
+            d = world.exit_distance(support, p[on, :2], heading[on], rows[on])
+            p[on, :2] += heading[on] * d[:, None]
+            batch.time[rows[on]] += d / speed[on]
+        batch.support[rows] = ""
+        t = np.linspace(*self.input_ranges["t"], 65)
+        n, m = len(rows), len(t)
+        x = np.stack([np.tile(t, n), np.repeat(speed, m), np.repeat(v[:, 2], m)], axis=1)
+        y = self.predict(x).reshape(n, m, 4)
+        pos = np.concatenate([p[:, None, :2] + y[..., :1] * heading[:, None, :], p[:, None, 2:] + y[..., 1:2]], axis=2)
+        vel = np.concatenate([y[..., 2:3] * heading[:, None, :], y[..., 3:4]], axis=2)
+        best_k, best_f = np.full(n, -1), np.zeros(n)
+        best_obj = np.full(n, "", dtype=object)
+        for name in world.surfaces:
+            k, f = first_crossing(pos[..., 2], world.contact_height(name, pos[..., :2], rows, radius))
+            sooner = (k > 0) & ((best_k < 0) | (k + f < best_k + best_f))
+            best_k[sooner], best_f[sooner], best_obj[sooner] = k[sooner], f[sooner], name
+        r = np.arange(n)
+        kk = np.maximum(best_k, 1)
+        f = np.where(best_k > 0, best_f, 1.0)[:, None]
+        end_k = np.where(best_k > 0, kk, m - 1)
+        at = np.where(best_k[:, None] > 0, pos[r, kk - 1] + f * (pos[r, kk] - pos[r, kk - 1]), pos[r, -1])
+        v_at = np.where(best_k[:, None] > 0, vel[r, kk - 1] + f * (vel[r, kk] - vel[r, kk - 1]), vel[r, -1])
+        mask = np.arange(m)[None, :] <= end_k[:, None]
+        batch.add_segment(
+            rows,
+            np.where(mask, batch.time[rows, None] + t, np.nan),
+            np.where(mask[..., None], pos, np.nan),
+            np.where(mask[..., None], vel, np.nan),
+        )
+        batch.time[rows] += t[kk - 1] + f[:, 0] * (t[1] - t[0])
+        batch.position[rows], batch.velocity[rows] = at, v_at
+        wedge = np.array([o != "" and world.bodies[o].spec.type == "wedge" for o in best_obj], dtype=bool)
+        batch.contact[rows] = np.where(wedge, best_obj, "")
+        ends = ~wedge
+        if ends.any():
+            landed = rows[ends]
+            event = np.where(best_k[ends] > 0, LandingEvent.CONTACT.value, LandingEvent.TIMEOUT.value)
+            batch.land(landed, at[ends], LandingEvent.CONTACT, best_obj[ends])
+            batch.event[landed] = event

@@ -12,7 +12,7 @@ objects:
   - {name: ball, type: sphere, radius: 0.02, mass: 3.35e-5, position: [0, 0, 0.42],
      friction: 0.0, restitution: 1.0, color: [30, 90, 220]}
   # The bob's lowest point touches the ball: 0.035 = bob half-size 0.015 + ball radius 0.02.
-  - {name: pendulum, type: pendulum, pivot: [0.035, 0, 0.73], length: 0.3, bob_size: 0.03, bob_mass: 0.5,
+  - {name: pendulum, type: pendulum, pivot: [0.035, 0, 0.72], length: 0.3, bob_size: 0.03, bob_mass: 0.5,
      friction: 0.0, restitution: 1.0}
   - {name: goal, type: goal, size: [0.1, 0.1], z: 0.1, wall_height: 0.02}
 piece: ball

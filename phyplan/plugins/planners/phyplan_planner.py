@@ -1,0 +1,208 @@
+"""The PhyPlan planner: tree search over fast skill-composed predictions, corrected by a GP after each real trial.
+
+Algorithm 1 of the paper, with these deliberate choices (each an option):
+
+* one tree level per action parameter; each node holds ``samples`` (D) values of its parameter drawn uniformly,
+  a fresh tree per trial;
+* a node is expanded by scoring all D children in one batched call to the model simulator, each child completed
+  with uniform values for the parameters below it (the reference code scored children one at a time);
+* selection by UCB, v + ``ucb``·sqrt(log N / n), on rewards clipped to [-1, 1] (the reference used unbounded
+  rewards, which let one bad rollout swamp the exploration term); plain mean backup (no softmax backup);
+* leaf value = coarse reward + μ_GP(A) + sqrt(``beta``)·σ_GP(A); values of complete actions are cached;
+* ``iterations`` (K) descents, no early stop; then (``refine``, not in the paper) one batch of ``samples`` points
+  drawn around the best candidate so far with a spread of ``refine`` in normalised units; the action executed is
+  the best-valued one the search evaluated;
+* after each real trial, the discrepancy trains a GP over normalised actions (``adapt``), and the latent parameters
+  are estimated from the observed trajectory (``infer_latents``); the model is then conditioned on the estimates
+  and the discrepancy is recomputed for every past trial under the updated model. With ``correct="reward"`` the GP
+  learns η = r_real − r_sim, as in the paper; with ``correct="landing"`` (the default, not in the paper) two GPs
+  learn the landing point's error in x and y, and the leaf value is the reward of the corrected landing point plus
+  sqrt(β)·σ/d_init: a reward discrepancy cannot tell in which direction a prediction is off, a landing error can.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from phyplan.core.factory import make_simulator
+from phyplan.core.planner import Planner
+from phyplan.core.task import Task
+from phyplan.core.types import Context, Observation, PlanReport
+from phyplan.gp import DiscrepancyGP
+
+
+class _Node:
+    __slots__ = ("children", "n", "v", "values")
+
+    def __init__(self, values: np.ndarray):
+        self.values = values  # (D,) unit values of this level's parameter
+        self.n = np.zeros(len(values))
+        self.v = np.zeros(len(values))
+        self.children: list[_Node | None] = [None] * len(values)
+
+
+class PhyPlanPlanner(Planner):
+    """MCTS over the coarse (skill-composed) simulator with GP reward correction and latent inference."""
+
+    id = "phyplan"
+
+    def __init__(
+        self,
+        task: Task,
+        *,
+        samples: int = 20,
+        iterations: int = 20,
+        ucb: float = 0.5,
+        beta: float = 0.25,
+        refine: float = 0.03,
+        adapt: bool = True,
+        correct: str = "landing",
+        infer_latents: bool = True,
+        skills: str = "pinn",
+        simulator: str = "skills",
+    ):
+        super().__init__(task)
+        if samples < 2 or iterations < 1:
+            raise ValueError(f"samples must be >= 2 and iterations >= 1, got {samples} and {iterations}")
+        self.samples, self.iterations, self.ucb, self.beta, self.refine = samples, iterations, ucb, beta, refine
+        if correct not in ("landing", "reward"):
+            raise ValueError(f"correct must be 'landing' or 'reward', got {correct!r}")
+        self.adapt, self.correct, self.infer = adapt, correct, infer_latents
+        self.model = make_simulator(simulator, **({"variant": skills} if simulator == "skills" else {}))
+        dim = task.action_space.dim
+        self.gps = [DiscrepancyGP(dim)] if correct == "reward" else [DiscrepancyGP(dim), DiscrepancyGP(dim)]
+        self.latents: dict[str, float] = {}
+        self._estimates: dict[str, list[float]] = {}
+        self._stale = False
+
+    # -- the model the search queries -------------------------------------------------------------------
+    def _model_context(self) -> Context:
+        assert self.context is not None
+        return self.context.with_latents({**self.task.nominal_latents(), **self.latents})
+
+    def _rewards(self, unit: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Coarse rewards and landing points of a batch of normalised actions."""
+        space, ctx = self.task.action_space, self._model_context()
+        landing = self.model.landings(self.task, ctx, space.denormalise(unit))
+        d = np.hypot(landing[:, 0] - ctx.goal[0], landing[:, 1] - ctx.goal[1])
+        return 1.0 - d / ctx.init_distance, landing
+
+    def _start(self, context: Context) -> None:
+        for gp in self.gps:
+            gp.reset()
+        self.latents, self._estimates, self._stale = {}, {}, False
+
+    def _observe(self, observation: Observation) -> None:
+        if self.infer:
+            assert self.context is not None
+            found = self.model.infer_latents(self.task, self._model_context(), observation.action, observation.outcome)
+            for name, value in found.items():
+                self._estimates.setdefault(name, []).append(value)
+            self.latents = {k: float(np.mean(v)) for k, v in self._estimates.items()}
+        self._stale = True  # the GP is refitted at the next proposal, inside the planning time
+
+    def _refit(self) -> None:
+        if not (self.adapt and self.history):
+            return
+        unit = self.task.action_space.normalise(np.array([o.action for o in self.history]))
+        sim, landing = self._rewards(unit)
+        if self.correct == "reward":
+            self.gps[0].set_data(unit, np.array([o.score.reward for o in self.history]) - sim)
+            return
+        real = np.array([o.outcome.landing for o in self.history])
+        for axis, gp in enumerate(self.gps):
+            gp.set_data(unit, real[:, axis] - landing[:, axis])
+
+    def _corrected(
+        self, unit: np.ndarray, sim: np.ndarray, landing: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(value, mean correction, std) of each candidate: the coarse reward corrected by the GP(s)."""
+        if self.correct == "reward":
+            mean, std = self.gps[0].predict(unit)
+            return np.clip(sim, -1.0, 1.0) + mean + math.sqrt(self.beta) * std, mean, std
+        assert self.context is not None
+        (mx, sx), (my, sy) = (gp.predict(unit) for gp in self.gps)
+        d0, goal = self.context.init_distance, self.context.goal
+        corrected = 1.0 - np.hypot(landing[:, 0] + mx - goal[0], landing[:, 1] + my - goal[1]) / d0
+        std = np.hypot(sx, sy) / d0
+        return np.clip(corrected, -1.0, 1.0) + math.sqrt(self.beta) * std, corrected - sim, std
+
+    # -- the search -------------------------------------------------------------------------------------
+    def _propose(self, rng: np.random.Generator) -> np.ndarray:
+        if self._stale:
+            self._refit()
+            self._stale = False
+        dim, d = self.task.action_space.dim, self.samples
+        seen_a: list[np.ndarray] = []
+        seen_v: list[np.ndarray] = []
+        seen_r: list[np.ndarray] = []
+        seen_l: list[np.ndarray] = []
+
+        def evaluate(unit: np.ndarray) -> np.ndarray:
+            sim, landing = self._rewards(unit)
+            value, _, _ = self._corrected(unit, sim, landing)
+            seen_a.append(unit)
+            seen_v.append(value)
+            seen_r.append(sim)
+            seen_l.append(landing)
+            return value
+
+        def expand(prefix: list[float]) -> _Node:
+            node = _Node(rng.random(d))
+            level = len(prefix)
+            batch = np.empty((d, dim))
+            batch[:, :level] = prefix
+            batch[:, level] = node.values
+            batch[:, level + 1 :] = rng.random((d, dim - level - 1))
+            node.v[:] = evaluate(batch)
+            node.n[:] = 1
+            return node
+
+        root = expand([])
+        for _ in range(self.iterations):
+            node, prefix, path = root, [], []
+            while True:
+                score = node.v + self.ucb * np.sqrt(np.log(node.n.sum()) / node.n)
+                j = int(np.argmax(score))
+                path.append((node, j))
+                prefix.append(float(node.values[j]))
+                if len(prefix) == dim:
+                    value = float(node.v[j])  # a complete action: its (cached) value
+                    break
+                child = node.children[j]
+                if child is None:
+                    child = node.children[j] = expand(prefix)
+                    value = float(child.v.max())
+                    break
+                node = child
+            for n, j in path:
+                n.v[j] = (n.v[j] * n.n[j] + value) / (n.n[j] + 1)
+                n.n[j] += 1
+
+        if self.refine > 0:
+            units, values = np.concatenate(seen_a), np.concatenate(seen_v)
+            around = units[int(np.argmax(values))] + rng.normal(0.0, self.refine, (d, dim))
+            evaluate(np.clip(around, 0.0, 1.0))
+        units, values = np.concatenate(seen_a), np.concatenate(seen_v)
+        best = int(np.argmax(values))
+        space = self.task.action_space
+        sims = np.concatenate(seen_r)
+        _, mean, std = self._corrected(
+            units[best : best + 1], sims[best : best + 1], np.concatenate(seen_l)[best : best + 1]
+        )
+        self.report = PlanReport(
+            candidates=space.denormalise(units),
+            values=values,
+            landings=np.concatenate(seen_l),
+            chosen=best,
+            predicted_reward=float(sims[best]),
+            scalars={"gp_mean": float(mean[0]), "gp_std": float(std[0]), "model_evaluations": float(len(values))},
+            latents=dict(self.latents),
+            predicted=self.model.rollout(self.task, self._model_context(), space.denormalise(units[best]))[0],
+        )
+        return space.denormalise(units[best])
+
+    def close(self) -> None:
+        self.model.close()
