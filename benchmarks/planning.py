@@ -1,7 +1,8 @@
 """Planning: PhyPlan and its ablations against the high-fidelity planner and random, on the same seeded contexts.
 
 For each task and planner: regret after trials 1..5 (mean ± 95% CI over contexts), success after 1 and 5 trials,
-median planning seconds per trial, and the hifi-mcts / phyplan planning-time ratio measured in the same run.
+median seconds per trial of planning (the search) and of adaptation (learning from the real outcome: GP refit,
+latent inference), and the hifi-mcts / phyplan planning-time ratio measured in the same run.
 Latent frictions are hidden. hifi-mcts runs on fewer contexts (it is slow); the table says how many.
 
     python benchmarks/planning.py [--contexts 50] [--hifi-contexts 5] [--trials 5] [--tasks launch slide ...]
@@ -31,15 +32,24 @@ def main() -> None:
     ap.add_argument("--planners", nargs="+", default=list(PLANNERS))
     args = ap.parse_args()
     head = ["task", "planner", "C"] + [f"regret@{k}" for k in range(1, args.trials + 1)]
-    print(" | ".join([*head, "success@1", f"success@{args.trials}", "plan s (median)", "wall s"]))
+    print(" | ".join([*head, "success@1", f"success@{args.trials}", "plan s", "adapt s", "wall s"]))
     with tempfile.TemporaryDirectory() as tmp:
         for task in args.tasks:
             plan_time = {}
             for planner in args.planners:
                 n = args.hifi_contexts if planner == "hifi-mcts" else args.contexts
                 t0 = time.perf_counter()
-                records = run(RunConfig(task, planner, Path(tmp) / f"{task}-{planner}", contexts=n,
-                                        trials=args.trials, seed=args.seed, log=False))
+                records = run(
+                    RunConfig(
+                        task,
+                        planner,
+                        Path(tmp) / f"{task}-{planner}",
+                        contexts=n,
+                        trials=args.trials,
+                        seed=args.seed,
+                        log=False,
+                    )
+                )
                 wall = time.perf_counter() - t0
                 cells = []
                 for k in range(args.trials):
@@ -47,11 +57,29 @@ def main() -> None:
                     cells.append(f"{mean:.3f} ± {ci:.3f}")
                 solved = [statistics.mean(r.solved for r in records if r.trial == k) for k in (0, args.trials - 1)]
                 plan_time[planner] = statistics.median(r.plan_seconds for r in records)
-                print(" | ".join([task, planner, str(n), *cells, f"{solved[0]:.0%}", f"{solved[1]:.0%}",
-                                  f"{plan_time[planner]:.3f}", f"{wall:.0f}"]), flush=True)
+                adapt = statistics.median(r.adapt_seconds for r in records)
+                print(
+                    " | ".join(
+                        [
+                            task,
+                            planner,
+                            str(n),
+                            *cells,
+                            f"{solved[0]:.0%}",
+                            f"{solved[1]:.0%}",
+                            f"{plan_time[planner]:.3f}",
+                            f"{adapt:.3f}",
+                            f"{wall:.0f}",
+                        ]
+                    ),
+                    flush=True,
+                )
             if "hifi-mcts" in plan_time and "phyplan" in plan_time:
-                print(f"{task}: hifi-mcts / phyplan median planning time = "
-                      f"{plan_time['hifi-mcts'] / plan_time['phyplan']:.1f}x", flush=True)
+                print(
+                    f"{task}: hifi-mcts / phyplan median planning time = "
+                    f"{plan_time['hifi-mcts'] / plan_time['phyplan']:.1f}x",
+                    flush=True,
+                )
 
 
 if __name__ == "__main__":

@@ -242,8 +242,9 @@ def parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("demo", help="run the four benchmark tasks (the README's main job)")
     p.add_argument("--out", default="phyplan-demo", help="results directory (replaced; default phyplan-demo)")
-    p.add_argument("--planner", default="random", help="planner plugin id (default random)")
+    p.add_argument("--planner", default="phyplan", help="planner plugin id (default phyplan)")
     _add_run_args(p)
+    p.set_defaults(contexts=5)
     p.set_defaults(func=cmd_demo)
 
     skills = sub.add_parser("skills", help="train or evaluate the learned skills").add_subparsers(

@@ -28,6 +28,7 @@ class DiscrepancyGP:
         return len(self.y)
 
     def reset(self) -> None:
+        """Forget the observations and the fitted hyperparameters (a new context)."""
         self.__init__(self.dim, fit_steps=self.fit_steps)  # type: ignore[misc]
 
     def set_data(self, x: np.ndarray, y: np.ndarray) -> None:
@@ -51,15 +52,16 @@ class DiscrepancyGP:
             noise_constraint=gpytorch.constraints.GreaterThan(1e-5),
         ).double()
         model = _ExactGP(x, y, likelihood, self.dim).double()
-        likelihood.noise = 1e-3
-        model.covar_module.outputscale = max(float(np.var(self.y)), 1e-3)
-        model.covar_module.base_kernel.lengthscale = 0.3
+        warm = self._chol is not None  # start from the previous fit: a few steps then suffice
+        likelihood.noise = self.noise if warm else 1e-3
+        model.covar_module.outputscale = self.outputscale if warm else max(float(np.var(self.y)), 1e-3)
+        model.covar_module.base_kernel.lengthscale = torch.tensor(self.lengthscale if warm else [0.3] * self.dim)
         model.train()
         likelihood.train()
         mll = gpytorch.mlls.ExactMarginalLogLikelihood(likelihood, model)
         opt = torch.optim.Adam(model.parameters(), lr=0.15)
         with gpytorch.settings.cholesky_jitter(1e-6):
-            for _ in range(self.fit_steps):
+            for _ in range(self.fit_steps if not warm else max(1, self.fit_steps // 2)):
                 opt.zero_grad()
                 loss = -mll(model(x), y)
                 loss.backward()

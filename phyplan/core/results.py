@@ -6,6 +6,7 @@ and ``--resume`` continues where it stopped.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import warnings
@@ -19,6 +20,7 @@ from phyplan.core.types import TrialRecord
 RUN_FILE = "run.json"
 RESULTS_FILE = "results.jsonl"
 _FIELDS = set(TrialRecord.__dataclass_fields__)
+_REQUIRED = {n for n, f in TrialRecord.__dataclass_fields__.items() if f.default is dataclasses.MISSING}
 
 
 class ResultsStore:
@@ -64,7 +66,7 @@ class ResultsStore:
                 continue
             try:
                 data = json.loads(line)
-                if set(data) != _FIELDS:
+                if not set(data) <= _FIELDS or _REQUIRED - set(data):
                     raise ValueError(f"fields {sorted(set(data) ^ _FIELDS)} differ from a trial record")
                 records.append(TrialRecord(**data))
             except (json.JSONDecodeError, ValueError, TypeError) as exc:

@@ -108,6 +108,7 @@ def run(
                 t2 = time.perf_counter()
                 score = task.score(context, outcome)
                 planner.observe(Observation(action, outcome, score))
+                t3 = time.perf_counter()
                 best = max([score.reward] + [r for r, _ in history])
                 solved = solved or score.success
                 record = TrialRecord(
@@ -127,6 +128,7 @@ def run(
                     goal=list(context.goal),
                     plan_seconds=t1 - t0,
                     sim_seconds=t2 - t1,
+                    adapt_seconds=t3 - t2,
                 )
                 store.append(record)
                 history.append((score.reward, record.regret))

@@ -112,8 +112,9 @@ class TrialRecord:
     landing: list[float]
     event: str
     goal: list[float]
-    plan_seconds: float
-    sim_seconds: float
+    plan_seconds: float  # propose(): the search for this trial's action
+    sim_seconds: float  # the real trial in the fine simulator
+    adapt_seconds: float = 0.0  # observe(): learning from the outcome (GP refit, latent inference)
 
     def to_json(self) -> dict[str, Any]:
         return asdict(self)

@@ -75,7 +75,6 @@ class PhyPlanPlanner(Planner):
         self.gps = [DiscrepancyGP(dim)] if correct == "reward" else [DiscrepancyGP(dim), DiscrepancyGP(dim)]
         self.latents: dict[str, float] = {}
         self._estimates: dict[str, list[float]] = {}
-        self._stale = False
 
     # -- the model the search queries -------------------------------------------------------------------
     def _model_context(self) -> Context:
@@ -92,7 +91,7 @@ class PhyPlanPlanner(Planner):
     def _start(self, context: Context) -> None:
         for gp in self.gps:
             gp.reset()
-        self.latents, self._estimates, self._stale = {}, {}, False
+        self.latents, self._estimates = {}, {}
 
     def _observe(self, observation: Observation) -> None:
         if self.infer:
@@ -101,7 +100,7 @@ class PhyPlanPlanner(Planner):
             for name, value in found.items():
                 self._estimates.setdefault(name, []).append(value)
             self.latents = {k: float(np.mean(v)) for k, v in self._estimates.items()}
-        self._stale = True  # the GP is refitted at the next proposal, inside the planning time
+        self._refit()
 
     def _refit(self) -> None:
         if not (self.adapt and self.history):
@@ -131,9 +130,6 @@ class PhyPlanPlanner(Planner):
 
     # -- the search -------------------------------------------------------------------------------------
     def _propose(self, rng: np.random.Generator) -> np.ndarray:
-        if self._stale:
-            self._refit()
-            self._stale = False
         dim, d = self.task.action_space.dim, self.samples
         seen_a: list[np.ndarray] = []
         seen_v: list[np.ndarray] = []
