@@ -50,6 +50,7 @@ def test_the_example_plugins_are_listed(site):
     rows = [line.split() for line in result.stdout.splitlines()]
     assert ["skill", "ramp-roll", "phyplan-ramp", "0.1.0", "phyplan_ramp.skill:RampRoll"] in rows
     assert ["planner", "hill-climb", "phyplan-ramp", "0.1.0", "phyplan_ramp.planner:HillClimb"] in rows
+    assert ["task", "ramp_throw", "phyplan-ramp", "0.1.0", "phyplan_ramp:tasks/ramp_throw.yaml"] in rows
 
 
 def test_the_example_skill_passes_the_conformance_check(site):
@@ -112,3 +113,28 @@ def test_a_task_file_written_without_python_runs(tmp_path):
         timeout=300,
     )
     assert result.returncode == 0, result.stderr
+
+
+def test_phyplan_plans_a_task_chained_from_the_example_skill(site, tmp_path):
+    """The example task chains its own skill (ramp-roll, then throw); PhyPlan plans it via the coarse simulator."""
+    result = _phyplan(
+        site,
+        "run",
+        "ramp_throw",
+        "--planner",
+        "phyplan",
+        "--contexts",
+        "3",
+        "--trials",
+        "3",
+        "--out",
+        str(tmp_path / "run"),
+        "--no-log",
+    )
+    assert result.returncode == 0, result.stderr
+    rows = {
+        int(line.split()[0]): float(line.split()[2])
+        for line in result.stdout.splitlines()
+        if line.strip()[:1].isdigit()
+    }
+    assert rows[3] < 0.1, result.stdout

@@ -60,6 +60,7 @@ Color = tuple[
     Annotated[int, Field(ge=0, le=255)], Annotated[int, Field(ge=0, le=255)], Annotated[int, Field(ge=0, le=255)]
 ]
 Name = Annotated[str, Field(pattern=r"^[a-z][a-z0-9_]*$")]
+PluginId = Annotated[str, Field(pattern=r"^[a-z][a-z0-9_.-]*$")]
 
 
 class Range(BaseModel):
@@ -304,7 +305,7 @@ class TaskSpec(_Strict):
     context: ContextSpec
     latents: list[LatentSpec] = []
     ignore_collisions: list[tuple[Name, Name]] = []
-    skills: list[Name] = []
+    skills: list[PluginId] = []
     scoring: ScoringSpec
 
     def object(self, name: str) -> Any:

@@ -41,6 +41,11 @@ _PLANNERS = {
     "phyplan-noadapt": (_PHYPLAN, "phyplan without the GP correction", {"adapt": False}),
     "phyplan-nolatent": (_PHYPLAN, "phyplan without latent-parameter inference", {"infer_latents": False}),
     "phyplan-nn": (_PHYPLAN, "phyplan with skills trained without physics (nn variant)", {"skills": "nn"}),
+    "phyplan-paper": (
+        _PHYPLAN,
+        "phyplan as the paper has it: GP over the reward discrepancy, no local refinement",
+        {"correct": "reward", "refine": 0.0},
+    ),
     "hifi-mcts": (
         _PHYPLAN,
         "the same search with every rollout in the pybullet fine simulator",

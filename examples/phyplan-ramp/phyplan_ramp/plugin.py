@@ -9,6 +9,11 @@ def phyplan_skills() -> list[PluginSpec]:
 
 
 @hookimpl
+def phyplan_tasks() -> list[PluginSpec]:
+    return [PluginSpec("ramp_throw", "phyplan_ramp:tasks/ramp_throw.yaml", "roll down a ramp, then fly into the goal")]
+
+
+@hookimpl
 def phyplan_planners() -> list[PluginSpec]:
     return [
         PluginSpec(
