@@ -113,7 +113,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
     for task in DEMO_TASKS:
         records = _run(task, args.planner, args, out / task)
         _print_summary(records, f"\n{task} · planner {args.planner} · seed {args.seed}")
-    print(f"\nresults and Rerun recordings in {out}/<task>; replay one with: phyplan replay {out}/bridge")
+    print(f"\nresults and Rerun recordings in {out}/<task>; replay one with: phyplan replay {out}/bridge --context 0")
     return 0
 
 

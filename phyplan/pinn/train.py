@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
 import torch
 
 from phyplan.pinn.skill import NetworkSkill
@@ -22,6 +23,29 @@ class Dataset:
     rollout: torch.Tensor
     rollouts: int
     seed: int
+
+    @classmethod
+    def of(
+        cls,
+        xs: list[Any],
+        ys: list[Any],
+        ids: list[Any],
+        rollouts: int,
+        seed: int,
+        within: Mapping[str, tuple[float, float]] | None = None,
+        inputs: tuple[str, ...] = (),
+    ) -> Dataset:
+        """A dataset from per-rollout numpy blocks; with ``within``, rows whose (measured) inputs stray outside those
+        ranges are dropped."""
+        x = torch.tensor(np.concatenate(xs), dtype=torch.float32)
+        y = torch.tensor(np.concatenate(ys), dtype=torch.float32)
+        rollout = torch.tensor(np.concatenate(ids))
+        if within is not None:
+            lo = torch.tensor([within[k][0] for k in inputs])
+            hi = torch.tensor([within[k][1] for k in inputs])
+            keep = ((x >= lo) & (x <= hi)).all(dim=1)
+            x, y, rollout = x[keep], y[keep], rollout[keep]
+        return cls(x, y, rollout, rollouts, seed)
 
     def first(self, n: int) -> Dataset:
         """The rows of the first ``n`` rollouts (the data-efficiency curve trains on growing prefixes)."""

@@ -112,13 +112,8 @@ class Bounce(NetworkSkill):
             after = v[k + 4] + np.array([0, 0, G * 3 * dt])  # undo three steps of gravity after the contact
             rows.append([-v[k, 2], -v[k, 1], alpha, e, mu])
             outs.append([-after[1], after[2]])
-        x = torch.tensor(rows, dtype=torch.float32)
-        lo = torch.tensor([r[k][0] for k in cls.inputs])
-        hi = torch.tensor([r[k][1] for k in cls.inputs])
-        keep = ((x >= lo) & (x <= hi)).all(dim=1)
-        return Dataset(
-            x[keep], torch.tensor(outs, dtype=torch.float32)[keep], torch.arange(len(x))[keep], rollouts_, seed
-        )
+        # the measured inputs can stray past the range's edge: keep only rows inside it
+        return Dataset.of([np.array(rows)], [np.array(outs)], [np.arange(len(rows))], rollouts_, seed, r, cls.inputs)
 
     def compose(self, world: Any, batch: Any, rows: np.ndarray) -> None:
         """A piece that struck a wedge (the previous flight ended on its incline) leaves it with a new velocity."""

@@ -129,13 +129,8 @@ class Hit(NetworkSkill):
             v_bob = float(-bob.velocities[k + 1, 0])
             rows.append([u_hit, mb, mp, e])
             outs.append([v_piece, v_bob])
-        x = torch.tensor(rows, dtype=torch.float32)
-        lo = torch.tensor([r[k][0] for k in cls.inputs])
-        hi = torch.tensor([r[k][1] for k in cls.inputs])
-        keep = ((x >= lo) & (x <= hi)).all(dim=1)  # the measured bob speed can stray past the range's edge
-        return Dataset(
-            x[keep], torch.tensor(outs, dtype=torch.float32)[keep], torch.arange(len(x))[keep], rollouts_, seed
-        )
+        # the measured inputs can stray past the range's edge: keep only rows inside it
+        return Dataset.of([np.array(rows)], [np.array(outs)], [np.arange(len(rows))], rollouts_, seed, r, cls.inputs)
 
     def compose(self, world: Any, batch: Any, rows: np.ndarray) -> None:
         """The striking tool (from the previous skill) sets the piece moving along its own velocity."""

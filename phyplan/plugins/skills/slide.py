@@ -95,13 +95,7 @@ class Slide(NetworkSkill):
             xs.append(np.stack([t, np.full(SAMPLES, draws["v0"][i]), np.full(SAMPLES, draws["mu"][i])], axis=1))
             ys.append(np.stack([tr.positions[k, 0] - START_X, v], axis=1))
             ids.append(np.full(SAMPLES, i))
-        return Dataset(
-            torch.tensor(np.concatenate(xs), dtype=torch.float32),
-            torch.tensor(np.concatenate(ys), dtype=torch.float32),
-            torch.tensor(np.concatenate(ids)),
-            rollouts_,
-            seed,
-        )
+        return Dataset.of(xs, ys, ids, rollouts_, seed)
 
     def compose(self, world: Any, batch: Any, rows: np.ndarray) -> None:
         """The piece slides on its support, and on to any support of the same height it crosses onto, until it

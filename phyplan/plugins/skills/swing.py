@@ -128,13 +128,7 @@ class Swing(NetworkSkill):
             )
             ys.append(np.stack([theta, omega], axis=1))
             ids.append(np.full(len(k), i))
-        return Dataset(
-            torch.tensor(np.concatenate(xs), dtype=torch.float32),
-            torch.tensor(np.concatenate(ys), dtype=torch.float32),
-            torch.tensor(np.concatenate(ids)),
-            rollouts_,
-            seed,
-        )
+        return Dataset.of(xs, ys, ids, rollouts_, seed)
 
     def compose(self, world: Any, batch: Any, rows: np.ndarray) -> None:
         """The scene's pendulum swings from its release to the bottom, where it strikes the piece."""

@@ -79,13 +79,7 @@ class Throw(NetworkSkill):
                 )
             )
             ids.append(np.full(len(k), i))
-        return Dataset(
-            torch.tensor(np.concatenate(xs), dtype=torch.float32),
-            torch.tensor(np.concatenate(ys), dtype=torch.float32),
-            torch.tensor(np.concatenate(ids)),
-            rollouts_,
-            seed,
-        )
+        return Dataset.of(xs, ys, ids, rollouts_, seed)
 
     def compose(self, world: Any, batch: Any, rows: np.ndarray) -> None:
         """Flight until the piece meets a surface: a landing surface ends the rollout, a wedge hands over to bounce.
