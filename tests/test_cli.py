@@ -43,6 +43,7 @@ def test_bad_input_gives_one_clear_error(tmp_path, capsys, argv, message):
     assert main([*argv, "--out", str(tmp_path / "x")]) == 2
     err = capsys.readouterr().err
     assert message in err and "Traceback" not in err
+    assert not (tmp_path / "x").exists(), "nothing is written before the run can start"
 
 
 def test_replay_prints_the_viewer_command_without_a_display(tmp_path, capsys, monkeypatch):

@@ -66,17 +66,22 @@ def run(
         "seed": config.seed,
         "simulator": config.simulator,
     }
-    store = ResultsStore(config.out, identity, resume=config.resume)
-    done = store.by_context()
-    total = config.contexts * config.trials
-    finished = sum(min(len(v), config.trials) for c, v in done.items() if c < config.contexts)
-    run_id = f"{task.id}-{config.planner}-seed{config.seed}"
-    recorder = TrialRecorder(config.out, run_id, task) if config.log else None
+    # build the plugins first, so that bad options fail before anything is written to the results directory
     simulator = make_simulator(config.simulator, registry, **config.simulator_options)
-    planner = make_planner(config.planner, task, registry, **config.planner_options)
-    if progress is not None:
-        progress(finished, total)
     try:
+        planner = make_planner(config.planner, task, registry, **config.planner_options)
+    except BaseException:
+        simulator.close()
+        raise
+    try:
+        store = ResultsStore(config.out, identity, resume=config.resume)
+        done = store.by_context()
+        total = config.contexts * config.trials
+        finished = sum(min(len(v), config.trials) for c, v in done.items() if c < config.contexts)
+        run_id = f"{task.id}-{config.planner}-seed{config.seed}"
+        recorder = TrialRecorder(config.out, run_id, task) if config.log else None
+        if progress is not None:
+            progress(finished, total)
         for c in range(config.contexts):
             previous = done.get(c, [])[: config.trials]
             if len(previous) == config.trials:
