@@ -17,13 +17,25 @@ from phyplan.core.errors import PhyPlanError
 DEMO_TASKS = ("launch", "slide", "bounce", "bridge")
 
 
+def _is_float(text: str) -> bool:
+    """YAML reads 1e-3 as a string; numbers with a decimal point or exponent are floats here."""
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return any(c in text for c in ".eE") and text.strip().lower() not in ("nan", "inf", "-inf")
+
+
 def _options(pairs: list[str]) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for pair in pairs:
         key, sep, value = pair.partition("=")
         if not sep or not key:
             raise PhyPlanError(f"option {pair!r}: expected KEY=VALUE, e.g. workers=2")
-        out[key] = yaml.safe_load(value)
+        try:
+            out[key] = float(value) if _is_float(value) else yaml.safe_load(value)
+        except yaml.YAMLError as exc:
+            raise PhyPlanError(f"option {pair!r}: the value is not valid YAML ({exc})") from None
     return out
 
 
@@ -108,8 +120,9 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 def cmd_demo(args: argparse.Namespace) -> int:
     out = Path(args.out)
-    if out.exists():
-        shutil.rmtree(out)
+    for task in DEMO_TASKS:  # replace the demo's own folders, nothing else under --out
+        if (out / task / "run.json").exists():
+            shutil.rmtree(out / task)
     for task in DEMO_TASKS:
         records = _run(task, args.planner, args, out / task)
         _print_summary(records, f"\n{task} · planner {args.planner} · seed {args.seed}")
@@ -241,7 +254,7 @@ def parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("demo", help="run the four benchmark tasks (the README's main job)")
-    p.add_argument("--out", default="phyplan-demo", help="results directory (replaced; default phyplan-demo)")
+    p.add_argument("--out", default="phyplan-demo", help="results directory (its task folders are replaced)")
     p.add_argument("--planner", default="phyplan", help="planner plugin id (default phyplan)")
     _add_run_args(p)
     p.set_defaults(contexts=5)

@@ -103,6 +103,15 @@ def test_resume_continues_and_loses_nothing(tmp_path):
     assert recording_path(out, 2, 2).exists()
 
 
+def test_resume_after_a_kill_between_a_record_and_its_newline(tmp_path):
+    out = tmp_path / "run"
+    run(RunConfig("launch", "random", out, contexts=1, trials=2, seed=0, log=False))
+    path = out / "results.jsonl"
+    path.write_bytes(path.read_bytes().rstrip(b"\n"))
+    records = run(RunConfig("launch", "random", out, contexts=2, trials=2, seed=0, log=False, resume=True))
+    assert len(records) == 4 and len(read_results(out)) == 4
+
+
 def test_resume_refuses_a_different_run(tmp_path):
     out = tmp_path / "run"
     run(RunConfig("launch", "random", out, contexts=1, trials=1, seed=0, log=False))

@@ -156,6 +156,13 @@ def test_weights_files_give_clear_errors(tmp_path):
         Swing("pinn", weights=path)
     with pytest.raises(WeightsError, match="weights file not found"):
         Swing("pinn", weights=tmp_path / "other.pt")
+    (tmp_path / "swing-pinn.pt.json").write_text("[1, 2]")
+    with pytest.raises(WeightsError, match="expected a JSON object"):
+        Swing("pinn", weights=path)
+    shutil.copy(src.with_suffix(".pt.json"), tmp_path / "swing-pinn.pt.json")
+    torch.save(torch.zeros(3), path)
+    with pytest.raises(WeightsError, match="expected a state_dict"):
+        Swing("pinn", weights=path)
     with pytest.raises(PhyPlanError, match=r"skill 'bounce' has variants \['pinn', 'nn'\], not 'physics'"):
         make_skill("bounce", variant="physics")
 

@@ -107,6 +107,18 @@ def test_bad_reference_and_mode(tmp_path):
     assert "not a mode of a sphere" in dict(err.problems)["actions[0].mode"]
 
 
+def test_non_finite_numbers_and_missing_latent_properties(tmp_path):
+    err = problems(tmp_path, GOOD.replace("mass: 0.03", "mass: .nan"))
+    assert err.problems[0][0] == "objects[1].mass" and "finite" in str(err)
+    text = GOOD.replace("scoring:", "latents:\n  - {name: m, object: floor, property: mass, low: 1, high: 2}\nscoring:")
+    assert "latents[0].object" in dict(problems(tmp_path, text).problems)
+    text = GOOD.replace(
+        "  - {name: goal, type: goal",
+        "  - {name: post, type: box, size: [1, 1, 1], fixed: true}\n  - {name: goal, type: goal",
+    ).replace("scoring:", "latents:\n  - {name: m, object: post, property: mass, low: 1, high: 2}\nscoring:")
+    assert "has no mass to vary" in dict(problems(tmp_path, text).problems)["latents[0].property"]
+
+
 def test_bounds_order_and_duplicates(tmp_path):
     err = problems(tmp_path, GOOD.replace("low: 0.5, high: pi/2", "low: 2, high: 1"))
     assert err.problems[0][0] == "actions[0]" and "low < high" in str(err)

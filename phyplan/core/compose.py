@@ -51,7 +51,6 @@ class World:
             )
         self.piece = self.bodies[task.spec.piece]
         self.gravity = task.spec.physics.gravity
-        self.landing_surfaces = set(task.spec.scoring.landing_surfaces)
         self.surfaces = [
             n
             for n, b in self.bodies.items()

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from phyplan.core.scene import Placed, goal_boxes, place, wedge_vertices
+from phyplan.core.scene import Placed, goal_boxes, place, wedge_vertices, yaw_quaternion
 from phyplan.core.task import Task
 from phyplan.core.types import Context, Outcome, PlanReport, Score
 
@@ -44,10 +44,6 @@ def recording_path(directory: str | Path, context: int, trial: int) -> Path:
 def _rot(yaw: float, v: np.ndarray) -> np.ndarray:
     c, s = math.cos(yaw), math.sin(yaw)
     return v @ np.array([[c, s, 0], [-s, c, 0], [0, 0, 1]])
-
-
-def _quaternion(yaw: float) -> list[float]:
-    return [0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2)]
 
 
 def blueprint() -> Any:
@@ -182,7 +178,7 @@ class TrialRecorder:
 
         spec, path = obj.spec, f"{SCENE}/{name}"
         color = [list(spec.color)]
-        pos, q = list(obj.position), [_quaternion(obj.yaw)]
+        pos, q = list(obj.position), [yaw_quaternion(obj.yaw)]
         if spec.type == "plane":
             rec.log(
                 path,

@@ -118,7 +118,10 @@ class Registry:
         entries: dict[str, dict[str, PluginInfo]] = {kind: {} for kind in KINDS}
         for kind in KINDS:
             # call each implementation on its own, so one broken plugin cannot hide the others
-            for impl in reversed(getattr(self._pm.hook, _HOOKS[kind]).get_hookimpls()):
+            # registration order, PhyPlan's own plugins first: on a duplicate id the first one wins
+            impls = list(reversed(getattr(self._pm.hook, _HOOKS[kind]).get_hookimpls()))
+            impls.sort(key=lambda impl: self._origin.get(impl.plugin_name, ("?", "?"))[0] != PROJECT)
+            for impl in impls:
                 dist, version = self._origin.get(impl.plugin_name, ("?", "?"))
                 try:
                     specs = list(impl.function())

@@ -75,6 +75,10 @@ class ResultsStore:
                     self._truncate(len(raw) - len(line))
                     break
                 raise ResultsError(f"{self.results_path}, line {i + 1}: corrupt trial record ({exc})") from None
+        else:
+            if raw and not raw.endswith(b"\n"):  # killed between a record and its newline: end the line
+                with open(self.results_path, "ab") as fh:
+                    fh.write(b"\n")
         return records
 
     def _truncate(self, keep: int) -> None:

@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from phyplan.core.errors import ResultsError
+from phyplan.core.errors import PhyPlanError, ResultsError
 from phyplan.core.factory import load_task, make_planner, make_simulator
 from phyplan.core.recording import TrialRecorder, recording_path
 from phyplan.core.registry import Registry
@@ -42,7 +42,9 @@ class RunConfig:
         for name in ("contexts", "trials"):
             value = getattr(self, name)
             if not isinstance(value, int) or value < 1:
-                raise ValueError(f"{name} must be a positive integer, got {value!r}")
+                raise PhyPlanError(f"--{name} must be a positive integer, got {value!r}")
+        if not isinstance(self.seed, int) or self.seed < 0:
+            raise PhyPlanError(f"--seed must be a non-negative integer, got {self.seed!r}")
 
 
 def planner_rng(seed: int, context: int, trial: int) -> np.random.Generator:

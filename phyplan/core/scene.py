@@ -104,6 +104,11 @@ def place(task: Task, context: Context, action: np.ndarray, *, need_latents: boo
     }
 
 
+def yaw_quaternion(yaw: float) -> list[float]:
+    """The (x, y, z, w) quaternion of a rotation by ``yaw`` about z."""
+    return [0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2)]
+
+
 def wedge_vertices(size: tuple[float, float], incline: float) -> np.ndarray:
     """The six corners of a wedge in its own frame: footprint centred at the origin, rising toward +y."""
     sx, sy = size[0] / 2, size[1] / 2

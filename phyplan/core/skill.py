@@ -131,6 +131,8 @@ class Skill(ABC):
             meta = json.loads(meta_path.read_text())
         except (json.JSONDecodeError, UnicodeDecodeError) as exc:
             raise WeightsError(f"{meta_path}: corrupt skill config ({exc})") from None
+        if not isinstance(meta, dict) or not isinstance(meta.get("config", {}), dict):
+            raise WeightsError(f"{meta_path}: corrupt skill config (expected a JSON object with a 'config' object)")
         expected = {"skill": cls.id, "version": cls.version, "inputs": list(cls.inputs), "outputs": list(cls.outputs)}
         for key, want in expected.items():
             if meta.get(key) != want:
@@ -139,6 +141,8 @@ class Skill(ABC):
             state = torch.load(path, weights_only=True, map_location="cpu")
         except Exception as exc:
             raise WeightsError(f"{path}: corrupt weights file ({type(exc).__name__}: {exc})") from None
+        if not isinstance(state, dict):
+            raise WeightsError(f"{path}: corrupt weights file (expected a state_dict, found {type(state).__name__})")
         return meta, state
 
     @classmethod
@@ -196,7 +200,7 @@ class Skill(ABC):
         grid = torch.stack([a.flatten() for a in axes], dim=1)
         with torch.no_grad():
             starts = grid[torch.argsort(loss_of(lo + grid * (hi - lo)))[:restarts]]
-        best, best_loss = starts[0], math.inf
+        best, best_loss = lo + starts[0] * (hi - lo), math.inf
         for start in starts:  # refine the best few grid points by L-BFGS, keep the best fit
             u = torch.logit(start.clamp(1e-3, 1 - 1e-3)).clone().requires_grad_(True)
             opt = torch.optim.LBFGS([u], lr=1.0, max_iter=steps, line_search_fn="strong_wolfe")

@@ -40,7 +40,9 @@ def parse_number(value: Any) -> float:
     if isinstance(value, bool):
         raise ValueError(f"expected a number, found {value!r}")
     if isinstance(value, int | float):
-        return float(value)
+        if math.isfinite(value):
+            return float(value)
+        raise ValueError(f"expected a finite number, found {value!r}")
     if isinstance(value, str):
         try:
             result = _eval_expr(ast.parse(value.strip(), mode="eval").body)
@@ -356,7 +358,9 @@ def _cross_check(spec: TaskSpec) -> list[tuple[str, str]]:
     if not spec.actions:
         problems.append(("actions", "expected at least one action parameter"))
     for i, lat in enumerate(spec.latents):
-        ref(f"latents[{i}].object", lat.object, tuple(t for t in OBJECT_TYPES if t != "plane"))
+        obj = ref(f"latents[{i}].object", lat.object, tuple(t for t in OBJECT_TYPES if t != "plane"))
+        if obj is not None and getattr(obj, lat.property, None) is None:
+            problems.append((f"latents[{i}].property", f"{lat.object!r} (a {obj.type}) has no {lat.property} to vary"))
     for i, pair in enumerate(spec.ignore_collisions):
         for j, name in enumerate(pair):
             ref(f"ignore_collisions[{i}][{j}]", name, OBJECT_TYPES)

@@ -90,9 +90,10 @@ class NetworkSkill(Skill):
             weights = self.shipped_weights(variant)
         if weights is not None:
             meta, state = self._read(Path(weights))
-            if meta["config"].get("variant") != variant:
-                raise WeightsError(f"{weights}: holds variant {meta['config'].get('variant')!r}, not {variant!r}")
-            self._restore(Path(weights), meta["config"], state)
+            config = meta.get("config", {})
+            if config.get("variant") != variant:
+                raise WeightsError(f"{weights}: holds variant {config.get('variant')!r}, not {variant!r}")
+            self._restore(Path(weights), config, state)
 
     @classmethod
     def shipped_weights(cls, variant: str) -> Path:
@@ -131,7 +132,7 @@ class NetworkSkill(Skill):
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """Batched prediction; warns with OutOfRangeWarning for rows outside the training range."""
-        outside = (x < self._lo - 1e-6) | (x > self._hi + 1e-6)
+        outside = self._outside(x)
         if bool(outside.any()):
             cols = [self.inputs[i] for i in outside.any(dim=0).nonzero().flatten().tolist()]
             warnings.warn(
@@ -153,9 +154,12 @@ class NetworkSkill(Skill):
             y = self._forward(torch.as_tensor(np.clip(x, lo, hi), dtype=torch.float32))
         return y.numpy().astype(np.float64)
 
+    def _outside(self, x: torch.Tensor) -> torch.Tensor:
+        return (x < self._lo - 1e-6) | (x > self._hi + 1e-6)
+
     def in_range(self, x: torch.Tensor) -> torch.Tensor:
-        """A (B,) mask: True where a query lies inside the training range."""
-        return ((x >= self._lo - 1e-6) & (x <= self._hi + 1e-6)).all(dim=1)
+        """A (B,) mask: True where a query is finite and inside the training range."""
+        return ~self._outside(x).any(dim=1) & x.isfinite().all(dim=1)
 
     def residual(self, x: torch.Tensor) -> torch.Tensor | None:
         if not self.has_physics():
@@ -207,8 +211,8 @@ class NetworkSkill(Skill):
             raise WeightsError(f"{where}: trained on input ranges {ranges}, but the code declares {self.input_ranges}")
         try:
             self.net.load_state_dict(state)
-        except RuntimeError as exc:
-            raise WeightsError(f"{where}: tensors do not fit the network ({exc})") from None
-        self.gravity = float(config.get("gravity", self.gravity))
-        self.output_scale = torch.tensor(config["output_scale"], dtype=torch.float32)
+            self.output_scale = torch.tensor(config["output_scale"], dtype=torch.float32).reshape(len(self.outputs))
+            self.gravity = float(config.get("gravity", self.gravity))
+        except (RuntimeError, TypeError, KeyError, ValueError) as exc:
+            raise WeightsError(f"{where}: does not fit the network ({type(exc).__name__}: {exc})") from None
         self.training = dict(config.get("training", {}))

@@ -64,6 +64,7 @@ class PhyPlanPlanner(Planner):
         simulator: str = "skills",
     ):
         super().__init__(task)
+        samples, iterations, ucb, beta, refine = int(samples), int(iterations), float(ucb), float(beta), float(refine)
         if samples < 2 or iterations < 1:
             raise ValueError(f"samples must be >= 2 and iterations >= 1, got {samples} and {iterations}")
         self.samples, self.iterations, self.ucb, self.beta, self.refine = samples, iterations, ucb, beta, refine

@@ -15,14 +15,10 @@ from typing import Any
 import numpy as np
 import pybullet as pb
 
-from phyplan.core.scene import Placed, goal_boxes, place, wedge_vertices
+from phyplan.core.scene import Placed, goal_boxes, place, wedge_vertices, yaw_quaternion
 from phyplan.core.simulator import Simulator
 from phyplan.core.task import Task
 from phyplan.core.types import Context, LandingEvent, Outcome, Track
-
-
-def _quat(yaw: float) -> list[float]:
-    return [0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2)]
 
 
 class Engine:
@@ -56,7 +52,7 @@ class Engine:
             baseMass=mass,
             baseCollisionShapeIndex=shape,
             basePosition=placed.position,
-            baseOrientation=_quat(placed.yaw),
+            baseOrientation=yaw_quaternion(placed.yaw),
             physicsClientId=cid,
         )
         self._dynamics(body, -1, spec)
@@ -113,7 +109,7 @@ class Engine:
             baseMass=0,
             baseCollisionShapeIndex=-1,
             basePosition=placed.position,
-            baseOrientation=_quat(placed.yaw),
+            baseOrientation=yaw_quaternion(placed.yaw),
             linkMasses=[spec.bob_mass],
             linkCollisionShapeIndices=[bob],
             linkVisualShapeIndices=[-1],

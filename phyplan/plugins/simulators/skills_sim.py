@@ -8,6 +8,7 @@ them uses the task file's nominal values.
 
 from __future__ import annotations
 
+import inspect
 from typing import Any
 
 import numpy as np
@@ -16,6 +17,7 @@ import torch
 from phyplan.core.compose import PieceBatch, World
 from phyplan.core.errors import SimulationError
 from phyplan.core.factory import make_skill
+from phyplan.core.registry import get_registry
 from phyplan.core.simulator import Simulator
 from phyplan.core.skill import Skill
 from phyplan.core.task import Task
@@ -34,10 +36,9 @@ class SkillsSimulator(Simulator):
 
     def skill(self, skill_id: str) -> Skill:
         if skill_id not in self._skills:
-            try:
-                self._skills[skill_id] = make_skill(skill_id, variant=self.variant)
-            except Exception:  # a skill without variants (analytic, third-party)
-                self._skills[skill_id] = make_skill(skill_id)
+            cls = get_registry().load("skill", skill_id)
+            takes_variant = "variant" in inspect.signature(cls.__init__).parameters  # learned skills do
+            self._skills[skill_id] = make_skill(skill_id, **({"variant": self.variant} if takes_variant else {}))
         return self._skills[skill_id]
 
     def _run(self, task: Task, context: Context, actions: np.ndarray, record: bool) -> tuple[World, PieceBatch]:
@@ -98,18 +99,21 @@ class SkillsSimulator(Simulator):
         speed = np.linalg.norm(track.velocities[:, :2], axis=1)
         out: dict[str, float] = {}
         for lat in task.spec.latents:
-            if lat.property != "friction" or lat.object not in world.bodies:
+            if lat.property != "friction" or lat.object not in world.surfaces:
                 continue
             h = world.contact_height(lat.object, track.positions[None, :, :2], np.array([0]), radius)[0]
             on = (np.abs(track.positions[:, 2] - h) < 5e-3) & (speed > 0.05)
             idx = np.nonzero(on)[0]
-            if len(idx) < 8:
+            if len(idx) == 0:
                 continue
             first = idx[0]
             idx = idx[: np.argmax(np.diff(idx, append=idx[-1] + 2) > 1) + 1]  # the first contiguous stretch
+            if len(idx) < 8:
+                continue
             t = track.times[idx] - track.times[first]
             s = np.linalg.norm(track.positions[idx, :2] - track.positions[first, :2], axis=1)
-            x = torch.tensor(np.stack([t, np.ones_like(t), np.full_like(t, 0.3)], axis=1), dtype=torch.float32)
+            x = torch.zeros(len(t), len(slide.inputs))  # v0 and mu are estimated; their values here are ignored
+            x[:, slide.inputs.index("t")] = torch.tensor(t, dtype=torch.float32)
             lo, hi = slide.input_ranges["mu"]
             est = slide.estimate_latents(
                 x, {"s": torch.tensor(s, dtype=torch.float32)}, {"v0": slide.input_ranges["v0"], "mu": (lo, hi)}

@@ -124,7 +124,7 @@ class Throw(NetworkSkill):
             np.where(mask[..., None], pos, np.nan),
             np.where(mask[..., None], vel, np.nan),
         )
-        batch.time[rows] += t[kk - 1] + f[:, 0] * (t[1] - t[0])
+        batch.time[rows] += np.where(best_k > 0, t[kk - 1] + f[:, 0] * (t[1] - t[0]), t[-1])
         batch.position[rows], batch.velocity[rows] = at, v_at
         wedge = np.array([o != "" and world.bodies[o].spec.type == "wedge" for o in best_obj], dtype=bool)
         batch.contact[rows] = np.where(wedge, best_obj, "")
