@@ -37,6 +37,10 @@ def test_run_prints_the_table(tmp_path, capsys):
         (["run", "launch", "--planner", "random", "--option", "speed=2"], "takes no options"),
         (["run", "launch", "--planner", "random", "--option", "oops"], "expected KEY=VALUE"),
         (["run", "launch", "--planner", "random", "--sim-option", "workers=0"], "workers must be a positive"),
+        (["run", "launch", "--planner", "random", "--seed", "-1"], "--seed must be a non-negative integer"),
+        (["run", "launch", "--planner", "random", "--contexts", "0"], "--contexts must be a positive integer"),
+        (["run", "launch", "--planner", "phyplan", "--option", "ucb=["], "is not valid YAML"),
+        (["run", "launch", "--planner", "phyplan", "--option", "samples=1"], "samples must be >= 2"),
     ],
 )
 def test_bad_input_gives_one_clear_error(tmp_path, capsys, argv, message):
@@ -60,3 +64,14 @@ def test_replay_prints_the_viewer_command_without_a_display(tmp_path, capsys, mo
     assert main(["replay", str(out), "--trial", "7"]) == 2
     assert "no recording matches" in capsys.readouterr().err
     assert main(["replay", str(tmp_path / "nothing")]) == 2
+
+
+def test_options_are_typed():
+    from phyplan.cli import _options
+
+    assert _options(["refine=1e-3", "samples=10", "correct=reward", "adapt=false"]) == {
+        "refine": 0.001,
+        "samples": 10,
+        "correct": "reward",
+        "adapt": False,
+    }
