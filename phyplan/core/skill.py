@@ -17,6 +17,7 @@ if TYPE_CHECKING:
     import torch
 
     from phyplan.core.compose import PieceBatch, World
+    from phyplan.core.types import Track
 
 
 def atomic_write(path: Path, write: Any) -> None:
@@ -84,6 +85,11 @@ class Skill(ABC):
         method can be trained and queried but not chained.
         """
         raise NotImplementedError(f"skill {self.id!r} cannot be chained: it does not implement compose()")
+
+    def infer(self, world: World, track: Track) -> dict[tuple[str, str], float]:
+        """Estimate scene properties, {(object, property): value}, from the part of an observed piece track that
+        this skill models (e.g. a slide's friction). Skills that infer nothing return {}."""
+        return {}
 
     def config(self) -> dict[str, Any]:
         """Everything needed to rebuild this skill besides its tensors (JSON-serialisable)."""

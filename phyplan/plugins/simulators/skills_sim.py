@@ -12,7 +12,6 @@ import inspect
 from typing import Any
 
 import numpy as np
-import torch
 
 from phyplan.core.compose import PieceBatch, World
 from phyplan.core.errors import SimulationError
@@ -89,34 +88,14 @@ class SkillsSimulator(Simulator):
         return outcomes
 
     def infer_latents(self, task: Task, context: Context, action: np.ndarray, outcome: Outcome) -> dict[str, float]:
-        """Friction latents from the observed slide on each surface (through the slide skill's inverse problem)."""
-        if "slide" not in task.spec.skills:
-            return {}
-        slide = self.skill("slide")
+        """Estimates of the task's latent parameters: each skill of the chain reads the part of the observed track it
+        models (see :meth:`phyplan.core.Skill.infer`), and the estimates of latent (object, property) pairs are kept."""
         world = World(task, context, task.check_actions(action))
-        radius, piece = world.piece_radius(), world.piece.spec
-        track = outcome.piece
-        speed = np.linalg.norm(track.velocities[:, :2], axis=1)
-        out: dict[str, float] = {}
-        for lat in task.spec.latents:
-            if lat.property != "friction" or lat.object not in world.surfaces:
-                continue
-            h = world.contact_height(lat.object, track.positions[None, :, :2], np.array([0]), radius)[0]
-            on = (np.abs(track.positions[:, 2] - h) < 5e-3) & (speed > 0.05)
-            idx = np.nonzero(on)[0]
-            if len(idx) == 0:
-                continue
-            first = idx[0]
-            idx = idx[: np.argmax(np.diff(idx, append=idx[-1] + 2) > 1) + 1]  # the first contiguous stretch
-            if len(idx) < 8:
-                continue
-            t = track.times[idx] - track.times[first]
-            s = np.linalg.norm(track.positions[idx, :2] - track.positions[first, :2], axis=1)
-            x = torch.zeros(len(t), len(slide.inputs))  # v0 and mu are estimated; their values here are ignored
-            x[:, slide.inputs.index("t")] = torch.tensor(t, dtype=torch.float32)
-            lo, hi = slide.input_ranges["mu"]
-            est = slide.estimate_latents(
-                x, {"s": torch.tensor(s, dtype=torch.float32)}, {"v0": slide.input_ranges["v0"], "mu": (lo, hi)}
-            )
-            out[lat.name] = float(np.clip(est["mu"] / max(piece.friction, 1e-9), lat.low, lat.high))
-        return out
+        found: dict[tuple[str, str], float] = {}
+        for skill_id in dict.fromkeys(task.spec.skills):
+            found.update(self.skill(skill_id).infer(world, outcome.piece))
+        return {
+            lat.name: float(np.clip(found[(lat.object, lat.property)], lat.low, lat.high))
+            for lat in task.spec.latents
+            if (lat.object, lat.property) in found
+        }

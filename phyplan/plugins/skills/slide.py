@@ -172,3 +172,31 @@ class Slide(NetworkSkill):
                 nxt = np.where((nxt == "") & (found != current), found, nxt)
             batch.support[moving] = nxt
             active = moving[nxt != ""]
+
+    def infer(self, world: Any, track: Any) -> dict[tuple[str, str], float]:
+        """The friction of each surface the piece was seen sliding on: (v0, mu) fitted to its distance over time,
+        divided by the piece's own friction (pybullet multiplies the two)."""
+        radius, piece = world.piece_radius(), world.piece.spec
+        speed = np.linalg.norm(track.velocities[:, :2], axis=1)
+        out: dict[tuple[str, str], float] = {}
+        for name in world.surfaces:
+            if world.bodies[name].spec.type == "wedge":
+                continue
+            h = world.contact_height(name, track.positions[None, :, :2], np.array([0]), radius)[0]
+            idx = np.nonzero((np.abs(track.positions[:, 2] - h) < 5e-3) & (speed > 0.05))[0]
+            if len(idx) == 0:
+                continue
+            idx = idx[: np.argmax(np.diff(idx, append=idx[-1] + 2) > 1) + 1]  # the first stretch on this surface
+            if len(idx) < 8:
+                continue
+            t = track.times[idx] - track.times[idx[0]]
+            s = np.linalg.norm(track.positions[idx, :2] - track.positions[idx[0], :2], axis=1)
+            x = torch.zeros(len(t), len(self.inputs))  # v0 and mu are the unknowns; their columns are ignored
+            x[:, 0] = torch.tensor(t, dtype=torch.float32)
+            est = self.estimate_latents(
+                x,
+                {"s": torch.tensor(s, dtype=torch.float32)},
+                {"v0": self.input_ranges["v0"], "mu": self.input_ranges["mu"]},
+            )
+            out[(name, "friction")] = est["mu"] / max(piece.friction, 1e-9)
+        return out
