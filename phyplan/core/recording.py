@@ -135,13 +135,18 @@ class TrialRecorder:
         """What the planner considered: its candidates' predicted landings by value, its prediction, its GP."""
         import rerun as rr
 
-        v = np.clip(report.values, -1.0, 1.0)
-        shade = ((v - v.min()) / max(float(v.max() - v.min()), 1e-9))[:, None]
-        colors = (shade * np.array([40, 200, 40]) + (1 - shade) * np.array([90, 90, 90])).astype(np.uint8)
-        rec.log(CANDIDATES, rr.Points3D(report.landings, radii=0.004, colors=colors))
+        known = np.isfinite(report.values) & np.isfinite(report.landings).all(axis=1)
+        if known.any():
+            v = np.clip(report.values[known], -1.0, 1.0)
+            shade = ((v - v.min()) / max(float(v.max() - v.min()), 1e-9))[:, None]
+            colors = (shade * np.array([40, 200, 40]) + (1 - shade) * np.array([90, 90, 90])).astype(np.uint8)
+            rec.log(CANDIDATES, rr.Points3D(report.landings[known], radii=0.004, colors=colors))
+        if report.notes:
+            rec.log(LOG, rr.TextLog(f"planner: {report.notes}", level=rr.TextLogLevel.WARN))
         if report.predicted is not None:
             rec.log(PREDICTED, rr.LineStrips3D([report.predicted.piece.positions], radii=0.003, colors=[[240, 140, 0]]))
-        rec.log(f"{METRICS}/predicted_reward", rr.Scalars(report.predicted_reward))
+        if math.isfinite(report.predicted_reward):
+            rec.log(f"{METRICS}/predicted_reward", rr.Scalars(report.predicted_reward))
         for name, value in report.scalars.items():
             rec.log(f"{METRICS}/{name}", rr.Scalars(value))
         for name, value in report.latents.items():

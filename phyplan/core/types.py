@@ -92,6 +92,7 @@ class PlanReport:
     scalars: Mapping[str, float] = field(default_factory=dict)  # e.g. gp_mean, gp_std
     latents: Mapping[str, float] = field(default_factory=dict)  # the planner's estimates of latent parameters
     predicted: Outcome | None = None  # the model's predicted outcome of the chosen action
+    notes: str = ""  # what happened while planning, in words (e.g. a language model's unusable replies)
 
 
 @dataclass(frozen=True, slots=True)

@@ -37,6 +37,7 @@ def phyplan_simulators() -> list[PluginSpec]:
 _PHYPLAN = "phyplan.plugins.planners.phyplan_planner:PhyPlanPlanner"
 _PLANNERS = {
     "random": ("phyplan.plugins.planners.random_planner:RandomPlanner", "uniform random actions within the bounds", {}),
+    "llm": ("phyplan.plugins.planners.llm:LLMPlanner", "a language model asked in words (offline stub by default)", {}),
     "phyplan": (_PHYPLAN, "MCTS over composed skill networks, GP adaptation, latent inference", {}),
     "phyplan-noadapt": (_PHYPLAN, "phyplan without the GP correction", {"adapt": False}),
     "phyplan-nolatent": (_PHYPLAN, "phyplan without latent-parameter inference", {"infer_latents": False}),

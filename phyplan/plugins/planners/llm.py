@@ -1,0 +1,215 @@
+"""The LLM planner of the paper: describe the scene in words, ask for an action, say how the trial went, repeat.
+
+The language model sits behind :class:`ChatClient`. Two clients are built in: ``stub``, offline and deterministic
+(a simple rule on the feedback, answering in the same text protocol, so the whole prompt → reply → parse → feedback
+loop runs without a network), and ``openai``, an OpenAI-compatible chat endpoint (a local llama.cpp, vLLM or Ollama
+server) configured by ``PHYPLAN_LLM_BASE_URL``, ``PHYPLAN_LLM_MODEL`` and ``PHYPLAN_LLM_API_KEY`` or by options.
+
+The reply is untrusted input. A reply without a number for every parameter, or with a non-finite one, is re-asked
+up to ``retries`` times, then replaced by a uniformly random action; an out-of-bounds value is clamped and the model
+is told so; a client error or timeout counts as a bad reply. Every such event is kept in the trial's plan report.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import re
+import urllib.error
+import urllib.request
+from typing import Protocol
+
+import numpy as np
+
+from phyplan.core.planner import Planner
+from phyplan.core.task import Task
+from phyplan.core.types import Context, Observation, PlanReport
+
+_PAIR = re.compile(r"([a-z][a-z0-9_]*)\s*=\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?|nan|inf|-inf)", re.I)
+
+
+class ChatClient(Protocol):
+    def complete(self, messages: list[dict[str, str]]) -> str: ...
+
+
+class StubClient:
+    """Offline and deterministic: starts at the middle of every range, then nudges the first parameter (aim) on
+    LEFT/RIGHT feedback and the last (strength) on SHORT/OVERSHOT, by a step that halves each time."""
+
+    def __init__(self, task: Task):
+        self.space = task.action_space
+
+    def complete(self, messages: list[dict[str, str]]) -> str:
+        lo, hi = self.space.low, self.space.high
+        action = (lo + hi) / 2
+        step = 0.25
+        for m in messages:
+            if m["role"] == "assistant":
+                found = dict(_PAIR.findall(m["content"]))
+                if all(n in found for n in self.space.names):
+                    action = np.array([float(found[n]) for n in self.space.names])
+            elif m["role"] == "user" and m["content"].startswith("FEEDBACK"):
+                text = m["content"]
+                if "LEFT" in text:
+                    action[0] -= step * (hi[0] - lo[0])
+                elif "RIGHT" in text:
+                    action[0] += step * (hi[0] - lo[0])
+                if "SHORT" in text:
+                    action[-1] += step * (hi[-1] - lo[-1])
+                elif "OVERSHOT" in text:
+                    action[-1] -= step * (hi[-1] - lo[-1])
+                step /= 2
+        action = np.clip(action, lo, hi)
+        return "ACTION: " + ", ".join(f"{n}={v:.4f}" for n, v in zip(self.space.names, action, strict=True))
+
+
+class OpenAIClient:
+    """POST {base_url}/chat/completions on an OpenAI-compatible server."""
+
+    def __init__(
+        self, base_url: str | None = None, model: str | None = None, api_key: str | None = None, timeout: float = 30.0
+    ):
+        self.base_url = (base_url or os.environ.get("PHYPLAN_LLM_BASE_URL", "http://127.0.0.1:8080/v1")).rstrip("/")
+        self.model = model or os.environ.get("PHYPLAN_LLM_MODEL", "default")
+        self.api_key = api_key or os.environ.get("PHYPLAN_LLM_API_KEY", "")
+        self.timeout = timeout
+
+    def complete(self, messages: list[dict[str, str]]) -> str:
+        body = json.dumps({"model": self.model, "messages": messages, "temperature": 0}).encode()
+        headers = {"Content-Type": "application/json"}
+        if self.api_key:
+            headers["Authorization"] = f"Bearer {self.api_key}"
+        request = urllib.request.Request(f"{self.base_url}/chat/completions", data=body, headers=headers)
+        with urllib.request.urlopen(request, timeout=self.timeout) as response:
+            data = json.loads(response.read())
+        return str(data["choices"][0]["message"]["content"])
+
+
+def describe(task: Task, context: Context) -> str:
+    """The scene, the actions and the goal in words, from the task spec."""
+    spec = task.spec
+    lines = [f"Task: {spec.description.strip() or spec.name}", "Objects:"]
+    for obj in spec.objects:
+        where = getattr(obj, "position", None) or getattr(obj, "pivot", None)
+        at = f" at ({', '.join(f'{v:.3f}' for v in where)})" if where is not None and obj.name != spec.goal else ""
+        lines.append(f"- {obj.name}: a {obj.type}{at}")
+    lines.append(
+        f"The piece to deliver is '{spec.piece}'. The goal is at ({context.goal[0]:.3f}, {context.goal[1]:.3f})."
+    )
+    lines.append("Action parameters:")
+    for p in task.action_space.params:
+        lines.append(
+            f"- {p.name}: {p.description or p.mode + ' of ' + p.object}, in [{p.low:.4f}, {p.high:.4f}] {p.unit}"
+        )
+    names = ", ".join(f"{n}=<number>" for n in task.action_space.names)
+    lines.append(f"Answer with one line: ACTION: {names}")
+    return "\n".join(lines)
+
+
+def feedback(context: Context, landing: tuple[float, float, float], success: bool, tol: float = 0.02) -> str:
+    """How a trial went, in the plane of the table: wrong half, left or right by d, short or overshot by d, or goal."""
+    if success:
+        return "FEEDBACK: GOAL"
+    start = np.array(context.piece_start[:2])
+    to_goal, to_land = np.array(context.goal[:2]) - start, np.array(landing[:2]) - start
+    d = float(np.hypot(*(to_land - to_goal)))
+    if float(to_goal @ to_land) < 0:
+        return f"FEEDBACK: WRONG HALF, {d:.3f} m from the goal"
+    unit = to_goal / max(float(np.hypot(*to_goal)), 1e-9)
+    lateral = float(unit[0] * to_land[1] - unit[1] * to_land[0])  # > 0: the piece went left of the goal's line
+    along = float(to_land @ unit) - float(np.hypot(*to_goal))
+    parts = []
+    if abs(lateral) > tol:
+        parts.append(f"{'LEFT' if lateral > 0 else 'RIGHT'} by {abs(lateral):.3f} m")
+    if abs(along) > tol:
+        parts.append(f"{'OVERSHOT' if along > 0 else 'FELL SHORT'} by {abs(along):.3f} m")
+    return "FEEDBACK: " + (", ".join(parts) if parts else f"CLOSE, {d:.3f} m from the goal")
+
+
+class LLMPlanner(Planner):
+    """Asks a language model for each action; ``client`` is ``stub`` or ``openai``."""
+
+    id = "llm"
+
+    def __init__(
+        self,
+        task: Task,
+        *,
+        client: str = "stub",
+        retries: int = 2,
+        timeout: float = 30.0,
+        base_url: str | None = None,
+        model: str | None = None,
+    ):
+        super().__init__(task)
+        if client == "stub":
+            self.client: ChatClient = StubClient(task)
+        elif client == "openai":
+            self.client = OpenAIClient(base_url, model, timeout=float(timeout))
+        else:
+            raise ValueError(f"client must be 'stub' or 'openai', got {client!r}")
+        self.retries = int(retries)
+        self.messages: list[dict[str, str]] = []
+
+    def _start(self, context: Context) -> None:
+        self.messages = [
+            {"role": "system", "content": "You plan physical actions. Reply with exactly one ACTION line."},
+            {"role": "user", "content": describe(self.task, context)},
+        ]
+
+    def parse(self, reply: str) -> tuple[np.ndarray | None, list[str]]:
+        """The action in a reply, clamped to the bounds, or None; and what was wrong with it."""
+        space, notes = self.task.action_space, []
+        found = {k.lower(): v for k, v in _PAIR.findall(reply)}
+        missing = [n for n in space.names if n not in found]
+        if missing:
+            return None, [f"the reply gives no number for {missing}"]
+        values = np.array([float(found[n]) for n in space.names])
+        if not np.all(np.isfinite(values)):
+            return None, ["the reply has a non-finite value"]
+        clamped = np.clip(values, space.low, space.high)
+        for n, v, c in zip(space.names, values, clamped, strict=True):
+            if v != c:
+                notes.append(f"{n}={v:.4g} is out of bounds; clamped to {c:.4g}")
+        return clamped, notes
+
+    def _propose(self, rng: np.random.Generator) -> np.ndarray:
+        events: list[str] = []
+        action = None
+        for attempt in range(self.retries + 1):
+            try:
+                reply = self.client.complete(self.messages)
+            except (OSError, urllib.error.URLError, TimeoutError, ValueError, KeyError, IndexError) as exc:
+                events.append(f"attempt {attempt + 1}: no usable reply ({type(exc).__name__}: {exc})")
+                continue
+            action, notes = self.parse(reply)
+            self.messages.append({"role": "assistant", "content": reply[:2000]})
+            events += [f"attempt {attempt + 1}: {n}" for n in notes]
+            if action is not None:
+                if notes:
+                    self.messages.append({"role": "user", "content": "NOTE: " + "; ".join(notes)})
+                break
+            self.messages.append(
+                {
+                    "role": "user",
+                    "content": "Your reply could not be used: " + "; ".join(notes) + ". Answer with one ACTION line.",
+                }
+            )
+        if action is None:
+            action = self.task.action_space.sample(rng)
+            events.append("no usable reply: a uniformly random action instead")
+        self.report = PlanReport(
+            candidates=action[None],
+            values=np.array([math.nan]),
+            landings=np.full((1, 3), math.nan),
+            chosen=0,
+            predicted_reward=math.nan,
+            notes="; ".join(events),
+        )
+        return action
+
+    def _observe(self, observation: Observation) -> None:
+        assert self.context is not None
+        text = feedback(self.context, observation.outcome.landing, observation.score.success)
+        self.messages.append({"role": "user", "content": text})
