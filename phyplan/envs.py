@@ -28,7 +28,11 @@ class TaskEnv(gym.Env):
 
     metadata: dict[str, Any] = {"render_modes": []}  # noqa: RUF012 - Gymnasium's convention
 
-    def __init__(self, task: str = "bridge", simulator: str = "pybullet"):
+    def __init__(self, task: str = "bridge", simulator: str = "pybullet", render_mode: str | None = None):
+        if render_mode is not None:
+            raise ValueError(
+                f"render_mode {render_mode!r}: these environments do not render (replay recordings instead)"
+            )
         self.task = load_task(task)
         self.simulator = make_simulator(simulator)
         space = self.task.action_space
@@ -50,9 +54,12 @@ class TaskEnv(gym.Env):
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
         if self.context is None:
-            raise RuntimeError("call reset() before step()")
+            raise RuntimeError("call reset() before step(): each episode is one trial")
         space = self.task.action_space
-        action = np.clip(np.asarray(action, dtype=np.float64), space.low, space.high)  # float32 rounding at the bounds
+        action = np.asarray(action, dtype=np.float64)
+        if action.shape != self.action_space.shape:
+            raise ValueError(f"expected an action of shape {self.action_space.shape}, got {action.shape}")
+        action = np.clip(action, space.low, space.high)  # float32 rounding at the bounds
         outcome = self.simulator.rollout(self.task, self.context, action)[0]
         score = self.task.score(self.context, outcome)
         info = {
@@ -61,7 +68,9 @@ class TaskEnv(gym.Env):
             "distance": score.distance,
             "context": self.context.index,
         }
-        return self._observe(), float(score.reward), True, False, info
+        observation = self._observe()
+        self.context = None  # the episode is over: the next step needs a reset
+        return observation, float(score.reward), True, False, info
 
     def close(self) -> None:
         self.simulator.close()

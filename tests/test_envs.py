@@ -41,3 +41,13 @@ def test_any_task_file(tmp_path):
     env = gym.make("phyplan.envs:phyplan/Task-v0", task=str(path))
     env.reset(seed=0)
     assert env.step(env.action_space.sample())[2]
+
+
+def test_wrong_action_shapes_and_steps_after_the_end_are_refused():
+    env = gym.make("phyplan.envs:phyplan/Launch-v0").unwrapped
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"expected an action of shape \(2,\)"):
+        env.step(np.float32(0.5))
+    env.step(env.action_space.sample())
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step(env.action_space.sample())

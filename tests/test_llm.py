@@ -116,3 +116,15 @@ def test_the_http_client_with_good_bad_and_slow_replies(tasks):
     assert "no usable reply" in notes and "gives no number" in notes
     action, notes, _ = _plan(tasks, [("slow", "ACTION: phi=0.3, theta=0.8")] * 3, retries=1)
     assert "uniformly random action instead" in notes and tasks["launch"].action_space.check(action) is not None
+
+
+def test_a_resumed_llm_run_repeats_the_same_actions(tmp_path):
+    full = run(RunConfig("bridge", "llm", tmp_path / "full", contexts=1, trials=5, seed=0, log=False))
+    run(RunConfig("bridge", "llm", tmp_path / "part", contexts=1, trials=2, seed=0, log=False))
+    resumed = run(RunConfig("bridge", "llm", tmp_path / "part", contexts=1, trials=5, seed=0, log=False, resume=True))
+    assert [r.action for r in resumed] == [r.action for r in full]
+
+
+def test_odd_json_replies_fall_back_without_a_crash(tasks):
+    _, notes, _ = _plan(tasks, [("good", None)] * 3, retries=2)
+    assert "uniformly random action instead" in notes

@@ -136,6 +136,7 @@ def run(
                     plan_seconds=t1 - t0,
                     sim_seconds=t2 - t1,
                     adapt_seconds=t3 - t2,
+                    notes=planner.report.notes if planner.report is not None else "",
                 )
                 store.append(record)
                 history.append((score.reward, record.regret))

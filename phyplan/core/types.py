@@ -116,6 +116,7 @@ class TrialRecord:
     plan_seconds: float  # propose(): the search for this trial's action
     sim_seconds: float  # the real trial in the fine simulator
     adapt_seconds: float = 0.0  # observe(): learning from the outcome (GP refit, latent inference)
+    notes: str = ""  # what the planner reported while planning (e.g. a fallback), empty if nothing
 
     def to_json(self) -> dict[str, Any]:
         return asdict(self)

@@ -16,7 +16,6 @@ import json
 import math
 import os
 import re
-import urllib.error
 import urllib.request
 from typing import Protocol
 
@@ -33,35 +32,43 @@ class ChatClient(Protocol):
     def complete(self, messages: list[dict[str, str]]) -> str: ...
 
 
+_STRENGTH_MODES = ("release_angle", "release_velocity", "z", "vx", "vy", "vz")
+
+
+def action_text(names: tuple[str, ...], action: np.ndarray) -> str:
+    return ", ".join(f"{n}={v:.4f}" for n, v in zip(names, action, strict=True))
+
+
 class StubClient:
     """Offline and deterministic: starts at the middle of every range, then nudges the first parameter (aim) on
-    LEFT/RIGHT feedback and the last (strength) on SHORT/OVERSHOT, by a step that halves each time."""
+    LEFT/RIGHT feedback and the strength parameter (a release angle or height; else the last) on SHORT/OVERSHOT, from
+    the action the feedback names, by a step that halves each time."""
 
     def __init__(self, task: Task):
         self.space = task.action_space
+        modes = [p.mode for p in self.space.params]
+        self.strength = next((i for i, m in enumerate(modes) if m in _STRENGTH_MODES), len(modes) - 1)
 
     def complete(self, messages: list[dict[str, str]]) -> str:
         lo, hi = self.space.low, self.space.high
-        action = (lo + hi) / 2
-        step = 0.25
+        action, step, k = (lo + hi) / 2, 0.25, self.strength
         for m in messages:
-            if m["role"] == "assistant":
-                found = dict(_PAIR.findall(m["content"]))
-                if all(n in found for n in self.space.names):
-                    action = np.array([float(found[n]) for n in self.space.names])
-            elif m["role"] == "user" and m["content"].startswith("FEEDBACK"):
-                text = m["content"]
-                if "LEFT" in text:
-                    action[0] -= step * (hi[0] - lo[0])
-                elif "RIGHT" in text:
-                    action[0] += step * (hi[0] - lo[0])
-                if "SHORT" in text:
-                    action[-1] += step * (hi[-1] - lo[-1])
-                elif "OVERSHOT" in text:
-                    action[-1] -= step * (hi[-1] - lo[-1])
-                step /= 2
-        action = np.clip(action, lo, hi)
-        return "ACTION: " + ", ".join(f"{n}={v:.4f}" for n, v in zip(self.space.names, action, strict=True))
+            text = m["content"]
+            if m["role"] != "user" or not text.startswith("FEEDBACK"):
+                continue
+            found = dict(_PAIR.findall(text.split(":", 2)[1] if text.count(":") >= 2 else ""))
+            if all(n in found for n in self.space.names):
+                action = np.array([float(found[n]) for n in self.space.names])
+            if "LEFT" in text:
+                action[0] -= step * (hi[0] - lo[0])
+            elif "RIGHT" in text:
+                action[0] += step * (hi[0] - lo[0])
+            if "SHORT" in text:
+                action[k] += step * (hi[k] - lo[k])
+            elif "OVERSHOT" in text:
+                action[k] -= step * (hi[k] - lo[k])
+            step /= 2
+        return "ACTION: " + action_text(self.space.names, np.clip(action, lo, hi))
 
 
 class OpenAIClient:
@@ -82,8 +89,11 @@ class OpenAIClient:
             headers["Authorization"] = f"Bearer {self.api_key}"
         request = urllib.request.Request(f"{self.base_url}/chat/completions", data=body, headers=headers)
         with urllib.request.urlopen(request, timeout=self.timeout) as response:
-            data = json.loads(response.read())
-        return str(data["choices"][0]["message"]["content"])
+            data = json.loads(response.read(1 << 20))
+        content = data["choices"][0]["message"]["content"]
+        if not isinstance(content, str):
+            raise ValueError(f"the reply's content is a {type(content).__name__}, not text")
+        return content
 
 
 def describe(task: Task, context: Context) -> str:
@@ -180,11 +190,12 @@ class LLMPlanner(Planner):
         for attempt in range(self.retries + 1):
             try:
                 reply = self.client.complete(self.messages)
-            except (OSError, urllib.error.URLError, TimeoutError, ValueError, KeyError, IndexError) as exc:
+            except Exception as exc:  # the model's side is untrusted: any failure is a bad reply
                 events.append(f"attempt {attempt + 1}: no usable reply ({type(exc).__name__}: {exc})")
                 continue
             action, notes = self.parse(reply)
-            self.messages.append({"role": "assistant", "content": reply[:2000]})
+            shown = "ACTION: " + action_text(self.task.action_space.names, action) if action is not None else reply
+            self.messages.append({"role": "assistant", "content": shown[:2000]})
             events += [f"attempt {attempt + 1}: {n}" for n in notes]
             if action is not None:
                 if notes:
@@ -212,4 +223,5 @@ class LLMPlanner(Planner):
     def _observe(self, observation: Observation) -> None:
         assert self.context is not None
         text = feedback(self.context, observation.outcome.landing, observation.score.success)
-        self.messages.append({"role": "user", "content": text})
+        done = action_text(self.task.action_space.names, observation.action)  # what ran, which may not be the reply
+        self.messages.append({"role": "user", "content": text.replace("FEEDBACK:", f"FEEDBACK for ACTION: {done}:", 1)})
