@@ -122,7 +122,22 @@ class NetworkSkill(Skill):
     def generate(
         cls, rollouts: int, seed: int, ranges: Mapping[str, tuple[float, float]] | None = None, simulator: Any = None
     ) -> Dataset:
-        """Training data from fine-simulator rollouts."""
+        """Training data from ``rollouts`` fine-simulator rollouts, inputs drawn from ``seed`` within the training
+        range (or ``ranges`` where given, e.g. just outside it for extrapolation)."""
+        return cls._generate(
+            rollouts, np.random.default_rng(seed), {**cls.input_ranges, **(ranges or {})}, seed, simulator
+        )
+
+    @classmethod
+    def _generate(
+        cls,
+        rollouts: int,
+        rng: np.random.Generator,
+        ranges: Mapping[str, tuple[float, float]],
+        seed: int,
+        simulator: Any,
+    ) -> Dataset:
+        """Override: the rollouts and their measurement; ``seed`` only labels the dataset."""
         raise NotImplementedError(f"skill {cls.id!r} has no data generator")
 
     # -- the Skill interface ----------------------------------------------------------------------------

@@ -63,11 +63,9 @@ class Bounce(NetworkSkill):
         return ((vn_out + e * vn_in) / v_in)[:, None]
 
     @classmethod
-    def generate(
-        cls, rollouts_: int, seed: int, ranges: Mapping[str, tuple[float, float]] | None = None, simulator: Any = None
+    def _generate(
+        cls, rollouts_: int, rng: np.random.Generator, r: Mapping[str, tuple[float, float]], seed: int, simulator: Any
     ) -> Dataset:
-        r = {**cls.input_ranges, **(ranges or {})}
-        rng = np.random.default_rng(seed)
         dt = 1 / 240
         rows, outs = [], []
         for _ in range(rollouts_):

@@ -60,11 +60,9 @@ class Hit(NetworkSkill):
         return torch.stack([(mb * (u - vb) - mp * vp) / (mb * u), (vp - vb - e * u) / u], dim=1)
 
     @classmethod
-    def generate(
-        cls, rollouts_: int, seed: int, ranges: Mapping[str, tuple[float, float]] | None = None, simulator: Any = None
+    def _generate(
+        cls, rollouts_: int, rng: np.random.Generator, r: Mapping[str, tuple[float, float]], seed: int, simulator: Any
     ) -> Dataset:
-        r = {**cls.input_ranges, **(ranges or {})}
-        rng = np.random.default_rng(seed)
         g = 9.8
         rows, outs = [], []
         for _ in range(rollouts_):

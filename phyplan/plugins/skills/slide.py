@@ -55,11 +55,9 @@ class Slide(NetworkSkill):
         return torch.stack([(dy[:, 0] - y[:, 1]) / v0, dy[:, 1] / mug + moving], dim=1)
 
     @classmethod
-    def generate(
-        cls, rollouts_: int, seed: int, ranges: Mapping[str, tuple[float, float]] | None = None, simulator: Any = None
+    def _generate(
+        cls, rollouts_: int, rng: np.random.Generator, r: Mapping[str, tuple[float, float]], seed: int, simulator: Any
     ) -> Dataset:
-        r = {**cls.input_ranges, **(ranges or {})}
-        rng = np.random.default_rng(seed)
         draws = uniform(rng, r, ("v0", "mu"), rollouts_)
         task = scene(
             "slide_data",
@@ -121,12 +119,10 @@ class Slide(NetworkSkill):
             heading = v[:, :2] / v0[:, None]
             p = batch.position[active]
             mu = np.array([world.bodies[s].spec.friction for s in batch.support[active]]) * piece.friction
-            edge = np.array(
-                [
-                    world.exit_distance(s, p[i : i + 1, :2], heading[i : i + 1], active[i : i + 1])[0]
-                    for i, s in enumerate(batch.support[active])
-                ]
-            )
+            edge = np.empty(len(active))
+            for support in set(batch.support[active]):  # one vectorised query per support
+                on = batch.support[active] == support
+                edge[on] = world.exit_distance(support, p[on, :2], heading[on], active[on])
             n = len(active)
             y = self.predict(np.stack([np.tile(t, n), np.repeat(v0, m), np.repeat(mu, m)], axis=1)).reshape(n, m, 2)
             s, speed = y[..., 0], y[..., 1]

@@ -64,11 +64,9 @@ class Swing(NetworkSkill):
         return torch.stack([(dy[:, 0] - y[:, 1]) / s, dy[:, 1] / s**2 + torch.sin(y[:, 0])], dim=1)
 
     @classmethod
-    def generate(
-        cls, rollouts_: int, seed: int, ranges: Mapping[str, tuple[float, float]] | None = None, simulator: Any = None
+    def _generate(
+        cls, rollouts_: int, rng: np.random.Generator, r: Mapping[str, tuple[float, float]], seed: int, simulator: Any
     ) -> Dataset:
-        r = {**cls.input_ranges, **(ranges or {})}
-        rng = np.random.default_rng(seed)
         draws = uniform(rng, r, ("theta0", "omega0", "length"), rollouts_)
         xs, ys, ids = [], [], []
         for i in range(rollouts_):

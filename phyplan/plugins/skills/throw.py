@@ -46,11 +46,9 @@ class Throw(NetworkSkill):
         )
 
     @classmethod
-    def generate(
-        cls, rollouts_: int, seed: int, ranges: Mapping[str, tuple[float, float]] | None = None, simulator: Any = None
+    def _generate(
+        cls, rollouts_: int, rng: np.random.Generator, r: Mapping[str, tuple[float, float]], seed: int, simulator: Any
     ) -> Dataset:
-        r = {**cls.input_ranges, **(ranges or {})}
-        rng = np.random.default_rng(seed)
         draws = uniform(rng, r, ("vh0", "vz0"), rollouts_)
         task = scene(
             "throw_data",
