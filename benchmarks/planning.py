@@ -22,6 +22,38 @@ from phyplan.core.stats import mean_ci
 PLANNERS = ("phyplan", "phyplan-noadapt", "phyplan-nolatent", "phyplan-nn", "hifi-mcts", "random")
 
 
+def compare(
+    tasks: list[str], planners: list[str], *, contexts: int, trials: int, seed: int = 0, hifi_contexts: int = 5
+) -> None:
+    """Print one row per (task, planner): regret after each trial, success, planning and adaptation time."""
+    head = ["task", "planner", "C"] + [f"regret@{k}" for k in range(1, trials + 1)]
+    print(" | ".join([*head, "success@1", f"success@{trials}", "plan s", "adapt s", "wall s"]))
+    with tempfile.TemporaryDirectory() as tmp:
+        for task in tasks:
+            plan_time = {}
+            for planner in planners:
+                n = hifi_contexts if planner == "hifi-mcts" else contexts
+                t0 = time.perf_counter()
+                out = Path(tmp) / f"{task}-{planner}"
+                records = run(RunConfig(task, planner, out, contexts=n, trials=trials, seed=seed, log=False))
+                wall = time.perf_counter() - t0
+                cells = []
+                for k in range(trials):
+                    mean, ci = mean_ci([r.regret for r in records if r.trial == k])
+                    cells.append(f"{mean:.3f} ± {ci:.3f}")
+                solved = [statistics.mean(r.solved for r in records if r.trial == k) for k in (0, trials - 1)]
+                plan_time[planner] = statistics.median(r.plan_seconds for r in records)
+                adapt = statistics.median(r.adapt_seconds for r in records)
+                row = [task, planner, str(n), *cells, f"{solved[0]:.0%}", f"{solved[1]:.0%}"]
+                print(" | ".join([*row, f"{plan_time[planner]:.3f}", f"{adapt:.3f}", f"{wall:.0f}"]), flush=True)
+            if "hifi-mcts" in plan_time and "phyplan" in plan_time:
+                print(
+                    f"{task}: hifi-mcts / phyplan median planning time = "
+                    f"{plan_time['hifi-mcts'] / plan_time['phyplan']:.1f}x",
+                    flush=True,
+                )
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--contexts", type=int, default=50)
@@ -31,55 +63,14 @@ def main() -> None:
     ap.add_argument("--tasks", nargs="+", default=["launch", "slide", "bounce", "bridge"])
     ap.add_argument("--planners", nargs="+", default=list(PLANNERS))
     args = ap.parse_args()
-    head = ["task", "planner", "C"] + [f"regret@{k}" for k in range(1, args.trials + 1)]
-    print(" | ".join([*head, "success@1", f"success@{args.trials}", "plan s", "adapt s", "wall s"]))
-    with tempfile.TemporaryDirectory() as tmp:
-        for task in args.tasks:
-            plan_time = {}
-            for planner in args.planners:
-                n = args.hifi_contexts if planner == "hifi-mcts" else args.contexts
-                t0 = time.perf_counter()
-                records = run(
-                    RunConfig(
-                        task,
-                        planner,
-                        Path(tmp) / f"{task}-{planner}",
-                        contexts=n,
-                        trials=args.trials,
-                        seed=args.seed,
-                        log=False,
-                    )
-                )
-                wall = time.perf_counter() - t0
-                cells = []
-                for k in range(args.trials):
-                    mean, ci = mean_ci([r.regret for r in records if r.trial == k])
-                    cells.append(f"{mean:.3f} ± {ci:.3f}")
-                solved = [statistics.mean(r.solved for r in records if r.trial == k) for k in (0, args.trials - 1)]
-                plan_time[planner] = statistics.median(r.plan_seconds for r in records)
-                adapt = statistics.median(r.adapt_seconds for r in records)
-                print(
-                    " | ".join(
-                        [
-                            task,
-                            planner,
-                            str(n),
-                            *cells,
-                            f"{solved[0]:.0%}",
-                            f"{solved[1]:.0%}",
-                            f"{plan_time[planner]:.3f}",
-                            f"{adapt:.3f}",
-                            f"{wall:.0f}",
-                        ]
-                    ),
-                    flush=True,
-                )
-            if "hifi-mcts" in plan_time and "phyplan" in plan_time:
-                print(
-                    f"{task}: hifi-mcts / phyplan median planning time = "
-                    f"{plan_time['hifi-mcts'] / plan_time['phyplan']:.1f}x",
-                    flush=True,
-                )
+    compare(
+        args.tasks,
+        args.planners,
+        contexts=args.contexts,
+        trials=args.trials,
+        seed=args.seed,
+        hifi_contexts=args.hifi_contexts,
+    )
 
 
 if __name__ == "__main__":

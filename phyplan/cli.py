@@ -226,6 +226,71 @@ def cmd_skills_eval(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_baselines_train(args: argparse.Namespace) -> int:
+    import importlib
+
+    from phyplan.core.factory import load_task
+
+    module = importlib.import_module(f"phyplan.plugins.planners.{args.model}")
+    print(f"{'model':<6} {'task':<8} {'rollouts':>8} {'seconds':>8}  weights")
+    for name in args.task or DEMO_TASKS:
+        task = load_task(name)
+        if args.model == "dqn":
+            budget = {
+                "contexts": args.contexts,
+                "actions": args.actions,
+                "epochs": args.epochs,
+                "workers": args.workers,
+            }
+        else:
+            budget = {"steps": args.steps}
+        model, info = module.train(name, seed=args.seed, progress=True, **budget)
+        out = Path(args.out) / module.weights_path(task.id).name if args.out else module.weights_path(task.id)
+        module.save(model, out, task, info)
+        print(f"{args.model:<6} {task.id:<8} {info['rollouts']:>8} {info['seconds']:>8.1f}  {out}")
+    return 0
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from phyplan.bench import load_experiment, sweep
+
+    experiment = load_experiment(args.experiment)
+    options = {"address": args.address} if args.address else {}
+    with tqdm(desc=experiment.name, unit="episode", disable=None) as bar:
+
+        def progress(done: int, total: int) -> None:
+            bar.total = total
+            bar.n = done
+            bar.refresh()
+
+        summary = sweep(
+            experiment,
+            args.out,
+            executor=args.executor,
+            workers=args.workers,
+            resume=args.resume,
+            progress=progress,
+            **options,
+        )
+    print(
+        f"{summary['episodes']} episodes in {summary['wall_seconds']:.0f} s on {summary['executor']} "
+        f"({summary['workers']} workers); {summary['skipped']} already done; {len(summary['failed'])} failed"
+    )
+    for key in summary["failed"]:
+        print(f"  failed: {key}")
+    print(f"results: {Path(args.out) / 'results.jsonl'}; report: phyplan report {args.out}")
+    return 1 if summary["failed"] else 0
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    from phyplan.bench.report import build
+
+    print(build(args.dir))
+    return 0
+
+
 def _add_run_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--contexts", type=int, default=10, help="contexts (goal placements) to run (default 10)")
     p.add_argument("--trials", type=int, default=5, help="real trials per context (default 5)")
@@ -282,6 +347,34 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--variant", action="append", choices=["pinn", "nn", "physics"], help="variant (repeatable)")
     p.add_argument("--weights", help="a folder of weights from `phyplan skills train --out` (default: shipped)")
     p.set_defaults(func=cmd_skills_eval)
+
+    baselines = sub.add_parser("baselines", help="train the learned baselines").add_subparsers(
+        dest="action", required=True
+    )
+    p = baselines.add_parser("train", help="regenerate a baseline's weights from fine-simulator rollouts")
+    p.add_argument("model", choices=["dqn", "ppo"], help="which baseline")
+    p.add_argument("--task", action="append", help="task (repeatable; default: the four benchmark tasks)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the initialisation and the training order")
+    p.add_argument("--out", help="write weights here (default: the package's shipped weights)")
+    p.add_argument("--contexts", type=int, default=800, help="dqn: training contexts (default 800)")
+    p.add_argument("--actions", type=int, default=20, help="dqn: random actions per context (default 20)")
+    p.add_argument("--epochs", type=int, default=60, help="dqn: epochs (default 60)")
+    p.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="dqn: data processes (default: cores)")
+    p.add_argument("--steps", type=int, default=20_000, help="ppo: environment steps (default 20000)")
+    p.set_defaults(func=cmd_baselines_train)
+
+    p = sub.add_parser("bench", help="run an experiment file: tasks × planners × seeds × contexts")
+    p.add_argument("experiment", help="experiment file (YAML), e.g. experiments/smoke.yaml")
+    p.add_argument("--out", required=True, help="results directory")
+    p.add_argument("--executor", choices=["local", "ray", "inline"], default="local", help="where episodes run")
+    p.add_argument("--workers", type=int, help="worker processes (default: one per core)")
+    p.add_argument("--address", help="ray: the address of an existing cluster (default: start a local one)")
+    p.add_argument("--resume", action="store_true", help="skip the episodes already finished in --out")
+    p.set_defaults(func=cmd_bench)
+
+    p = sub.add_parser("report", help="write DIR/report.md and plots from a sweep's results")
+    p.add_argument("dir", help="results directory of `phyplan bench`")
+    p.set_defaults(func=cmd_report)
 
     p = sub.add_parser("replay", help="open a run's recordings in the Rerun viewer")
     p.add_argument("dir", help="results directory")

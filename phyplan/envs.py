@@ -3,10 +3,11 @@
     import gymnasium as gym
     env = gym.make("phyplan.envs:phyplan/Bridge-v0")   # the module prefix imports this module, which registers
 
-An episode is one real trial: ``reset`` draws a context (goal placement and hidden physical parameters) from the
-environment's seeded generator, the observation is what a planner may see of it, ``step`` runs the action and
-ends the episode with the task's reward. ``info`` holds success, the landing point, the distance to the goal and
-the context index. Any registered task works: ``gym.make("phyplan.envs:phyplan/Task-v0", task="my_task.yaml")``.
+An episode is one real trial: ``reset`` draws a context (goal placement and hidden physical parameters) of
+``context_seed`` at an index from the environment's seeded generator, the observation is what a planner may see
+of it, ``step`` runs the action and ends the episode with the task's reward. ``info`` holds success, the landing
+point, the distance to the goal and the context index. Any registered task works:
+``gym.make("phyplan.envs:phyplan/Task-v0", task="my_task.yaml")``.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ import gymnasium as gym
 import numpy as np
 
 from phyplan.core.factory import load_task, make_simulator
+from phyplan.core.types import Context
 
 TASKS = ("launch", "slide", "bounce", "bridge")
 OBSERVATION = ("goal_x", "goal_y", "goal_z", "piece_x", "piece_y", "piece_z", "init_distance")
@@ -28,7 +30,9 @@ class TaskEnv(gym.Env):
 
     metadata: dict[str, Any] = {"render_modes": []}  # noqa: RUF012 - Gymnasium's convention
 
-    def __init__(self, task: str = "bridge", simulator: str = "pybullet", render_mode: str | None = None):
+    def __init__(
+        self, task: str = "bridge", simulator: str = "pybullet", render_mode: str | None = None, context_seed: int = 0
+    ):
         if render_mode is not None:
             raise ValueError(
                 f"render_mode {render_mode!r}: these environments do not render (replay recordings instead)"
@@ -40,16 +44,16 @@ class TaskEnv(gym.Env):
             space.low.astype(np.float32), space.high.astype(np.float32), dtype=np.float32
         )
         self.observation_space = gym.spaces.Box(-100.0, 100.0, shape=(len(OBSERVATION),), dtype=np.float32)  # metres
+        self.context_seed = int(context_seed)
         self.context = None
 
     def _observe(self) -> np.ndarray:
-        c = self.context
-        return np.array([*c.goal, *c.piece_start, c.init_distance], dtype=np.float32)
+        return observation(self.context)
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
         super().reset(seed=seed)
         index = int(self.np_random.integers(0, 2**31 - 1))
-        self.context = self.task.context(0, index)
+        self.context = self.task.context(self.context_seed, index)
         return self._observe(), {"context": index}
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
@@ -74,6 +78,11 @@ class TaskEnv(gym.Env):
 
     def close(self) -> None:
         self.simulator.close()
+
+
+def observation(context: Context) -> np.ndarray:
+    """The :data:`OBSERVATION` vector of a context: what a planner may see of it."""
+    return np.array([*context.goal, *context.piece_start, context.init_distance], dtype=np.float32)
 
 
 def register() -> None:

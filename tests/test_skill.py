@@ -47,5 +47,5 @@ def test_save_load_round_trip_and_errors(tmp_path):
     with pytest.raises(WeightsError, match="corrupt weights file"):
         Projectile.load(path)
     meta.write_text("{")
-    with pytest.raises(WeightsError, match="corrupt skill config"):
+    with pytest.raises(WeightsError, match="corrupt weights config"):
         Projectile.load(path)

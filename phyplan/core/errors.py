@@ -16,10 +16,10 @@ class TaskFileError(PhyPlanError):
     ``problems`` holds one ``(yaml_path, message)`` pair per problem found.
     """
 
-    def __init__(self, file: str, problems: list[tuple[str, str]]):
+    def __init__(self, file: str, problems: list[tuple[str, str]], kind: str = "task file"):
         self.file = file
         self.problems = problems
-        lines = [f"{file}: {len(problems)} problem(s) in task file"]
+        lines = [f"{file}: {len(problems)} problem(s) in {kind}"]
         lines += [f"  {path or '<top level>'}: {msg}" for path, msg in problems]
         super().__init__("\n".join(lines))
 

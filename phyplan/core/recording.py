@@ -31,6 +31,7 @@ LANDING = "world/landing"
 GOAL = "world/goal"
 CANDIDATES = "world/plan/candidates"
 PREDICTED = "world/plan/predicted"
+PLANNER = "planner"  # what a planner considered that has no place in the 3D world
 METRICS = "metrics"
 LOG = "log"
 
@@ -135,12 +136,18 @@ class TrialRecorder:
         """What the planner considered: its candidates' predicted landings by value, its prediction, its GP."""
         import rerun as rr
 
-        known = np.isfinite(report.values) & np.isfinite(report.landings).all(axis=1)
-        if known.any():
+        known = np.isfinite(report.values)
+        if report.landings is not None:
+            known &= np.isfinite(report.landings).all(axis=1)
+        if report.landings is not None and known.any():
             v = np.clip(report.values[known], -1.0, 1.0)
             shade = ((v - v.min()) / max(float(v.max() - v.min()), 1e-9))[:, None]
             colors = (shade * np.array([40, 200, 40]) + (1 - shade) * np.array([90, 90, 90])).astype(np.uint8)
             rec.log(CANDIDATES, rr.Points3D(report.landings[known], radii=0.004, colors=colors))
+        elif known.any():  # no landings to show: the value distribution over the candidates
+            rec.log(f"{PLANNER}/candidate_values", rr.BarChart(np.sort(report.values[known])[::-1]))
+        for name, image in report.images.items():
+            rec.log(f"{PLANNER}/view/{name}", rr.Image(image))
         if report.notes:
             rec.log(LOG, rr.TextLog(f"planner: {report.notes}", level=rr.TextLogLevel.WARN))
         if report.predicted is not None:

@@ -14,8 +14,8 @@ from pathlib import Path
 from typing import Any
 
 from phyplan.core.errors import ResultsError
-from phyplan.core.skill import atomic_write
 from phyplan.core.types import TrialRecord
+from phyplan.core.weights import atomic_write
 
 RUN_FILE = "run.json"
 RESULTS_FILE = "results.jsonl"

@@ -5,7 +5,7 @@ from __future__ import annotations
 import hashlib
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -14,10 +14,13 @@ import numpy as np
 
 from phyplan.core.errors import PhyPlanError, ResultsError
 from phyplan.core.factory import load_task, make_planner, make_simulator
+from phyplan.core.planner import Planner
 from phyplan.core.recording import TrialRecorder, recording_path
 from phyplan.core.registry import Registry
 from phyplan.core.results import ResultsStore
-from phyplan.core.types import Observation, TrialRecord
+from phyplan.core.simulator import Simulator
+from phyplan.core.task import Task
+from phyplan.core.types import Context, Observation, Outcome, PlanReport, Score, TrialRecord
 
 _PLANNER_STREAM = 0x9E37  # planner randomness is independent of the context draws
 
@@ -52,6 +55,93 @@ def planner_rng(seed: int, context: int, trial: int) -> np.random.Generator:
     return np.random.default_rng([_PLANNER_STREAM, seed, context, trial])
 
 
+@dataclass(frozen=True)
+class Trial:
+    """What a finished trial leaves for loggers besides its record."""
+
+    context: Context
+    action: np.ndarray
+    outcome: Outcome
+    score: Score
+    history: list[tuple[float, float]]  # (reward, regret) of every trial so far in the context
+    report: PlanReport | None
+
+
+def play(
+    task: Task,
+    planner: Planner,
+    simulator: Simulator,
+    context: Context,
+    *,
+    seed: int,
+    trials: int,
+    label: str,
+    previous: Sequence[TrialRecord] = (),
+    on_trial: Callable[[TrialRecord, Trial, bool], None] | None = None,
+    where: str = "the results",
+) -> list[TrialRecord]:
+    """One episode: ``trials`` real trials of ``planner`` in ``context``; returns every trial's record.
+
+    ``previous`` records (from a resumed run) are replayed through the deterministic simulator, checked, and
+    observed by the planner before the new trials. ``on_trial(record, trial, replayed)`` runs after each.
+    """
+    planner.start(context)
+    history: list[tuple[float, float]] = []
+    records: list[TrialRecord] = []
+    solved = False
+    for rec in previous:
+        action = task.action_space.from_dict(rec.action)
+        outcome = simulator.rollout(task, context, action)[0]
+        score = task.score(context, outcome)
+        if not math.isclose(score.reward, rec.reward, rel_tol=1e-9, abs_tol=1e-12):
+            raise ResultsError(
+                f"{where}: context {context.index} trial {rec.trial} replays to reward {score.reward!r}, "
+                f"but the record says {rec.reward!r}; the simulator or task changed since the run began"
+            )
+        planner.observe(Observation(action, outcome, score))
+        history.append((rec.reward, rec.regret))
+        solved = rec.solved
+        records.append(rec)
+        if on_trial is not None:
+            on_trial(rec, Trial(context, action, outcome, score, list(history), None), True)
+    for k in range(len(previous), trials):
+        t0 = time.perf_counter()
+        action = planner.propose(planner_rng(seed, context.index, k))
+        t1 = time.perf_counter()
+        outcome = simulator.rollout(task, context, action)[0]
+        t2 = time.perf_counter()
+        score = task.score(context, outcome)
+        planner.observe(Observation(action, outcome, score))
+        t3 = time.perf_counter()
+        best = max([score.reward] + [r for r, _ in history])
+        solved = solved or score.success
+        record = TrialRecord(
+            task=task.id,
+            planner=label,
+            seed=seed,
+            context=context.index,
+            trial=k,
+            action=task.action_space.to_dict(action),
+            reward=score.reward,
+            regret=1.0 - best,
+            success=score.success,
+            solved=solved,
+            distance=score.distance,
+            landing=list(outcome.landing),
+            event=outcome.event.value,
+            goal=list(context.goal),
+            plan_seconds=t1 - t0,
+            sim_seconds=t2 - t1,
+            adapt_seconds=t3 - t2,
+            notes=planner.report.notes if planner.report is not None else "",
+        )
+        history.append((score.reward, record.regret))
+        records.append(record)
+        if on_trial is not None:
+            on_trial(record, Trial(context, action, outcome, score, list(history), planner.report), False)
+    return records
+
+
 def run(
     config: RunConfig, *, registry: Registry | None = None, progress: Callable[[int, int], None] | None = None
 ) -> list[TrialRecord]:
@@ -84,67 +174,43 @@ def run(
         recorder = TrialRecorder(config.out, run_id, task) if config.log else None
         if progress is not None:
             progress(finished, total)
+
+        def finished_trial(record: TrialRecord, trial: Trial, replayed: bool) -> None:
+            nonlocal finished
+            if not replayed:
+                store.append(record)
+                finished += 1
+                if progress is not None:
+                    progress(finished, total)
+            if recorder is None or (replayed and recording_path(config.out, record.context, record.trial).exists()):
+                return
+            recorder.record(
+                trial.context,
+                record.trial,
+                trial.action,
+                trial.outcome,
+                trial.score,
+                trial.history,
+                trial.report,
+                record.plan_seconds,
+            )
+
         for c in range(config.contexts):
             previous = done.get(c, [])[: config.trials]
             if len(previous) == config.trials:
                 continue
-            context = task.context(config.seed, c)
-            planner.start(context)
-            history: list[tuple[float, float]] = []
-            solved = False
-            # replay finished trials through the (deterministic) simulator so the planner learns them again
-            for rec in previous:
-                action = task.action_space.from_dict(rec.action)
-                outcome = simulator.rollout(task, context, action)[0]
-                score = task.score(context, outcome)
-                if not math.isclose(score.reward, rec.reward, rel_tol=1e-9, abs_tol=1e-12):
-                    raise ResultsError(
-                        f"{store.results_path}: context {c} trial {rec.trial} replays to reward {score.reward!r}, "
-                        f"but the record says {rec.reward!r}; the simulator or task changed since the run began"
-                    )
-                planner.observe(Observation(action, outcome, score))
-                history.append((rec.reward, rec.regret))
-                solved = rec.solved
-                if recorder is not None and not recording_path(config.out, c, rec.trial).exists():
-                    recorder.record(context, rec.trial, action, outcome, score, history)
-            for k in range(len(previous), config.trials):
-                t0 = time.perf_counter()
-                action = planner.propose(planner_rng(config.seed, c, k))
-                t1 = time.perf_counter()
-                outcome = simulator.rollout(task, context, action)[0]
-                t2 = time.perf_counter()
-                score = task.score(context, outcome)
-                planner.observe(Observation(action, outcome, score))
-                t3 = time.perf_counter()
-                best = max([score.reward] + [r for r, _ in history])
-                solved = solved or score.success
-                record = TrialRecord(
-                    task=task.id,
-                    planner=config.planner,
-                    seed=config.seed,
-                    context=c,
-                    trial=k,
-                    action=task.action_space.to_dict(action),
-                    reward=score.reward,
-                    regret=1.0 - best,
-                    success=score.success,
-                    solved=solved,
-                    distance=score.distance,
-                    landing=list(outcome.landing),
-                    event=outcome.event.value,
-                    goal=list(context.goal),
-                    plan_seconds=t1 - t0,
-                    sim_seconds=t2 - t1,
-                    adapt_seconds=t3 - t2,
-                    notes=planner.report.notes if planner.report is not None else "",
-                )
-                store.append(record)
-                history.append((score.reward, record.regret))
-                if recorder is not None:
-                    recorder.record(context, k, action, outcome, score, history, planner.report, t1 - t0)
-                finished += 1
-                if progress is not None:
-                    progress(finished, total)
+            play(
+                task,
+                planner,
+                simulator,
+                task.context(config.seed, c),
+                seed=config.seed,
+                trials=config.trials,
+                label=config.planner,
+                previous=previous,
+                on_trial=finished_trial,
+                where=str(store.results_path),
+            )
     finally:
         planner.close()
         simulator.close()

@@ -37,8 +37,11 @@ class Placed:
     spin: float = 0.0
 
 
-def place(task: Task, context: Context, action: np.ndarray, *, need_latents: bool = True) -> dict[str, Placed]:
-    """Place every object of ``task`` for ``context`` and one (checked) ``action`` vector."""
+def place(task: Task, context: Context, action: np.ndarray | None, *, need_latents: bool = True) -> dict[str, Placed]:
+    """Place every object of ``task`` for ``context`` and one (checked) ``action`` vector.
+
+    With ``action=None`` every object stays where the task file puts it: the scene before the robot acts.
+    """
     spec = task.spec
     missing = [lat.name for lat in spec.latents if lat.name not in context.latents]
     if missing and need_latents:
@@ -69,7 +72,9 @@ def place(task: Task, context: Context, action: np.ndarray, *, need_latents: boo
             "spin": 0.0,
         }
 
-    for param, value in zip(task.action_space.params, np.asarray(action, dtype=np.float64), strict=True):
+    params = task.action_space.params if action is not None else ()
+    values = np.asarray(action, dtype=np.float64) if action is not None else ()
+    for param, value in zip(params, values, strict=True):
         s = state[param.object]
         value = float(value)
         if param.mode in ("x", "y", "z"):
@@ -102,6 +107,28 @@ def place(task: Task, context: Context, action: np.ndarray, *, need_latents: boo
         )
         for obj in spec.objects
     }
+
+
+def extent(task: Task, margin: float = 0.1) -> tuple[float, float, float, float]:
+    """(x_min, x_max, y_min, y_max) around every object but the floor and every goal the context sampler can draw."""
+    spec = task.spec
+    points = [
+        (obj.pivot if obj.type == "pendulum" else obj.position)[:2]
+        for obj in spec.objects
+        if obj.type not in ("plane", "goal")
+    ]
+    sampler = spec.context.goal
+    if sampler.polar is not None:
+        p = sampler.polar
+        for a in np.linspace(p.angle.low, p.angle.high, 65):
+            for d in (p.distance.low, p.distance.high):
+                points.append((p.origin[0] + d * math.cos(a), p.origin[1] + d * math.sin(a)))
+    for r in sampler.regions or []:
+        points += [(r.x.low, r.y.low), (r.x.high, r.y.high)]
+    xy = np.array(points, dtype=np.float64)
+    half = max(spec.object(spec.goal).size) / 2 + margin
+    lo, hi = xy.min(axis=0) - half, xy.max(axis=0) + half
+    return float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1])
 
 
 def yaw_quaternion(yaw: float) -> list[float]:

@@ -2,15 +2,13 @@
 
 from __future__ import annotations
 
-import json
 import math
-import os
-import tempfile
 from abc import ABC, abstractmethod
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, ClassVar
 
 from phyplan.core.errors import PhyPlanError, WeightsError
+from phyplan.core.weights import load_weights, save_weights
 
 if TYPE_CHECKING:
     import numpy as np
@@ -18,24 +16,6 @@ if TYPE_CHECKING:
 
     from phyplan.core.compose import PieceBatch, World
     from phyplan.core.types import Track
-
-
-def atomic_write(path: Path, write: Any) -> None:
-    """Write a file through a temporary sibling and rename it, so a crash never leaves half a file."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            write(fh)
-            fh.flush()
-            os.fsync(fh.fileno())
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp creates 0600; give the file the usual permissions
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 class Skill(ABC):
@@ -108,9 +88,6 @@ class Skill(ABC):
 
     def save(self, path: str | Path) -> None:
         """Write ``path`` (tensors) and ``path.json`` (config), each atomically."""
-        import torch
-
-        path = Path(path)
         meta = {
             "skill": self.id,
             "version": self.version,
@@ -118,38 +95,13 @@ class Skill(ABC):
             "outputs": list(self.outputs),
             "config": self.config(),
         }
-        atomic_write(path, lambda fh: torch.save(self.state_dict(), fh))
-        atomic_write(
-            path.with_suffix(path.suffix + ".json"),
-            lambda fh: fh.write(json.dumps(meta, indent=2, sort_keys=True).encode()),
-        )
+        save_weights(path, meta, self.state_dict())
 
     @classmethod
     def _read(cls, path: Path) -> tuple[dict[str, Any], dict[str, torch.Tensor]]:
         """The config and tensors :meth:`save` wrote; every failure names the file and what was wrong."""
-        import torch
-
-        meta_path = path.with_suffix(path.suffix + ".json")
-        for p in (path, meta_path):
-            if not p.is_file():
-                raise WeightsError(f"{p}: weights file not found (regenerate it or check the path)")
-        try:
-            meta = json.loads(meta_path.read_text())
-        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-            raise WeightsError(f"{meta_path}: corrupt skill config ({exc})") from None
-        if not isinstance(meta, dict) or not isinstance(meta.get("config", {}), dict):
-            raise WeightsError(f"{meta_path}: corrupt skill config (expected a JSON object with a 'config' object)")
         expected = {"skill": cls.id, "version": cls.version, "inputs": list(cls.inputs), "outputs": list(cls.outputs)}
-        for key, want in expected.items():
-            if meta.get(key) != want:
-                raise WeightsError(f"{meta_path}: {key} is {meta.get(key)!r}, but this code expects {want!r}")
-        try:
-            state = torch.load(path, weights_only=True, map_location="cpu")
-        except Exception as exc:
-            raise WeightsError(f"{path}: corrupt weights file ({type(exc).__name__}: {exc})") from None
-        if not isinstance(state, dict):
-            raise WeightsError(f"{path}: corrupt weights file (expected a state_dict, found {type(state).__name__})")
-        return meta, state
+        return load_weights(path, expected)
 
     @classmethod
     def load(cls, path: str | Path) -> Skill:

@@ -12,7 +12,7 @@ import math
 import operator
 import typing
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, Literal, TypeVar
 
 import yaml
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, model_validator
@@ -380,9 +380,9 @@ def _tag(model: type[BaseModel]) -> str | None:
     return typing.get_args(field.annotation)[0] if field is not None else None
 
 
-def _describe(loc: tuple[Any, ...]) -> tuple[str, type[BaseModel] | None]:
+def _describe(loc: tuple[Any, ...], root: type[BaseModel]) -> tuple[str, type[BaseModel] | None]:
     """Turn a pydantic location into a YAML path, and find the model that holds its last key."""
-    path, holders = "", [TaskSpec]
+    path, holders = "", [root]
     for part in loc:
         if isinstance(part, int):
             path += f"[{part}]"
@@ -416,18 +416,43 @@ def _message(err: dict[str, Any], holder: type[BaseModel] | None) -> str:
     return msg
 
 
+M = TypeVar("M", bound=BaseModel)
+
+
+def validate_model(root: type[M], data: Any, file: str, kind: str = "task file") -> M:
+    """Validate parsed YAML against ``root``; raise TaskFileError listing every problem by its YAML path."""
+    if not isinstance(data, dict):
+        raise TaskFileError(file, [("", f"expected a mapping of keys, found {type(data).__name__}")], kind)
+    try:
+        return root.model_validate(data)
+    except ValidationError as exc:
+        problems = []
+        for err in exc.errors():
+            path, holder = _describe(tuple(err["loc"]), root)
+            problems.append((path, _message(err, holder)))
+        raise TaskFileError(file, problems, kind) from None
+
+
+def read_yaml(path: str | Path, kind: str = "task file") -> Any:
+    """Parse a YAML file with ``yaml.safe_load``; errors name the file and the line."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise TaskFileError(str(path), [("", f"cannot read the file: {exc.strerror or exc}")], kind) from None
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        raise TaskFileError(str(path), [(where, f"not valid YAML: {getattr(exc, 'problem', exc)}")], kind) from None
+
+
 def validate_task_dict(data: Any, file: str) -> TaskSpec:
     """Validate a parsed task file; raise TaskFileError listing every problem."""
     if not isinstance(data, dict):
         raise TaskFileError(file, [("", f"expected a mapping of task keys, found {type(data).__name__}")])
-    try:
-        spec = TaskSpec.model_validate(data)
-    except ValidationError as exc:
-        problems = []
-        for err in exc.errors():
-            path, holder = _describe(tuple(err["loc"]))
-            problems.append((path, _message(err, holder)))
-        raise TaskFileError(file, problems) from None
+    spec = validate_model(TaskSpec, data, file)
     problems = _cross_check(spec)
     if problems:
         raise TaskFileError(file, problems)
@@ -436,15 +461,4 @@ def validate_task_dict(data: Any, file: str) -> TaskSpec:
 
 def load_task_spec(path: str | Path) -> TaskSpec:
     """Read and validate a task file."""
-    path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise TaskFileError(str(path), [("", f"cannot read the file: {exc.strerror or exc}")]) from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else ""
-        raise TaskFileError(str(path), [(where, f"not valid YAML: {getattr(exc, 'problem', exc)}")]) from None
-    return validate_task_dict(data, str(path))
+    return validate_task_dict(read_yaml(path), str(path))

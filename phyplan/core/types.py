@@ -86,9 +86,10 @@ class PlanReport:
 
     candidates: np.ndarray  # (N, n) actions the planner's model evaluated
     values: np.ndarray  # (N,) the planner's value of each
-    landings: np.ndarray  # (N, 3) the model's predicted landing points
     chosen: int  # index of the executed action among the candidates
     predicted_reward: float  # the model's reward for it, before any correction
+    landings: np.ndarray | None = None  # (N, 3) the model's predicted landing points, if it predicts them
+    images: Mapping[str, np.ndarray] = field(default_factory=dict)  # what the planner looked at, (H, W, 3) uint8
     scalars: Mapping[str, float] = field(default_factory=dict)  # e.g. gp_mean, gp_std
     latents: Mapping[str, float] = field(default_factory=dict)  # the planner's estimates of latent parameters
     predicted: Outcome | None = None  # the model's predicted outcome of the chosen action

@@ -35,9 +35,15 @@ def phyplan_simulators() -> list[PluginSpec]:
 
 
 _PHYPLAN = "phyplan.plugins.planners.phyplan_planner:PhyPlanPlanner"
+_DQN = "phyplan.plugins.planners.dqn:DQNPlanner"
+_PPO = "phyplan.plugins.planners.ppo:PPOPlanner"
 _PLANNERS = {
     "random": ("phyplan.plugins.planners.random_planner:RandomPlanner", "uniform random actions within the bounds", {}),
     "llm": ("phyplan.plugins.planners.llm:LLMPlanner", "a language model asked in words (offline stub by default)", {}),
+    "dqn": (_DQN, "a CNN scores (top-down image, action); GP discrepancy correction (PHYRE-style DQN)", {}),
+    "dqn-noadapt": (_DQN, "dqn without the GP correction", {"adapt": False}),
+    "ppo": (_PPO, "stable-baselines3 PPO policy; GP ranking of its samples after the first trial", {}),
+    "ppo-noadapt": (_PPO, "ppo: the policy's mean action at every trial", {"adapt": False}),
     "phyplan": (_PHYPLAN, "MCTS over composed skill networks, GP adaptation, latent inference", {}),
     "phyplan-noadapt": (_PHYPLAN, "phyplan without the GP correction", {"adapt": False}),
     "phyplan-nolatent": (_PHYPLAN, "phyplan without latent-parameter inference", {"infer_latents": False}),

@@ -213,7 +213,6 @@ class LLMPlanner(Planner):
         self.report = PlanReport(
             candidates=action[None],
             values=np.array([math.nan]),
-            landings=np.full((1, 3), math.nan),
             chosen=0,
             predicted_reward=math.nan,
             notes="; ".join(events),

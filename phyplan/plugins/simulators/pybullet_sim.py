@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 import pybullet as pb
 
-from phyplan.core.scene import Placed, goal_boxes, place, wedge_vertices, yaw_quaternion
+from phyplan.core.scene import Placed, extent, goal_boxes, place, wedge_vertices, yaw_quaternion
 from phyplan.core.simulator import Simulator
 from phyplan.core.task import Task
 from phyplan.core.types import Context, LandingEvent, Outcome, Track
@@ -74,14 +74,7 @@ class Engine:
         if kind == "goal":
             if not spec.collide:
                 return None
-            boxes = goal_boxes(spec.size, spec.thickness, spec.wall_height)
-            shape = pb.createCollisionShapeArray(
-                [pb.GEOM_BOX] * len(boxes),
-                halfExtents=[list(h) for _, h in boxes],
-                collisionFramePositions=[list(c) for c, _ in boxes],
-                physicsClientId=cid,
-            )
-            return self._body(placed, shape, 0.0)
+            return self._body(placed, self._goal_shape(spec, visual=False), 0.0)
         if kind == "sphere":
             shape = pb.createCollisionShape(pb.GEOM_SPHERE, radius=spec.radius, physicsClientId=cid)
         elif kind == "cylinder":
@@ -97,6 +90,18 @@ class Engine:
         else:  # the task-file schema admits no other type
             raise ValueError(f"no pybullet builder for object type {kind!r}")
         return self._body(placed, shape, 0.0 if spec.fixed else float(spec.mass))
+
+    def _goal_shape(self, spec: Any, *, visual: bool) -> int:
+        """The goal's plate and walls as one compound shape, for collision or (a patch) for drawing only."""
+        boxes = goal_boxes(spec.size, spec.thickness, spec.wall_height)
+        halves, centres = [list(h) for _, h in boxes], [list(c) for c, _ in boxes]
+        if visual:
+            return pb.createVisualShapeArray(
+                [pb.GEOM_BOX] * len(boxes), halfExtents=halves, visualFramePositions=centres, physicsClientId=self.cid
+            )
+        return pb.createCollisionShapeArray(
+            [pb.GEOM_BOX] * len(boxes), halfExtents=halves, collisionFramePositions=centres, physicsClientId=self.cid
+        )
 
     def _pendulum(self, placed: Placed) -> int:
         """A fixed base at the pivot and one revolute link carrying the bob, motor off, no damping."""
@@ -129,21 +134,54 @@ class Engine:
         pb.resetJointState(body, 0, placed.angle, placed.spin, physicsClientId=cid)
         return body
 
-    # -- running --------------------------------------------------------------------------------------
-    def rollout(self, task: Task, context: Context, action: np.ndarray) -> Outcome:
-        """Reset the world, build the scene for this action, and step until the piece lands."""
+    def build_scene(self, task: Task, context: Context, action: np.ndarray | None) -> tuple[dict, dict]:
+        """Reset the world and build the task's scene for one action (None: as the task file places it)."""
         cid, spec = self.cid, task.spec
-        phys, scoring = spec.physics, spec.scoring
         pb.resetSimulation(physicsClientId=cid)
-        pb.setGravity(0, 0, -phys.gravity, physicsClientId=cid)
-        pb.setTimeStep(phys.timestep, physicsClientId=cid)
-        placed = place(task, context, action)
+        pb.setGravity(0, 0, -spec.physics.gravity, physicsClientId=cid)
+        pb.setTimeStep(spec.physics.timestep, physicsClientId=cid)
+        placed = place(task, context, action, need_latents=action is not None)
         bodies = {name: self.build(p) for name, p in placed.items()}
         for a, b in spec.ignore_collisions:
             if bodies[a] is not None and bodies[b] is not None:
                 for link_a in range(-1, pb.getNumJoints(bodies[a], physicsClientId=cid)):
                     for link_b in range(-1, pb.getNumJoints(bodies[b], physicsClientId=cid)):
                         pb.setCollisionFilterPair(bodies[a], bodies[b], link_a, link_b, 0, physicsClientId=cid)
+        return placed, bodies
+
+    # -- rendering ------------------------------------------------------------------------------------
+    def render(self, task: Task, context: Context, size: int = 64, action: np.ndarray | None = None) -> np.ndarray:
+        """A top-down RGB image (size, size, 3) of the scene, uint8, every object in its declared colour.
+
+        The view covers :func:`~phyplan.core.scene.extent`: every goal the task's sampler can draw. Image rows
+        run from +y (top) to -y, columns from -x to +x.
+        """
+        cid = self.cid
+        placed, bodies = self.build_scene(task, context, action)
+        for name, body in bodies.items():
+            rgba = [c / 255 for c in placed[name].spec.color] + [1.0]
+            if body is None:  # a goal patch without collision: draw it anyway
+                shape = self._goal_shape(placed[name].spec, visual=True)
+                body = pb.createMultiBody(0, -1, shape, basePosition=placed[name].position, physicsClientId=cid)
+            for link in range(-1, pb.getNumJoints(body, physicsClientId=cid)):
+                pb.changeVisualShape(body, link, rgbaColor=rgba, textureUniqueId=-1, physicsClientId=cid)
+        x0, x1, y0, y1 = extent(task)
+        cx, cy, half = (x0 + x1) / 2, (y0 + y1) / 2, max(x1 - x0, y1 - y0) / 2
+        height = 20.0  # far above with a narrow field of view: nearly orthographic
+        view = pb.computeViewMatrix([cx, cy, height], [cx, cy, 0.0], [0, 1, 0], physicsClientId=cid)
+        fov = math.degrees(2 * math.atan(half / (height - 0.5)))
+        proj = pb.computeProjectionMatrixFOV(fov, 1.0, height - 3.0, height + 1.0, physicsClientId=cid)
+        _, _, pixels, _, _ = pb.getCameraImage(
+            size, size, view, proj, renderer=pb.ER_TINY_RENDERER, physicsClientId=cid
+        )
+        return np.asarray(pixels, dtype=np.uint8).reshape(size, size, 4)[:, :, :3].copy()
+
+    # -- running --------------------------------------------------------------------------------------
+    def rollout(self, task: Task, context: Context, action: np.ndarray) -> Outcome:
+        """Reset the world, build the scene for this action, and step until the piece lands."""
+        cid, spec = self.cid, task.spec
+        phys, scoring = spec.physics, spec.scoring
+        placed, bodies = self.build_scene(task, context, action)
         piece = bodies[spec.piece]
         surfaces = [(name, bodies[name]) for name in scoring.landing_surfaces if bodies[name] is not None]
         movers = {

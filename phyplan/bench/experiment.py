@@ -1,0 +1,150 @@
+"""Experiment files: tasks × planners × seeds × contexts × trials, validated like task files.
+
+    name: paper
+    tasks: [launch, slide, bounce, bridge]
+    planners:
+      - phyplan                                   # a planner plugin id
+      - {id: hifi-mcts, contexts: 5}              # fewer contexts for a slow planner
+      - {id: phyplan, name: phyplan-k10, options: {iterations: 10}}
+    contexts: 50
+    trials: 5
+    seeds: [0]
+
+The unit of work is an :class:`Episode`: one (task, planner, seed, context) of ``trials`` real trials. Episodes
+are independent and seeded, so their results do not depend on which process runs them or in what order.
+"""
+
+from __future__ import annotations
+
+import difflib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Annotated, Any
+
+from pydantic import BeforeValidator, Field, field_validator
+
+from phyplan.core.errors import TaskFileError, UnknownPluginError
+from phyplan.core.taskspec import PluginId, _Strict, read_yaml, validate_model
+
+KIND = "experiment file"
+PositiveInt = Annotated[int, Field(gt=0)]
+
+
+def _entry(value: Any) -> Any:
+    return {"id": value} if isinstance(value, str) else value
+
+
+class PlannerEntry(_Strict):
+    """One planner of the comparison: a plugin id, the label its results carry, its options."""
+
+    id: PluginId
+    name: Annotated[str, Field(pattern=r"^[A-Za-z0-9][A-Za-z0-9_.+-]*$")] | None = None
+    options: dict[str, Any] = Field(default_factory=dict)
+    contexts: PositiveInt | None = None  # overrides the experiment's, e.g. for a slow planner
+
+    @property
+    def label(self) -> str:
+        return self.name or self.id
+
+
+class Experiment(_Strict):
+    """What ``phyplan bench`` runs."""
+
+    name: Annotated[str, Field(pattern=r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")]
+    description: str = ""
+    tasks: Annotated[list[str], Field(min_length=1)]
+    planners: Annotated[list[Annotated[PlannerEntry, BeforeValidator(_entry)]], Field(min_length=1)]
+    contexts: PositiveInt = 50
+    trials: PositiveInt = 5
+    seeds: Annotated[list[Annotated[int, Field(ge=0)]], Field(min_length=1)] = Field(default_factory=lambda: [0])
+    simulator: PluginId = "pybullet"
+    simulator_options: dict[str, Any] = Field(default_factory=dict)
+
+    @field_validator("planners")
+    @classmethod
+    def _unique_planners(cls, planners: list[PlannerEntry]) -> list[PlannerEntry]:
+        _unique([p.label for p in planners], "planner names (give a repeated planner a `name`)")
+        return planners
+
+    @field_validator("tasks", "seeds")
+    @classmethod
+    def _unique_values(cls, values: list[Any]) -> list[Any]:
+        _unique(values, "entries")
+        return values
+
+
+def _unique(values: list[Any], what: str) -> None:
+    twice = sorted({v for v in values if values.count(v) > 1})
+    if twice:
+        raise ValueError(f"{what} must be unique; found {twice} more than once")
+
+
+@dataclass(frozen=True)
+class Episode:
+    """One (task, planner, seed, context) episode of ``trials`` real trials."""
+
+    task: str
+    planner: str  # the label
+    planner_id: str
+    seed: int
+    context: int
+    trials: int
+    options: dict[str, Any] = field(default_factory=dict, compare=False, hash=False)
+    simulator: str = "pybullet"
+    simulator_options: dict[str, Any] = field(default_factory=dict, compare=False, hash=False)
+
+    @property
+    def key(self) -> str:
+        return f"{self.task}/{self.planner}/seed{self.seed}/context{self.context}"
+
+
+def episodes(experiment: Experiment) -> list[Episode]:
+    """Every episode of the experiment, ordered by task, planner, seed and context."""
+    return [
+        Episode(
+            task,
+            p.label,
+            p.id,
+            seed,
+            c,
+            experiment.trials,
+            dict(p.options),
+            experiment.simulator,
+            dict(experiment.simulator_options),
+        )
+        for task in experiment.tasks
+        for p in experiment.planners
+        for seed in experiment.seeds
+        for c in range(p.contexts or experiment.contexts)
+    ]
+
+
+def _unknown(kind: str, name: str, known: list[str]) -> str:
+    close = difflib.get_close_matches(name, known, n=1, cutoff=0.5)
+    hint = f"; did you mean {close[0]!r}?" if close else f"; installed: {', '.join(known)}"
+    return f"unknown {kind} {name!r}{hint}"
+
+
+def load_experiment(path: str | Path, registry: Any = None) -> Experiment:
+    """Read and validate an experiment file; plugins must be installed (tasks may also be task files)."""
+    from phyplan.core.registry import get_registry
+
+    experiment = validate_model(Experiment, read_yaml(path, KIND), str(path), KIND)
+    reg = registry or get_registry()
+    base = Path(path).parent
+    problems = []
+    for i, task in enumerate(experiment.tasks):
+        if task not in reg.ids("task") and not (base / task).is_file() and not Path(task).is_file():
+            problems.append((f"tasks[{i}]", _unknown("task", task, reg.ids("task")) + " (or a task file)"))
+    for i, p in enumerate(experiment.planners):
+        try:
+            reg.get("planner", p.id)
+        except UnknownPluginError:
+            problems.append((f"planners[{i}].id", _unknown("planner", p.id, reg.ids("planner"))))
+    if experiment.simulator not in reg.ids("simulator"):
+        problems.append(("simulator", _unknown("simulator", experiment.simulator, reg.ids("simulator"))))
+    if problems:
+        raise TaskFileError(str(path), problems, KIND)
+    # task files are named relative to the experiment file
+    tasks = [str(base / t) if t not in reg.ids("task") and (base / t).is_file() else t for t in experiment.tasks]
+    return experiment.model_copy(update={"tasks": tasks})

@@ -1,0 +1,226 @@
+"""Running an experiment's episodes on an executor, each finished episode appended to ``results.jsonl`` at once.
+
+``DIR/experiment.json`` holds the validated experiment (a resumed sweep must match it); ``DIR/results.jsonl``
+one line per finished episode: ``{"key", "status": "ok", "records": [...]}`` or ``{"key", "status": "failed",
+"error"}``. ``--resume`` skips episodes whose last line is ``ok``. An episode that raises, or whose worker dies,
+is retried once; if it fails again it is recorded as failed and the sweep goes on.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import time
+import traceback
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+from phyplan.bench.executors import Executor, make_executor
+from phyplan.bench.experiment import Episode, Experiment, episodes
+from phyplan.core.errors import ResultsError
+from phyplan.core.types import TrialRecord
+from phyplan.core.weights import atomic_write
+
+EXPERIMENT_FILE = "experiment.json"
+RESULTS_FILE = "results.jsonl"
+SWEEPS_FILE = "sweeps.jsonl"
+RETRIES = 1
+
+_TASKS: dict[str, Any] = {}
+_SIMULATORS: dict[tuple[str, str], Any] = {}
+
+
+def run_episode(episode: Episode) -> dict[str, Any]:
+    """Play one episode in this process: a fresh planner; the task and fine simulator are cached per process."""
+    import torch
+    from threadpoolctl import threadpool_limits
+
+    # one thread for torch and for numpy's BLAS: the same arithmetic, and no oversubscription, in every executor
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        with threadpool_limits(limits=1):
+            return _play(episode)
+    finally:
+        torch.set_num_threads(threads)
+
+
+def _play(episode: Episode) -> dict[str, Any]:
+    from phyplan.core.factory import load_task, make_planner, make_simulator
+    from phyplan.core.runner import play
+
+    start = time.perf_counter()
+    if episode.task not in _TASKS:
+        _TASKS[episode.task] = load_task(episode.task)
+    task = _TASKS[episode.task]
+    sim_key = (episode.simulator, json.dumps(episode.simulator_options, sort_keys=True))
+    if sim_key not in _SIMULATORS:
+        _SIMULATORS[sim_key] = make_simulator(episode.simulator, **episode.simulator_options)
+    planner = make_planner(episode.planner_id, task, **episode.options)
+    try:
+        records = play(
+            task,
+            planner,
+            _SIMULATORS[sim_key],
+            task.context(episode.seed, episode.context),
+            seed=episode.seed,
+            trials=episode.trials,
+            label=episode.planner,
+        )
+    finally:
+        planner.close()
+    return {
+        "key": episode.key,
+        "status": "ok",
+        "records": [dataclasses.asdict(r) for r in records],
+        "seconds": time.perf_counter() - start,
+        "worker": os.getpid(),
+    }
+
+
+def safe_run_episode(episode: Episode) -> dict[str, Any]:
+    """:func:`run_episode`, with an exception returned as a failed result (the worker lives on)."""
+    try:
+        return run_episode(episode)
+    except Exception as exc:
+        return {
+            "key": episode.key,
+            "status": "failed",
+            "error": f"{type(exc).__name__}: {exc}",
+            "traceback": traceback.format_exc(limit=8),
+        }
+
+
+class EpisodeLog:
+    """``results.jsonl`` of a sweep: read back (a half-written last line is dropped) and appended line by line."""
+
+    def __init__(self, directory: Path):
+        self.path = directory / RESULTS_FILE
+        self.lines: list[dict[str, Any]] = []
+        if self.path.exists():
+            raw = self.path.read_text().splitlines()
+            for i, line in enumerate(raw):
+                try:
+                    self.lines.append(json.loads(line))
+                except json.JSONDecodeError:
+                    if i < len(raw) - 1:
+                        raise ResultsError(f"{self.path}: line {i + 1} is not JSON; the file is damaged") from None
+                    # the last line of a killed sweep: keep the file consistent by dropping it
+                    self.path.write_text("".join(line + "\n" for line in raw[:-1]))
+
+    def finished(self) -> set[str]:
+        status: dict[str, str] = {}
+        for line in self.lines:
+            status[line["key"]] = line["status"]
+        return {k for k, s in status.items() if s == "ok"}
+
+    def append(self, line: dict[str, Any]) -> None:
+        with self.path.open("a") as fh:
+            fh.write(json.dumps(line, sort_keys=True) + "\n")
+            fh.flush()
+            os.fsync(fh.fileno())
+        self.lines.append(line)
+
+
+def _prepare(experiment: Experiment, out: Path, resume: bool) -> EpisodeLog:
+    identity = experiment.model_dump(mode="json")
+    path = out / EXPERIMENT_FILE
+    if path.exists() or (out / RESULTS_FILE).exists():
+        if not resume:
+            raise ResultsError(f"{out} already holds a sweep; pass --resume to continue it, or choose another --out")
+        saved = json.loads(path.read_text()) if path.exists() else None
+        if saved != identity:
+            changed = sorted(k for k in identity if (saved or {}).get(k) != identity[k])
+            raise ResultsError(f"{out}: cannot resume a different experiment (changed: {', '.join(changed)})")
+    else:
+        out.mkdir(parents=True, exist_ok=True)
+        atomic_write(path, lambda fh: fh.write(json.dumps(identity, indent=2, sort_keys=True).encode()))
+    return EpisodeLog(out)
+
+
+def sweep(
+    experiment: Experiment,
+    out: str | Path,
+    *,
+    executor: str | Executor = "local",
+    workers: int | None = None,
+    resume: bool = False,
+    progress: Callable[[int, int], None] | None = None,
+    **executor_options: Any,
+) -> dict[str, Any]:
+    """Run every unfinished episode; return a summary (episodes run, failed, wall seconds)."""
+    out = Path(out)
+    log = _prepare(experiment, out, resume)
+    every = episodes(experiment)
+    done = log.finished()
+    todo = [e for e in every if e.key not in done]
+    runner = make_executor(executor, workers, **executor_options) if isinstance(executor, str) else executor
+    start = time.perf_counter()
+    failed: list[str] = []
+    finished = len(every) - len(todo)
+    if progress is not None:
+        progress(finished, len(every))
+    try:
+        for episode, result, attempt in _with_retries(runner, todo):
+            if result["status"] == "ok" or attempt > RETRIES:
+                log.append({**result, "attempt": attempt})
+                finished += 1
+                if result["status"] != "ok":
+                    failed.append(episode.key)
+                if progress is not None:
+                    progress(finished, len(every))
+    finally:
+        runner.close()
+    summary = {
+        "experiment": experiment.name,
+        "executor": runner.name,
+        "workers": runner.workers,
+        "episodes": len(todo),
+        "skipped": len(every) - len(todo),
+        "failed": failed,
+        "wall_seconds": time.perf_counter() - start,
+        "finished_at": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+    }
+    with (out / SWEEPS_FILE).open("a") as fh:
+        fh.write(json.dumps(summary, sort_keys=True) + "\n")
+    return summary
+
+
+def _with_retries(runner: Executor, todo: list[Episode]) -> Iterator[tuple[Episode, dict[str, Any], int]]:
+    """Yield (episode, result, attempt) as results arrive; a failed episode is submitted again once.
+
+    At most ``2 × workers`` episodes are in flight, so a killed sweep loses only those.
+    """
+    queue = [(e, 1) for e in reversed(todo)]
+    in_flight: dict[Any, tuple[Episode, int]] = {}
+    limit = 2 * runner.workers
+    while queue or in_flight:
+        while queue and len(in_flight) < limit:
+            episode, attempt = queue.pop()
+            in_flight[runner.submit(episode)] = (episode, attempt)
+        for handle, result in runner.wait(list(in_flight)):
+            episode, attempt = in_flight.pop(handle)
+            if result["status"] != "ok" and attempt <= RETRIES:
+                queue.append((episode, attempt + 1))
+            yield episode, result, attempt
+
+
+def load_records(out: str | Path) -> tuple[list[TrialRecord], list[dict[str, Any]]]:
+    """The trial records of a sweep's finished episodes (sorted), and its failed episodes' lines."""
+    log = EpisodeLog(Path(out))
+    if not log.path.exists():
+        raise ResultsError(f"{log.path}: no results here (run `phyplan bench EXPERIMENT.yaml --out {out}`)")
+    last: dict[str, dict[str, Any]] = {}
+    for line in log.lines:
+        last[line["key"]] = line
+    fields = {f.name for f in dataclasses.fields(TrialRecord)}
+    records = [
+        TrialRecord(**{k: v for k, v in r.items() if k in fields})
+        for line in last.values()
+        if line["status"] == "ok"
+        for r in line["records"]
+    ]
+    records.sort(key=lambda r: (r.task, r.planner, r.seed, r.context, r.trial))
+    return records, [line for line in last.values() if line["status"] != "ok"]
