@@ -15,6 +15,7 @@ import yaml
 from phyplan.core.errors import PhyPlanError
 
 DEMO_TASKS = ("launch", "slide", "bounce", "bridge")
+ROBOT_SIMULATOR = "pybullet-robot"
 
 
 def _is_float(text: str) -> bool:
@@ -86,6 +87,13 @@ def _run(task: str, planner: str, args: argparse.Namespace, out: Path) -> list:
 
     from phyplan.core.runner import RunConfig, run
 
+    simulator = args.simulator
+    if args.robot:
+        if simulator not in ("pybullet", ROBOT_SIMULATOR):
+            raise PhyPlanError(
+                f"--robot runs trials on the {ROBOT_SIMULATOR!r} simulator; drop --simulator {simulator}"
+            )
+        simulator = ROBOT_SIMULATOR
     config = RunConfig(
         task=task,
         planner=planner,
@@ -93,7 +101,7 @@ def _run(task: str, planner: str, args: argparse.Namespace, out: Path) -> list:
         contexts=args.contexts,
         trials=args.trials,
         seed=args.seed,
-        simulator=args.simulator,
+        simulator=simulator,
         planner_options=_options(args.option),
         simulator_options=_options(args.sim_option),
         log=not args.no_log,
@@ -234,6 +242,11 @@ def _add_run_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--option", action="append", default=[], metavar="KEY=VALUE", help="planner option")
     p.add_argument("--sim-option", action="append", default=[], metavar="KEY=VALUE", help="simulator option")
     p.add_argument("--no-log", action="store_true", help="write no Rerun recordings")
+    p.add_argument(
+        "--robot",
+        action="store_true",
+        help=f"carry out every real trial with the task's Franka Panda arms (simulator {ROBOT_SIMULATOR})",
+    )
 
 
 def parser() -> argparse.ArgumentParser:

@@ -90,11 +90,16 @@ class TrialRecorder:
         rec.save(path, default_blueprint=blueprint())
         rec.send_recording_name(f"{self.task.id} · context {context.index} · trial {trial}")
         rec.log(WORLD, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-        placed = place(self.task, context, action, need_latents=False)
+        # with robot execution, the scene is where the arms left it and its rollout starts at their release
+        execution = outcome.execution
+        start = float(execution.release_time) if execution is not None else 0.0
+        placed = execution.placed if execution is not None else place(self.task, context, action, need_latents=False)
         for name, obj in placed.items():
             if name != self.task.spec.piece:
-                self._log_object(rec, name, obj, outcome)
-        self._log_piece(rec, placed[self.task.spec.piece], outcome)
+                self._log_object(rec, name, obj, outcome, start)
+        self._log_piece(rec, placed[self.task.spec.piece], outcome, start)
+        if execution is not None:
+            execution.log_to(rec)
         gx, gy, gz = context.goal
         rec.log(GOAL, rr.Points3D([[gx, gy, gz]], radii=0.01, colors=[[220, 40, 40]], labels=["goal"]), static=True)
 
@@ -116,6 +121,9 @@ class TrialRecorder:
         act = ", ".join(
             f"{p.name}={v:.4g} {p.unit}" for p, v in zip(self.task.action_space.params, action, strict=True)
         )
+        if outcome.realised is not None:
+            done = zip(self.task.action_space.params, outcome.realised, strict=True)
+            act += " (realised by the robots: " + ", ".join(f"{p.name}={v:.4g}" for p, v in done) + ")"
         x, y = outcome.landing[:2]
         hidden = ", ".join(f"{k}={v:.3g}" for k, v in context.latents.items())
         rec.log(
@@ -154,7 +162,7 @@ class TrialRecorder:
             if name in context.latents:
                 rec.log(f"{METRICS}/latents/{name}/truth", rr.Scalars(context.latents[name]))
 
-    def _log_piece(self, rec: Any, piece: Placed, outcome: Outcome) -> None:
+    def _log_piece(self, rec: Any, piece: Placed, outcome: Outcome, start: float = 0.0) -> None:
         import rerun as rr
 
         spec = piece.spec
@@ -166,7 +174,7 @@ class TrialRecorder:
         else:
             shape = rr.Boxes3D(half_sizes=[[s / 2 for s in spec.size]], colors=color, fill_mode="solid")
         rec.log(PIECE, shape, static=True)
-        self._animate(rec, PIECE, outcome.piece.times, outcome.piece.positions)
+        self._animate(rec, PIECE, outcome.piece.times + start, outcome.piece.positions)
 
     @staticmethod
     def _animate(rec: Any, entity: str, times: np.ndarray, positions: np.ndarray) -> None:
@@ -178,7 +186,7 @@ class TrialRecorder:
             columns=rr.Transform3D.columns(translation=positions),
         )
 
-    def _log_object(self, rec: Any, name: str, obj: Placed, outcome: Outcome) -> None:
+    def _log_object(self, rec: Any, name: str, obj: Placed, outcome: Outcome, start: float = 0.0) -> None:
         import rerun as rr
 
         spec, path = obj.spec, f"{SCENE}/{name}"
@@ -244,10 +252,10 @@ class TrialRecorder:
             )
             track = outcome.tracks.get(name)
             if track is not None:
-                self._animate(rec, f"{path}/bob", track.times, track.positions)
+                self._animate(rec, f"{path}/bob", track.times + start, track.positions)
                 rod = np.stack([np.broadcast_to(pos, track.positions.shape), track.positions], axis=1)
                 rec.send_columns(
                     f"{path}/rod",
-                    indexes=[rr.TimeColumn("sim_time", duration=track.times)],
+                    indexes=[rr.TimeColumn("sim_time", duration=track.times + start)],
                     columns=rr.LineStrips3D.columns(strips=list(rod)),
                 )

@@ -17,7 +17,7 @@ from phyplan.core.factory import load_task, make_planner, make_simulator
 from phyplan.core.recording import TrialRecorder, recording_path
 from phyplan.core.registry import Registry
 from phyplan.core.results import ResultsStore
-from phyplan.core.types import Observation, TrialRecord
+from phyplan.core.types import Observation, Outcome, TrialRecord
 
 _PLANNER_STREAM = 0x9E37  # planner randomness is independent of the context draws
 
@@ -52,6 +52,11 @@ def planner_rng(seed: int, context: int, trial: int) -> np.random.Generator:
     return np.random.default_rng([_PLANNER_STREAM, seed, context, trial])
 
 
+def _carried_out(action: np.ndarray, outcome: Outcome) -> np.ndarray:
+    """The action a planner learns from: as realised (by robots, which may miss it slightly), else as commanded."""
+    return action if outcome.realised is None else np.asarray(outcome.realised, dtype=np.float64)
+
+
 def run(
     config: RunConfig, *, registry: Registry | None = None, progress: Callable[[int, int], None] | None = None
 ) -> list[TrialRecord]:
@@ -76,6 +81,7 @@ def run(
         simulator.close()
         raise
     try:
+        simulator.prepare(task)
         store = ResultsStore(config.out, identity, resume=config.resume)
         done = store.by_context()
         total = config.contexts * config.trials
@@ -102,7 +108,7 @@ def run(
                         f"{store.results_path}: context {c} trial {rec.trial} replays to reward {score.reward!r}, "
                         f"but the record says {rec.reward!r}; the simulator or task changed since the run began"
                     )
-                planner.observe(Observation(action, outcome, score))
+                planner.observe(Observation(_carried_out(action, outcome), outcome, score))
                 history.append((rec.reward, rec.regret))
                 solved = rec.solved
                 if recorder is not None and not recording_path(config.out, c, rec.trial).exists():
@@ -114,7 +120,7 @@ def run(
                 outcome = simulator.rollout(task, context, action)[0]
                 t2 = time.perf_counter()
                 score = task.score(context, outcome)
-                planner.observe(Observation(action, outcome, score))
+                planner.observe(Observation(_carried_out(action, outcome), outcome, score))
                 t3 = time.perf_counter()
                 best = max([score.reward] + [r for r, _ in history])
                 solved = solved or score.success
@@ -137,6 +143,9 @@ def run(
                     sim_seconds=t2 - t1,
                     adapt_seconds=t3 - t2,
                     notes=planner.report.notes if planner.report is not None else "",
+                    realised_action=(
+                        task.action_space.to_dict(outcome.realised) if outcome.realised is not None else None
+                    ),
                 )
                 store.append(record)
                 history.append((score.reward, record.regret))

@@ -38,6 +38,9 @@ class Simulator(ABC):
         """Only the landing points, (B, 3): what a planner's inner loop needs. Override where it can be faster."""
         return np.array([o.landing for o in self.rollout(task, context, actions)])
 
+    def prepare(self, task: Task) -> None:
+        """Check that this simulator can run ``task`` and build what it needs, before any trial; raise if not."""
+
     def infer_latents(self, task: Task, context: Context, action: np.ndarray, outcome: Outcome) -> dict[str, float]:
         """Estimates of the task's latent parameters from one observed outcome; {} if this simulator cannot."""
         return {}

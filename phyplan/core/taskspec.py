@@ -289,11 +289,26 @@ class ScoringSpec(_Strict):
     rest_time: Positive = 0.05
 
 
+class RobotSpec(_Strict):
+    """A Franka Panda arm (pybullet_data's ``franka_panda``) on a fixed base that executes actions.
+
+    ``position`` is its base (on a stand where z is above the floor), ``yaw`` the direction its base faces,
+    ``mount: ceiling`` hangs it upside down. Each action parameter's object is delegated to a robot that
+    reaches it; which one is worked out when the robot simulator is built.
+    """
+
+    name: Name
+    position: Vec3
+    yaw: Num = 0.0
+    mount: Literal["floor", "ceiling"] = "floor"
+
+
 class TaskSpec(_Strict):
     """A whole task: scene, piece, goal, actions, context and latent distributions, skill chain, scoring.
 
     ``ignore_collisions`` lists pairs of objects that pass through each other (e.g. a pendulum bob that
-    grazes the table so that it can strike a thin puck at its centre).
+    grazes the table so that it can strike a thin puck at its centre). ``robots`` are the arms that carry
+    out actions when trials run with ``--robot``.
     """
 
     name: Name
@@ -309,6 +324,7 @@ class TaskSpec(_Strict):
     ignore_collisions: list[tuple[Name, Name]] = []
     skills: list[PluginId] = []
     scoring: ScoringSpec
+    robots: list[RobotSpec] = []
 
     def object(self, name: str) -> Any:
         """The object spec called ``name``."""
@@ -364,6 +380,11 @@ def _cross_check(spec: TaskSpec) -> list[tuple[str, str]]:
     for i, pair in enumerate(spec.ignore_collisions):
         for j, name in enumerate(pair):
             ref(f"ignore_collisions[{i}][{j}]", name, OBJECT_TYPES)
+    robot_names: set[str] = set()
+    for i, robot in enumerate(spec.robots):
+        if robot.name in robot_names:
+            problems.append((f"robots[{i}].name", f"duplicate robot name {robot.name!r}"))
+        robot_names.add(robot.name)
     for i, surface in enumerate(spec.scoring.landing_surfaces):
         ref(f"scoring.landing_surfaces[{i}]", surface, OBJECT_TYPES)
     return problems

@@ -60,6 +60,10 @@ class Outcome:
     time: float
     surface: str | None = None  # the landing surface touched, for CONTACT
     tracks: Mapping[str, Track] = field(default_factory=dict)  # other moving bodies, for logging
+    # robot execution: the action as the arms carried it out (measured at release), where it may differ from
+    # the commanded one, and what the arms did (a ``log_to(rec)``-able record, with ``release_time``)
+    realised: np.ndarray | None = None
+    execution: Any = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -117,6 +121,7 @@ class TrialRecord:
     sim_seconds: float  # the real trial in the fine simulator
     adapt_seconds: float = 0.0  # observe(): learning from the outcome (GP refit, latent inference)
     notes: str = ""  # what the planner reported while planning (e.g. a fallback), empty if nothing
+    realised_action: dict[str, float] | None = None  # the action as the robot carried it out (``--robot``)
 
     def to_json(self) -> dict[str, Any]:
         return asdict(self)

@@ -27,6 +27,11 @@ def phyplan_simulators() -> list[PluginSpec]:
             "fine simulator: pybullet, DIRECT mode, 240 Hz",
         ),
         PluginSpec(
+            "pybullet-robot",
+            "phyplan.robot.simulator:RobotSimulator",
+            "fine simulator with robot execution: the task's Franka Panda arms carry out each action",
+        ),
+        PluginSpec(
             "skills",
             "phyplan.plugins.simulators.skills_sim:SkillsSimulator",
             "coarse simulator: the task's skill chain of learned skills, batched",

@@ -130,14 +130,19 @@ class Engine:
         return body
 
     # -- running --------------------------------------------------------------------------------------
-    def rollout(self, task: Task, context: Context, action: np.ndarray) -> Outcome:
-        """Reset the world, build the scene for this action, and step until the piece lands."""
+    def rollout(
+        self, task: Task, context: Context, action: np.ndarray, placed: dict[str, Placed] | None = None
+    ) -> Outcome:
+        """Reset the world, build the scene for this action, and step until the piece lands.
+
+        ``placed`` replaces the placement computed from the action: the state a robot left the scene in.
+        """
         cid, spec = self.cid, task.spec
         phys, scoring = spec.physics, spec.scoring
         pb.resetSimulation(physicsClientId=cid)
         pb.setGravity(0, 0, -phys.gravity, physicsClientId=cid)
         pb.setTimeStep(phys.timestep, physicsClientId=cid)
-        placed = place(task, context, action)
+        placed = place(task, context, action) if placed is None else placed
         bodies = {name: self.build(p) for name, p in placed.items()}
         for a, b in spec.ignore_collisions:
             if bodies[a] is not None and bodies[b] is not None:

@@ -28,3 +28,7 @@ context:
 skills: [throw, bounce, throw]
 scoring:
   landing_surfaces: [floor, goal]
+# One arm turns the wedge; a second one on a 0.8 m stand holds the ball above it and lets go.
+robots:
+  - {name: wedge_arm, position: [-0.5, 0.5, 0.1], yaw: -pi/4}
+  - {name: ball_arm, position: [0.35, 0.35, 0.9], yaw: -3*pi/4}

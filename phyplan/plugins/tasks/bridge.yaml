@@ -40,3 +40,8 @@ latents:
 skills: [swing, hit, slide, throw]
 scoring:
   landing_surfaces: [floor, goal]
+# One arm swings the pendulum out, a second one on a 0.15 m stand places the bridge; both stand clear
+# of the puck's paths toward -(cos phi, sin phi).
+robots:
+  - {name: arm, position: [0.5, 0.5, 0.1], yaw: -3*pi/4}
+  - {name: bridge_arm, position: [-0.45, 0.25, 0.25], yaw: -0.507}

@@ -28,3 +28,6 @@ context:
 skills: [swing, hit, throw]
 scoring:
   landing_surfaces: [floor, goal]
+# The arm that swings the pendulum out: it stands beside the scene, on the far side from the goals.
+robots:
+  - {name: arm, position: [0.5, 0.5, 0.1], yaw: -3*pi/4}

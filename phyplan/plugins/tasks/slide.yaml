@@ -34,3 +34,6 @@ latents:
 skills: [swing, hit, slide]
 scoring:
   landing_surfaces: [floor]
+# The arm that swings the pendulum out: it stands beside the scene, on the far side from the goals.
+robots:
+  - {name: arm, position: [0.5, 0.5, 0.1], yaw: -3*pi/4}

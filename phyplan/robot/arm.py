@@ -1,0 +1,231 @@
+"""One Franka Panda arm in pybullet: inverse kinematics, joint-space tracking, gripper and grasp constraints.
+
+The arm lives in two clients: the *physics* client, where it is driven by position control and carries
+objects, and a *planning* client that is never stepped, where inverse kinematics is solved by resetting a
+twin of the arm, so that planning a motion does not disturb the simulated state.
+"""
+
+from __future__ import annotations
+
+import math
+import xml.etree.ElementTree as ElementTree
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pybullet as pb
+import pybullet_data
+
+from phyplan.core.taskspec import RobotSpec
+
+PANDA_URDF = "franka_panda/panda.urdf"
+ARM_JOINTS = (0, 1, 2, 3, 4, 5, 6)
+FINGER_JOINTS = (9, 10)
+GRASP_LINK = 11  # panda_grasptarget, between the fingertips
+LINKS = tuple(range(-1, 11))  # the links that carry a mesh: the base and links 0..10
+HOME = (0.0, -0.3, 0.0, -2.2, 0.0, 2.0, math.pi / 4)
+ARM_FORCES = (87.0,) * 4 + (12.0,) * 3
+FINGER_FORCE = 20.0
+FINGER_OPEN = 0.04  # each finger's travel, m
+REACH = 0.855  # from the shoulder (joint 2) to the grasp target, stretched out, m
+SHOULDER = 0.333  # height of joint 2 above the base, m
+
+
+def urdf_path() -> Path:
+    return Path(pybullet_data.getDataPath()) / PANDA_URDF
+
+
+def top_down(yaw: float) -> list[float]:
+    """The hand's orientation pointing straight down, turned by ``yaw`` about the vertical."""
+    return list(pb.getQuaternionFromEuler([math.pi, 0.0, yaw]))
+
+
+def hand_yaw(orn: tuple[float, ...]) -> float:
+    """The yaw of a top-down hand orientation (the inverse of :func:`top_down`)."""
+    m = np.array(pb.getMatrixFromQuaternion(orn)).reshape(3, 3)
+    return math.atan2(m[1, 0], m[0, 0])
+
+
+@dataclass(frozen=True, slots=True)
+class LinkMesh:
+    """A link's mesh file and its pose in the link frame, from the URDF (``package://`` resolved)."""
+
+    link: int
+    name: str
+    path: Path
+    xyz: tuple[float, float, float]
+    rpy: tuple[float, float, float]
+
+
+def link_meshes() -> list[LinkMesh]:
+    """The collision meshes of the Panda's links (small .obj files; the visual ones are 9 MB)."""
+    root = ElementTree.parse(urdf_path()).getroot()
+    names = {"panda_link0": -1}
+    cid = pb.connect(pb.DIRECT)
+    try:
+        body = pb.loadURDF(str(urdf_path()), physicsClientId=cid)
+        for j in range(pb.getNumJoints(body, physicsClientId=cid)):
+            names[pb.getJointInfo(body, j, physicsClientId=cid)[12].decode()] = j
+    finally:
+        pb.disconnect(physicsClientId=cid)
+    out = []
+    for link in root.iter("link"):
+        node = link.find("collision")
+        mesh = node.find("geometry/mesh") if node is not None else None
+        if mesh is None or names.get(link.get("name")) not in LINKS:
+            continue
+        origin = node.find("origin")
+        xyz = tuple(float(v) for v in (origin.get("xyz", "0 0 0") if origin is not None else "0 0 0").split())
+        rpy = tuple(float(v) for v in (origin.get("rpy", "0 0 0") if origin is not None else "0 0 0").split())
+        path = urdf_path().parent / mesh.get("filename").removeprefix("package://")
+        out.append(LinkMesh(names[link.get("name")], link.get("name"), path, xyz, rpy))  # type: ignore[arg-type]
+    return out
+
+
+class Arm:
+    """A Panda in a physics client (driven) and its twin in a planning client (for inverse kinematics)."""
+
+    def __init__(self, spec: RobotSpec, cid: int, plan_cid: int):
+        self.spec = spec
+        self.name = spec.name
+        self.cid, self.plan_cid = cid, plan_cid
+        roll = math.pi if spec.mount == "ceiling" else 0.0
+        self.base_position = tuple(float(v) for v in spec.position)
+        self.base_orientation = pb.getQuaternionFromEuler([roll, 0.0, spec.yaw])
+        self.body = self._load(cid)
+        self.twin = self._load(plan_cid)
+        info = [pb.getJointInfo(self.body, j, physicsClientId=cid) for j in ARM_JOINTS]
+        self.lower = np.array([i[8] for i in info])
+        self.upper = np.array([i[9] for i in info])
+        for link in (-1, *range(pb.getNumJoints(self.body, physicsClientId=cid))):
+            # the staging world has no contacts: grasps are constraints and the scene's physics come after release
+            pb.setCollisionFilterGroupMask(self.body, link, 0, 0, physicsClientId=cid)
+        self.q = np.array(HOME)  # the joint targets last commanded
+        self.fingers = FINGER_OPEN
+        # the hand's yaw relative to the direction the base faces at HOME with the wrist (joint 7) mid-travel
+        self._set_twin(np.r_[self.q[:6], (self.lower[6] + self.upper[6]) / 2])
+        self.yaw_offset = hand_yaw(self._twin_hand()[1]) - spec.yaw
+
+    def _load(self, cid: int) -> int:
+        return pb.loadURDF(
+            str(urdf_path()), self.base_position, self.base_orientation, useFixedBase=True, physicsClientId=cid
+        )
+
+    @property
+    def shoulder(self) -> np.ndarray:
+        """Where joint 2 is: the centre of the arm's reach."""
+        up = -1.0 if self.spec.mount == "ceiling" else 1.0
+        return np.array([*self.base_position[:2], self.base_position[2] + up * SHOULDER])
+
+    def neutral_yaw(self, target: np.ndarray) -> float:
+        """The hand yaw in the middle of the wrist's travel when reaching for ``target``."""
+        direction = math.atan2(target[1] - self.base_position[1], target[0] - self.base_position[0])
+        return direction + self.yaw_offset
+
+    # -- kinematics (planning client) -----------------------------------------------------------------
+    def _set_twin(self, q: np.ndarray) -> None:
+        for j, v in zip(ARM_JOINTS, q, strict=True):
+            pb.resetJointState(self.twin, j, float(v), 0.0, physicsClientId=self.plan_cid)
+
+    def _twin_hand(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        state = pb.getLinkState(self.twin, GRASP_LINK, computeForwardKinematics=1, physicsClientId=self.plan_cid)
+        return state[4], state[5]
+
+    def solve(self, position: np.ndarray, yaw: float, seed: np.ndarray, rounds: int = 6) -> tuple[np.ndarray, float]:
+        """Joint angles that put the grasp target at ``position``, hand pointing down at ``yaw``.
+
+        Damped least squares from ``seed`` (so consecutive waypoints give continuous joint paths), repeated
+        from its own answer, clipped to the joint limits. Returns the angles and the position residual (m).
+        """
+        orn = top_down(yaw)
+        q = np.asarray(seed, dtype=np.float64)
+        residual = math.inf
+        for _ in range(rounds):
+            self._set_twin(q)
+            sol = pb.calculateInverseKinematics(
+                self.twin,
+                GRASP_LINK,
+                list(position),
+                orn,
+                maxNumIterations=100,
+                residualThreshold=1e-7,
+                physicsClientId=self.plan_cid,
+            )
+            q = np.clip(np.array(sol[: len(ARM_JOINTS)]), self.lower, self.upper)
+            self._set_twin(q)
+            residual = float(np.linalg.norm(np.subtract(self._twin_hand()[0], position)))
+            if residual < 2e-5:
+                break
+        return q, residual
+
+    def forward(self, q: np.ndarray) -> tuple[np.ndarray, float]:
+        """Where the grasp target is, and the hand's yaw, for joint angles ``q``."""
+        self._set_twin(q)
+        pos, orn = self._twin_hand()
+        return np.array(pos), hand_yaw(orn)
+
+    # -- the simulated arm (physics client) -----------------------------------------------------------
+    def reset(self, q: np.ndarray, fingers: float = FINGER_OPEN) -> None:
+        """Put the arm at ``q`` at rest and hold it there (used when the world is built)."""
+        self.q, self.fingers = np.asarray(q, dtype=np.float64), fingers
+        for j, v in zip(ARM_JOINTS, self.q, strict=True):
+            pb.resetJointState(self.body, j, float(v), 0.0, physicsClientId=self.cid)
+        for j in FINGER_JOINTS:
+            pb.resetJointState(self.body, j, fingers, 0.0, physicsClientId=self.cid)
+        self.command(self.q, fingers)
+
+    def command(self, q: np.ndarray, fingers: float | None = None) -> None:
+        """Position-control the arm toward ``q`` (and each finger toward ``fingers``, m from the centre)."""
+        self.q = np.asarray(q, dtype=np.float64)
+        if fingers is not None:
+            self.fingers = fingers
+        pb.setJointMotorControlArray(
+            self.body,
+            list(ARM_JOINTS) + list(FINGER_JOINTS),
+            pb.POSITION_CONTROL,
+            targetPositions=[*self.q, self.fingers, self.fingers],
+            forces=[*ARM_FORCES, FINGER_FORCE, FINGER_FORCE],
+            physicsClientId=self.cid,
+        )
+
+    def hand(self) -> tuple[np.ndarray, tuple[float, ...]]:
+        """The grasp target's world position and orientation in the physics client."""
+        state = pb.getLinkState(self.body, GRASP_LINK, computeForwardKinematics=1, physicsClientId=self.cid)
+        return np.array(state[4]), state[5]
+
+    def joints(self) -> np.ndarray:
+        states = pb.getJointStates(self.body, list(ARM_JOINTS), physicsClientId=self.cid)
+        return np.array([s[0] for s in states])
+
+    def link_poses(self) -> np.ndarray:
+        """(len(LINKS), 7): each meshed link's world frame as position + quaternion (x, y, z, w)."""
+        out = np.empty((len(LINKS), 7))
+        out[0] = [*self.base_position, *self.base_orientation]
+        states = pb.getLinkStates(self.body, list(LINKS[1:]), computeForwardKinematics=1, physicsClientId=self.cid)
+        for i, s in enumerate(states, start=1):
+            out[i] = [*s[4], *s[5]]
+        return out
+
+    def grasp(self, body: int, link: int, point: bool) -> int:
+        """Hold ``body``'s ``link`` where it is now: a point-to-point constraint (``point``, for a pendulum
+        bob that must keep turning on its rod) or a fixed one. Returns the constraint id."""
+        hand_pos, hand_orn = self.hand()
+        if link < 0:
+            pos, orn = pb.getBasePositionAndOrientation(body, physicsClientId=self.cid)
+        else:
+            state = pb.getLinkState(body, link, computeForwardKinematics=1, physicsClientId=self.cid)
+            pos, orn = state[0], state[1]
+        inv_pos, inv_orn = pb.invertTransform(hand_pos.tolist(), hand_orn)
+        rel_pos, rel_orn = pb.multiplyTransforms(inv_pos, inv_orn, pos, orn)
+        return pb.createConstraint(
+            self.body,
+            GRASP_LINK,
+            body,
+            link,
+            pb.JOINT_POINT2POINT if point else pb.JOINT_FIXED,
+            [0, 0, 0],
+            rel_pos,
+            [0, 0, 0],
+            parentFrameOrientation=rel_orn,
+            physicsClientId=self.cid,
+        )

@@ -1,0 +1,86 @@
+"""Rerun logging of a robot execution: the arms' links animated from their joint states, and what they carried.
+
+Each link of each arm is an entity ``world/robots/<arm>/<link>`` holding its mesh (the URDF's collision mesh,
+``package://`` resolved to pybullet_data, a few hundred kB per arm) and the link frame's world pose over
+``sim_time``. Time runs from the start of the arms' motion; the scene's rollout begins at the release.
+"""
+
+from __future__ import annotations
+
+from functools import cache
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import pybullet as pb
+
+from phyplan.core.recording import PIECE, SCENE
+from phyplan.robot.arm import LINKS, LinkMesh, link_meshes
+
+if TYPE_CHECKING:
+    from phyplan.robot.executor import Execution
+
+ROBOTS = "world/robots"
+_WHITE, _GREY = (235, 235, 235, 255), (70, 70, 70, 255)
+
+
+@cache
+def _meshes() -> tuple[LinkMesh, ...]:
+    return tuple(link_meshes())
+
+
+def _relative(poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Transforms taking an object's final pose (where its static geometry was logged) to each pose in turn."""
+    final_pos, final_orn = poses[-1, :3].tolist(), poses[-1, 3:].tolist()
+    inv_pos, inv_orn = pb.invertTransform(final_pos, final_orn)
+    out = [pb.multiplyTransforms(p[:3].tolist(), p[3:].tolist(), inv_pos, inv_orn) for p in poses]
+    return np.array([t for t, _ in out]), np.array([q for _, q in out])
+
+
+def log_execution(rec: Any, execution: Execution) -> None:
+    """Log the arms and the objects they moved, on the ``sim_time`` timeline of the trial's recording."""
+    import rerun as rr
+
+    times = rr.TimeColumn("sim_time", duration=execution.times)
+    for track in execution.arms:
+        root = f"{ROBOTS}/{track.name}"
+        for mesh in _meshes():
+            path = f"{root}/{mesh.name}"
+            color = _GREY if "finger" in mesh.name or mesh.name == "panda_hand" else _WHITE
+            target = path
+            if any(mesh.xyz) or any(mesh.rpy):
+                target = f"{path}/mesh"
+                rec.log(
+                    target,
+                    rr.Transform3D(translation=mesh.xyz, quaternion=pb.getQuaternionFromEuler(mesh.rpy)),
+                    static=True,
+                )
+            rec.log(target, rr.Asset3D(path=mesh.path, albedo_factor=color), static=True)
+            i = LINKS.index(mesh.link)
+            rec.send_columns(
+                path,
+                indexes=[times],
+                columns=rr.Transform3D.columns(translation=track.poses[:, i, :3], quaternion=track.poses[:, i, 3:]),
+            )
+    object_times = rr.TimeColumn("sim_time", duration=execution.object_times)
+    for name, poses in execution.objects.items():
+        if poses.size == 0:
+            continue
+        if execution.kinds[name] == "pendulum":
+            pivot, bob = poses[:, :3], poses[:, 3:6]
+            rec.send_columns(
+                f"{SCENE}/{name}/bob", indexes=[object_times], columns=rr.Transform3D.columns(translation=bob)
+            )
+            rec.send_columns(
+                f"{SCENE}/{name}/rod",
+                indexes=[object_times],
+                columns=rr.LineStrips3D.columns(strips=list(np.stack([pivot, bob], axis=1))),
+            )
+        elif name == execution.piece:
+            rec.send_columns(PIECE, indexes=[object_times], columns=rr.Transform3D.columns(translation=poses[:, :3]))
+        else:
+            translation, quaternion = _relative(poses)
+            rec.send_columns(
+                f"{SCENE}/{name}",
+                indexes=[object_times],
+                columns=rr.Transform3D.columns(translation=translation, quaternion=quaternion),
+            )

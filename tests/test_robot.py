@@ -1,0 +1,215 @@
+"""Robot execution: inverse kinematics, pick-and-place, the pendulum release, reach errors, and runs with --robot."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+from pathlib import Path
+from typing import ClassVar
+
+import numpy as np
+import pybullet as pb
+import pytest
+import rerun as rr
+import yaml
+
+from phyplan.cli import main
+from phyplan.core import PluginSpec, Registry, TaskFileError, hookimpl, load_task
+from phyplan.core.planner import Planner
+from phyplan.core.recording import recording_path
+from phyplan.core.results import read_results
+from phyplan.core.runner import RunConfig, run
+from phyplan.core.taskspec import RobotSpec
+from phyplan.robot.arm import HOME, Arm
+from phyplan.robot.executor import Executor
+from phyplan.robot.simulator import RobotSimulator
+
+from .conftest import BUILTIN_TASKS
+
+
+@pytest.fixture(scope="module")
+def robot_sim():
+    simulator = RobotSimulator()
+    yield simulator
+    simulator.close()
+
+
+def test_ik_reaches_sampled_reachable_poses_within_5mm():
+    cid, plan_cid = pb.connect(pb.DIRECT), pb.connect(pb.DIRECT)
+    try:
+        arm = Arm(RobotSpec(name="arm", position=(0.2, -0.1, 0.1), yaw=0.7), cid, plan_cid)
+        rng = np.random.default_rng(1)
+        for _ in range(12):
+            # a shell in front of the base where a hand pointing down is within the Panda's reach
+            heading = 0.7 + rng.uniform(-1.2, 1.2)
+            radius, height = rng.uniform(0.3, 0.6), rng.uniform(0.05, 0.5)
+            target = np.array([0.2 + radius * math.cos(heading), -0.1 + radius * math.sin(heading), 0.1 + height])
+            yaw = arm.neutral_yaw(target) + rng.uniform(-1.5, 1.5)
+            q, residual = arm.solve(target, yaw, np.array(HOME))
+            assert residual < 5e-3
+            # the simulated arm, driven there by position control, holds the hand on the target
+            arm.reset(np.array(HOME))
+            arm.command(q)
+            for _ in range(480):
+                pb.stepSimulation(physicsClientId=cid)
+            pos, orn = arm.hand()
+            assert np.linalg.norm(pos - target) < 5e-3
+            down = np.array(pb.getMatrixFromQuaternion(orn)).reshape(3, 3)[:, 2]
+            assert down[2] < -0.999  # the hand points straight down
+    finally:
+        pb.disconnect(cid)
+        pb.disconnect(plan_cid)
+
+
+def test_pick_and_place_of_the_wedge_realises_the_yaw_within_2_degrees(tasks):
+    task = tasks["bounce"]
+    executor = Executor(task)
+    try:
+        context = task.context(0, 0)
+        for psi in (-3.1, -1.2, 0.4, 2.9):
+            done = executor.execute(context, np.array([psi, 1.0]))
+            wedge = done.placed["wedge"]
+            assert abs(wedge.yaw - psi) < math.radians(2)
+            assert done.realised[0] == pytest.approx(wedge.yaw)  # the realised action is the measured yaw
+            assert np.linalg.norm(np.subtract(wedge.position, (0, 0, 0.1))) < 5e-3  # set back where it stood
+            # the wedge moved with the hand: it turned by psi over the recorded samples
+            first, last = done.objects["wedge"][0], done.objects["wedge"][-1]
+            assert abs(pb.getEulerFromQuaternion(first[3:])[2]) < 1e-9
+            assert abs(pb.getEulerFromQuaternion(last[3:])[2] - psi) < math.radians(2)
+    finally:
+        executor.close()
+
+
+def _bob_speed(outcome):
+    return float(np.linalg.norm(outcome.tracks["pendulum"].velocities, axis=1).max())
+
+
+@pytest.mark.parametrize("theta", [math.pi / 12, math.pi / 3])
+def test_pendulum_release_by_the_arm_gives_the_directly_set_bob_speed_within_3_percent(tasks, sim, robot_sim, theta):
+    task = tasks["launch"]
+    context = task.context(0, 0)
+    action = np.array([0.6, theta])
+    (by_arm,) = robot_sim.rollout(task, context, action)
+    (direct,) = sim.rollout(task, context, action)
+    assert by_arm.execution.release_time > 1.0  # the arm really did swing it out
+    assert abs(_bob_speed(by_arm) / _bob_speed(direct) - 1) < 0.03
+    assert abs(by_arm.realised[1] - theta) < math.radians(1)
+    assert by_arm.realised[1] != theta  # measured from the bob, not copied from the command
+
+
+def _bounce_file(tmp_path, **changes):
+    data = yaml.safe_load(Path(load_task("bounce").source).read_text())
+    for name, position in changes.items():
+        for robot in data["robots"]:
+            if robot["name"] == name:
+                robot["position"] = position
+    path = tmp_path / "far.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def test_an_unreachable_placement_is_rejected_with_a_clear_error(tmp_path):
+    path = _bounce_file(tmp_path, wedge_arm=[2.5, 2.5, 0.1])
+    with pytest.raises(TaskFileError) as err:
+        RobotSimulator().prepare(load_task(path))
+    text = str(err.value)
+    for part in (str(path), "actions[0].object", "'wedge'", "'psi'", "wedge_arm", "m from the grasp point"):
+        assert part in text
+    # the runner checks before it writes anything
+    out = tmp_path / "out"
+    with pytest.raises(TaskFileError):
+        run(RunConfig(str(path), "random", out, contexts=1, trials=1, simulator="pybullet-robot"))
+    assert not (out / "run.json").exists()
+
+
+def test_robot_specs_are_validated(tmp_path):
+    data = yaml.safe_load(Path(load_task("launch").source).read_text())
+    data["robots"] = [{"name": "arm", "position": [0.5, 0.5, 0.1]}, {"name": "arm", "position": [0, 1, 0], "mount": 3}]
+    path = tmp_path / "bad.yaml"
+    path.write_text(yaml.safe_dump(data))
+    with pytest.raises(TaskFileError, match=r"robots\[1\]\.mount"):
+        load_task(path)
+    data["robots"][1].pop("mount")
+    path.write_text(yaml.safe_dump(data))
+    with pytest.raises(TaskFileError, match=r"robots\[1\]\.name: duplicate robot name 'arm'"):
+        load_task(path)
+    data.pop("robots")
+    path.write_text(yaml.safe_dump(data))
+    with pytest.raises(TaskFileError, match="lists no robots"):
+        RobotSimulator().prepare(load_task(path))
+
+
+class _Learner(Planner):
+    """Proposes the middle of the action space and keeps what it observed."""
+
+    id = "learner"
+    seen: ClassVar[list[np.ndarray]] = []
+
+    def _propose(self, rng):
+        return (self.task.action_space.low + self.task.action_space.high) / 2
+
+    def _observe(self, observation):
+        _Learner.seen.append(observation.action)
+
+
+def test_the_planner_learns_from_the_realised_action(tmp_path):
+    reg = Registry(autoload=False, blocked=())
+
+    class Plugin:
+        @hookimpl
+        def phyplan_planners(self):
+            return [PluginSpec("learner", f"{__name__}:_Learner")]
+
+        @hookimpl
+        def phyplan_tasks(self):
+            return [PluginSpec("slide", "phyplan.plugins.tasks:slide.yaml")]
+
+        @hookimpl
+        def phyplan_simulators(self):
+            return [PluginSpec("pybullet-robot", "phyplan.robot.simulator:RobotSimulator")]
+
+    reg.register(Plugin(), name="learner-plugin")
+    _Learner.seen.clear()
+    (record,) = run(
+        RunConfig("slide", "learner", tmp_path / "r", contexts=1, trials=1, simulator="pybullet-robot", log=False),
+        registry=reg,
+    )
+    realised = np.array([record.realised_action[n] for n in ("phi", "theta")])
+    assert np.array_equal(_Learner.seen[0], realised)
+    assert not np.array_equal(realised, [record.action["phi"], record.action["theta"]])
+
+
+@pytest.mark.parametrize("task_id", BUILTIN_TASKS)
+def test_robot_smoke_run(tmp_path, capsys, task_id):
+    out = tmp_path / task_id
+    argv = ["run", task_id, "--planner", "random", "--robot", "--contexts", "1", "--trials", "1", "--out", str(out)]
+    assert main(argv) == 0
+    assert json.loads((out / "run.json").read_text())["simulator"] == "pybullet-robot"
+    (record,) = read_results(out)
+    assert set(record.realised_action) == set(record.action)
+    assert all(abs(record.realised_action[k] - v) < 0.02 for k, v in record.action.items())
+    path = recording_path(out, 0, 0)
+    verify = subprocess.run(["rerun", "rrd", "verify", str(path)], capture_output=True, text=True)
+    assert verify.returncode == 0, verify.stderr
+    reader = rr.chunk.RrdReader(path)
+    entities = set(reader.store().schema().entity_paths())
+    task = load_task(task_id)
+    for robot in task.spec.robots:
+        for link in ("panda_link0", "panda_link4", "panda_hand", "panda_leftfinger"):
+            assert f"/world/robots/{robot.name}/{link}" in entities
+
+    def sim_times(entity):
+        chunks = reader.stream().filter(content=entity).to_chunks()
+        return np.concatenate(
+            [
+                c.to_record_batch().column("sim_time").to_numpy().astype(np.int64)
+                for c in chunks
+                if "sim_time" in c.to_record_batch().schema.names
+            ]
+        )
+
+    arm = sim_times(f"/world/robots/{task.spec.robots[0].name}/panda_hand")
+    piece = sim_times("/world/piece")
+    assert arm.min() == 0 and len(arm) > 50  # the arm moves from the start
+    assert piece.max() > arm.max() > 0  # the piece flies on after the arm's motion, on the same timeline
