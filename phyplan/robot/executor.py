@@ -44,6 +44,8 @@ CLEARANCE = 0.08  # m: approach and lift height above a grasp
 RETRACT = 0.15  # m: how far a hand backs away upward after letting go
 SETTLE = 0.3  # s: holding still before the release
 GRIP_TIME = 0.15  # s: closing or opening the fingers
+SERVO_ROUNDS = 3  # corrections of a held bob's position before the release
+SERVO_HOLD = 0.1  # s: settling before each correction
 RECORD_EVERY = 4  # physics steps between recorded samples
 REACH_TOLERANCE = 1e-3  # m: an inverse-kinematics residual above this is out of reach
 
@@ -608,7 +610,21 @@ class Executor:
         constraint = arm.grasp(job.body, 1, point=True)
         self._move(arm, lambda s: (self._bob(job, 0.0, s * angle), hand0))
         self._move(arm, lambda s: (self._bob(job, s * turn, angle), hand0 + s * turn), job)
+        self._servo(job, self._bob(job, turn, angle), hand0 + turn)
         return constraint
+
+    def _servo(self, job: Job, goal: np.ndarray, yaw: float) -> None:
+        """Close the loop on the bob itself: the arm sags a little under its weight and the grasp gives, so
+        shift the hand by the bob's measured offset from where it should be, a few times, letting it settle."""
+        arm = job.arm
+        assert arm is not None
+        hand = goal.copy()
+        for _ in range(SERVO_ROUNDS):
+            self._hold(SERVO_HOLD)
+            bob = np.array(pb.getLinkState(job.body, 1, physicsClientId=self.cid)[0])
+            hand += goal - bob
+            q, self._residuals[job.name] = arm.solve(hand, yaw, arm.q)
+            arm.command(q)
 
     def _retreat(self, arms: list[Arm]) -> None:
         """Every releasing hand backs straight up out of the way, at once."""
