@@ -138,6 +138,14 @@ def test_robot_specs_are_validated(tmp_path):
     path.write_text(yaml.safe_dump(data))
     with pytest.raises(TaskFileError, match="lists no robots"):
         RobotSimulator().prepare(load_task(path))
+    data["robots"] = [{"name": "arm", "position": [0.5, 0.5, 0.1]}]
+    data["actions"].append({"name": "omega", "object": "pendulum", "mode": "release_velocity", "low": 0, "high": 1})
+    data["actions"][-1]["unit"] = "rad/s"
+    path.write_text(yaml.safe_dump(data))
+    with pytest.raises(
+        TaskFileError, match=r"actions\[2\]\.mode: the arms cannot set 'release_velocity' of 'pendulum'"
+    ):
+        RobotSimulator().prepare(load_task(path))
 
 
 class _Learner(Planner):
@@ -212,4 +220,5 @@ def test_robot_smoke_run(tmp_path, capsys, task_id):
     arm = sim_times(f"/world/robots/{task.spec.robots[0].name}/panda_hand")
     piece = sim_times("/world/piece")
     assert arm.min() == 0 and len(arm) > 50  # the arm moves from the start
-    assert piece.max() > arm.max() > 0  # the piece flies on after the arm's motion, on the same timeline
+    assert piece.min() == 0  # the piece is drawn where it waits from the start,
+    assert piece.max() > arm.max() > 0  # and flies on after the arm's motion, on the same timeline

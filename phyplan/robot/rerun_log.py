@@ -62,6 +62,12 @@ def log_execution(rec: Any, execution: Execution) -> None:
                 columns=rr.Transform3D.columns(translation=track.poses[:, i, :3], quaternion=track.poses[:, i, 3:]),
             )
     object_times = rr.TimeColumn("sim_time", duration=execution.object_times)
+    if execution.piece not in execution.objects:  # the piece waits where it stands until the release
+        rec.send_columns(
+            PIECE,
+            indexes=[rr.TimeColumn("sim_time", duration=[0.0])],
+            columns=rr.Transform3D.columns(translation=[execution.placed[execution.piece].position]),
+        )
     for name, poses in execution.objects.items():
         if poses.size == 0:
             continue
