@@ -58,6 +58,7 @@ def _play(episode: Episode) -> dict[str, Any]:
     sim_key = (episode.simulator, json.dumps(episode.simulator_options, sort_keys=True))
     if sim_key not in _SIMULATORS:
         _SIMULATORS[sim_key] = make_simulator(episode.simulator, **episode.simulator_options)
+    _SIMULATORS[sim_key].prepare(task)
     planner = make_planner(episode.planner_id, task, **episode.options)
     try:
         records = play(

@@ -55,6 +55,11 @@ def planner_rng(seed: int, context: int, trial: int) -> np.random.Generator:
     return np.random.default_rng([_PLANNER_STREAM, seed, context, trial])
 
 
+def _carried_out(action: np.ndarray, outcome: Outcome) -> np.ndarray:
+    """The action a planner learns from: as realised (by robots, which may miss it slightly), else as commanded."""
+    return action if outcome.realised is None else np.asarray(outcome.realised, dtype=np.float64)
+
+
 @dataclass(frozen=True)
 class Trial:
     """What a finished trial leaves for loggers besides its record."""
@@ -98,7 +103,7 @@ def play(
                 f"{where}: context {context.index} trial {rec.trial} replays to reward {score.reward!r}, "
                 f"but the record says {rec.reward!r}; the simulator or task changed since the run began"
             )
-        planner.observe(Observation(action, outcome, score))
+        planner.observe(Observation(_carried_out(action, outcome), outcome, score))
         history.append((rec.reward, rec.regret))
         solved = rec.solved
         records.append(rec)
@@ -111,7 +116,7 @@ def play(
         outcome = simulator.rollout(task, context, action)[0]
         t2 = time.perf_counter()
         score = task.score(context, outcome)
-        planner.observe(Observation(action, outcome, score))
+        planner.observe(Observation(_carried_out(action, outcome), outcome, score))
         t3 = time.perf_counter()
         best = max([score.reward] + [r for r, _ in history])
         solved = solved or score.success
@@ -134,6 +139,7 @@ def play(
             sim_seconds=t2 - t1,
             adapt_seconds=t3 - t2,
             notes=planner.report.notes if planner.report is not None else "",
+            realised_action=task.action_space.to_dict(outcome.realised) if outcome.realised is not None else None,
         )
         history.append((score.reward, record.regret))
         records.append(record)
@@ -166,6 +172,7 @@ def run(
         simulator.close()
         raise
     try:
+        simulator.prepare(task)
         store = ResultsStore(config.out, identity, resume=config.resume)
         done = store.by_context()
         total = config.contexts * config.trials

@@ -134,13 +134,19 @@ class Engine:
         pb.resetJointState(body, 0, placed.angle, placed.spin, physicsClientId=cid)
         return body
 
-    def build_scene(self, task: Task, context: Context, action: np.ndarray | None) -> tuple[dict, dict]:
-        """Reset the world and build the task's scene for one action (None: as the task file places it)."""
+    def build_scene(
+        self, task: Task, context: Context, action: np.ndarray | None, placed: dict[str, Placed] | None = None
+    ) -> tuple[dict, dict]:
+        """Reset the world and build the task's scene for one action (None: as the task file places it).
+
+        ``placed`` replaces the placement computed from the action: the state a robot left the scene in.
+        """
         cid, spec = self.cid, task.spec
         pb.resetSimulation(physicsClientId=cid)
         pb.setGravity(0, 0, -spec.physics.gravity, physicsClientId=cid)
         pb.setTimeStep(spec.physics.timestep, physicsClientId=cid)
-        placed = place(task, context, action, need_latents=action is not None)
+        if placed is None:
+            placed = place(task, context, action, need_latents=action is not None)
         bodies = {name: self.build(p) for name, p in placed.items()}
         for a, b in spec.ignore_collisions:
             if bodies[a] is not None and bodies[b] is not None:
@@ -177,11 +183,16 @@ class Engine:
         return np.asarray(pixels, dtype=np.uint8).reshape(size, size, 4)[:, :, :3].copy()
 
     # -- running --------------------------------------------------------------------------------------
-    def rollout(self, task: Task, context: Context, action: np.ndarray) -> Outcome:
-        """Reset the world, build the scene for this action, and step until the piece lands."""
+    def rollout(
+        self, task: Task, context: Context, action: np.ndarray, placed: dict[str, Placed] | None = None
+    ) -> Outcome:
+        """Reset the world, build the scene for this action, and step until the piece lands.
+
+        ``placed`` replaces the placement computed from the action: the state a robot left the scene in.
+        """
         cid, spec = self.cid, task.spec
         phys, scoring = spec.physics, spec.scoring
-        placed, bodies = self.build_scene(task, context, action)
+        placed, bodies = self.build_scene(task, context, action, placed)
         piece = bodies[spec.piece]
         surfaces = [(name, bodies[name]) for name in scoring.landing_surfaces if bodies[name] is not None]
         movers = {
