@@ -266,7 +266,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
     experiment = load_experiment(args.experiment)
     options = {"address": args.address} if args.address else {}
-    with tqdm(desc=experiment.name, unit="episode", disable=None) as bar:
+    with tqdm(desc=experiment.name, unit="episode", mininterval=5) as bar:
 
         def progress(done: int, total: int) -> None:
             bar.total = total

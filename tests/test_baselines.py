@@ -126,4 +126,10 @@ def test_runs_are_reproducible_and_recorded(planner_id, tmp_path):
         return [r.reward for r in records]
 
     assert rewards("a") == rewards("b")
-    assert len(list((tmp_path / "a" / "recordings").rglob("*.rrd"))) == 4
+    recordings = sorted((tmp_path / "a" / "recordings").rglob("*.rrd"))
+    assert len(recordings) == 4
+    import rerun as rr
+
+    entities = set(rr.chunk.RrdReader(recordings[-1]).store().schema().entity_paths())
+    assert "/planner/candidate_values" in entities
+    assert ("/planner/view/scene" in entities) == (planner_id == "dqn")  # what the network looked at

@@ -189,3 +189,17 @@ def test_the_report_builds_from_a_results_file(tmp_path):
         solved = [sum(r.solved for r in rs if r.trial == k) / 2 for k in range(3)]
         row = f"| {task} | random | " + " | ".join(f"{s:.0%}" for s in solved) + f" | {auccess(solved):.3f} |"
         assert row in report
+
+
+def test_phyplan_run_and_a_sweep_agree(tmp_path):
+    from phyplan.core.runner import RunConfig, run
+
+    experiment = load_experiment(experiment_file(tmp_path, TINY.replace("seeds: [0, 1]", "seeds: [0]")))
+    sweep(experiment, tmp_path / "sweep", executor="inline")
+    swept, _ = load_records(tmp_path / "sweep")
+    options = {"iterations": 2, "samples": 4}
+    ran = run(RunConfig("bridge", "phyplan-noadapt", tmp_path / "run", 2, 2, planner_options=options, log=False))
+    mine = [r for r in swept if r.task == "bridge" and r.planner == "noadapt"]
+    assert [(r.context, r.trial, r.action, r.reward) for r in ran] == [
+        (r.context, r.trial, r.action, r.reward) for r in mine
+    ]

@@ -34,17 +34,10 @@ _SIMULATORS: dict[tuple[str, str], Any] = {}
 
 def run_episode(episode: Episode) -> dict[str, Any]:
     """Play one episode in this process: a fresh planner; the task and fine simulator are cached per process."""
-    import torch
-    from threadpoolctl import threadpool_limits
+    from phyplan.core.runner import single_threaded
 
-    # one thread for torch and for numpy's BLAS: the same arithmetic, and no oversubscription, in every executor
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    try:
-        with threadpool_limits(limits=1):
-            return _play(episode)
-    finally:
-        torch.set_num_threads(threads)
+    with single_threaded():
+        return _play(episode)
 
 
 def _play(episode: Episode) -> dict[str, Any]:

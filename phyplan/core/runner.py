@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import math
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -53,6 +54,25 @@ class RunConfig:
 def planner_rng(seed: int, context: int, trial: int) -> np.random.Generator:
     """The generator a planner gets for one trial: a function of (seed, context, trial) alone."""
     return np.random.default_rng([_PLANNER_STREAM, seed, context, trial])
+
+
+@contextlib.contextmanager
+def single_threaded() -> Iterator[None]:
+    """One torch thread and one BLAS thread while planning and simulating.
+
+    Every planner runs the same arithmetic whether a trial runs in ``phyplan run`` or in a sweep worker (so
+    results agree bitwise across executors), and small batched calls do not oversubscribe a busy machine.
+    """
+    import torch
+    from threadpoolctl import threadpool_limits
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        with threadpool_limits(limits=1):
+            yield
+    finally:
+        torch.set_num_threads(threads)
 
 
 def _carried_out(action: np.ndarray, outcome: Outcome) -> np.ndarray:
@@ -155,6 +175,13 @@ def run(
 
     ``progress(done, total)`` is called after each trial.
     """
+    with single_threaded():
+        return _run(config, registry, progress)
+
+
+def _run(
+    config: RunConfig, registry: Registry | None, progress: Callable[[int, int], None] | None
+) -> list[TrialRecord]:
     task = load_task(config.task, registry)
     identity = {
         "task": task.id,

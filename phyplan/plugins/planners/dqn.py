@@ -258,6 +258,7 @@ class DQNPlanner(Planner):
         self.net, self.meta = load(Path(weights) if weights else weights_path(task.id), task)
         self.gp = DiscrepancyGP(task.action_space.dim)
         self._features: torch.Tensor | None = None
+        self._image = np.zeros((self.net.image, self.net.image, 3), dtype=np.uint8)
         self._engine: Any = None
 
     def _start(self, context: Context) -> None:
@@ -265,9 +266,9 @@ class DQNPlanner(Planner):
 
         if self._engine is None:
             self._engine = Engine()
-        image = self._engine.render(self.task, context, self.net.image)
+        self._image = self._engine.render(self.task, context, self.net.image)
         with torch.no_grad():
-            self._features = self.net.encode(torch.from_numpy(image)[None])
+            self._features = self.net.encode(torch.from_numpy(self._image)[None])
         self.gp.reset()
 
     def _predict(self, unit: np.ndarray) -> np.ndarray:
@@ -288,6 +289,7 @@ class DQNPlanner(Planner):
             chosen=best,
             predicted_reward=float(predicted[best]),
             scalars={"gp_mean": float(mean[best]), "gp_std": float(std[best])},
+            images={"scene": self._image},
         )
         return space.denormalise(unit[best])
 
