@@ -187,10 +187,20 @@ def cmd_skills_train(args: argparse.Namespace) -> int:
 
     from phyplan.pinn import relative_l2, train_skill, validation_data
 
+    simulator = None
+    if args.perception:
+        if not args.out:
+            raise PhyPlanError(
+                "--perception trains on data as a camera sees it; give --out DIR for those weights "
+                "(the shipped weights are trained on the simulator's ground truth)"
+            )
+        from phyplan.core.factory import make_simulator
+
+        simulator = make_simulator("pybullet-perceived")
     print(f"{'skill':<8} {'variant':<8} {'rollouts':>8} {'seconds':>8} {'val rel L2':>11}")
     for cls in _network_skills(args.skill):
-        validation, _ = validation_data(cls)
-        data = cls.generate(args.rollouts or cls.default_rollouts, args.seed)
+        validation, _ = validation_data(cls)  # held-out ground truth, also for perception-trained weights
+        data = cls.generate(args.rollouts or cls.default_rollouts, args.seed, simulator=simulator)
         for variant in _variants(cls, args.variant):
             with tqdm(
                 total=args.steps + args.lbfgs_steps, desc=f"{cls.id} {variant}", unit="step", disable=None, leave=False
@@ -210,6 +220,7 @@ def cmd_skills_train(args: argparse.Namespace) -> int:
                     progress=progress,
                 )
             out = Path(args.out) / f"{cls.id}-{variant}.pt" if args.out else cls.shipped_weights(variant)
+            skill.training = {**skill.training, "data_source": "perception" if args.perception else "ground truth"}
             skill.save(out)
             print(
                 f"{cls.id:<8} {variant:<8} {skill.training['rollouts']:>8} {skill.training['seconds']:>8.1f} "
@@ -354,6 +365,11 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--lbfgs-steps", type=int, default=500, help="L-BFGS iterations after Adam (default 500)")
     p.add_argument("--seed", type=int, default=0, help="seed of the data and the initialisation")
     p.add_argument("--out", help="write weights here (default: the package's shipped weights)")
+    p.add_argument(
+        "--perception",
+        action="store_true",
+        help="train on tracks a camera perceives (colour detector, every simulated step) instead of ground truth",
+    )
     p.set_defaults(func=cmd_skills_train)
     p = skills.add_parser("eval", help="validation error of the skill weights on held-out rollouts")
     p.add_argument("--skill", action="append", help="skill id (repeatable; default: every learned skill)")

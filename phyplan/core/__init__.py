@@ -6,6 +6,7 @@ Importing this package does not import torch or pybullet.
 from phyplan.core.errors import (
     ActionError,
     ConformanceError,
+    PerceptionError,
     PhyPlanError,
     PluginLoadError,
     ResultsError,
@@ -43,6 +44,7 @@ __all__ = [
     "LandingEvent",
     "Observation",
     "Outcome",
+    "PerceptionError",
     "PhyPlanError",
     "PlanReport",
     "Planner",

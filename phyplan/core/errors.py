@@ -53,6 +53,10 @@ class SimulationError(PhyPlanError):
     """A simulator could not turn an action into an outcome."""
 
 
+class PerceptionError(PhyPlanError):
+    """A camera cannot see an object it was asked to locate, or a frame cannot be read."""
+
+
 class WeightsError(PhyPlanError):
     """A weights file is missing, corrupt, or does not match the code that loads it."""
 

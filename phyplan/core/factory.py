@@ -1,4 +1,4 @@
-"""Build tasks, simulators, planners and skills by plugin id."""
+"""Build tasks, simulators, planners, skills and perception by plugin id."""
 
 from __future__ import annotations
 
@@ -6,6 +6,7 @@ from pathlib import Path
 from typing import Any
 
 from phyplan.core.errors import PluginLoadError
+from phyplan.core.perception import Perception
 from phyplan.core.planner import Planner
 from phyplan.core.registry import Registry, get_registry
 from phyplan.core.simulator import Simulator
@@ -45,3 +46,7 @@ def make_planner(id: str, task: Task, registry: Registry | None = None, **option
 
 def make_skill(id: str, registry: Registry | None = None, **options: Any) -> Skill:
     return _build("skill", Skill, id, registry, **options)
+
+
+def make_perception(id: str, registry: Registry | None = None, **options: Any) -> Perception:
+    return _build("perception", Perception, id, registry, **options)

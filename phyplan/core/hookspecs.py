@@ -54,3 +54,8 @@ def phyplan_simulators() -> list[PluginSpec]:
 @hookspec
 def phyplan_planners() -> list[PluginSpec]:
     """Planners: targets are :class:`phyplan.core.Planner` subclasses."""
+
+
+@hookspec
+def phyplan_perceptions() -> list[PluginSpec]:
+    """Perception: targets are :class:`phyplan.core.perception.Perception` subclasses (object poses from RGB-D)."""

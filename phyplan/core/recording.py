@@ -31,6 +31,8 @@ LANDING = "world/landing"
 GOAL = "world/goal"
 CANDIDATES = "world/plan/candidates"
 PREDICTED = "world/plan/predicted"
+PERCEIVED = "world/perceived"  # what the planner's camera made of the world, beside the truth
+CAMERA = "camera"  # the planner's camera frames: rgb, depth, detected boxes
 PLANNER = "planner"  # what a planner considered that has no place in the 3D world
 METRICS = "metrics"
 LOG = "log"
@@ -119,6 +121,8 @@ class TrialRecorder:
             rec.log(f"{METRICS}/plan_seconds", rr.Scalars(plan_seconds))
         if report is not None:
             self._log_report(rec, report, context)
+            if report.perception:
+                self._log_perception(rec, report.perception, context, outcome)
         act = ", ".join(
             f"{p.name}={v:.4g} {p.unit}" for p, v in zip(self.task.action_space.params, action, strict=True)
         )
@@ -139,6 +143,39 @@ class TrialRecorder:
         rec.flush()
         rec.disconnect()
         return path
+
+    def _log_perception(self, rec: Any, perception: Any, context: Context, outcome: Outcome) -> None:
+        """The camera's frames (the scene, and the rollout's last frame), the detected boxes, and the perceived goal,
+        piece and track beside the true ones, with their errors (m)."""
+        import rerun as rr
+
+        spec = self.task.spec
+        truth = {spec.goal: np.array(context.goal), spec.piece: np.array(context.piece_start)}
+        for label, seen in perception.items():
+            frame = seen.frame
+            rec.log(f"{CAMERA}/{label}/rgb", rr.Image(frame.rgb))
+            rec.log(f"{CAMERA}/{label}/depth", rr.DepthImage(frame.depth, meter=1.0))
+            names = sorted(seen.detections)
+            if names:
+                boxes = [seen.detections[n].box for n in names]
+                rec.log(
+                    f"{CAMERA}/{label}/rgb/detections",
+                    rr.Boxes2D(array=boxes, array_format=rr.Box2DFormat.XYXY, labels=names),
+                )
+            if label == "scene":
+                for name in names:
+                    found = seen.detections[name].position
+                    rec.log(f"{PERCEIVED}/{name}", rr.Points3D([found], radii=0.008, colors=[[250, 0, 250]]))
+                    error = float(np.hypot(*(found[:2] - truth[name][:2])))
+                    rec.log(f"{METRICS}/perception_error/{name}", rr.Scalars(error))
+            elif seen.track is not None:
+                rec.log(
+                    f"{PERCEIVED}/trajectory",
+                    rr.LineStrips3D([seen.track.positions], radii=0.002, colors=[[250, 0, 250]]),
+                )
+                landing = seen.track.positions[-1]
+                error = float(np.hypot(*(landing[:2] - np.array(outcome.landing[:2]))))
+                rec.log(f"{METRICS}/perception_error/landing", rr.Scalars(error))
 
     def _log_report(self, rec: Any, report: PlanReport, context: Context) -> None:
         """What the planner considered: its candidates' predicted landings by value, its prediction, its GP."""

@@ -26,12 +26,13 @@ from phyplan.core import hookspecs
 from phyplan.core.errors import PluginLoadError, UnknownPluginError
 from phyplan.core.hookspecs import PROJECT, PluginSpec
 
-KINDS = ("skill", "task", "simulator", "planner")
+KINDS = ("skill", "task", "simulator", "planner", "perception")
 _HOOKS = {
     "skill": "phyplan_skills",
     "task": "phyplan_tasks",
     "simulator": "phyplan_simulators",
     "planner": "phyplan_planners",
+    "perception": "phyplan_perceptions",
 }
 ENTRY_POINT_GROUP = PROJECT
 ENV_DISABLE_AUTOLOAD = "PHYPLAN_DISABLE_PLUGIN_AUTOLOAD"

@@ -303,12 +303,66 @@ class RobotSpec(_Strict):
     mount: Literal["floor", "ceiling"] = "floor"
 
 
+class CameraNoise(_Strict):
+    """Sensor noise, drawn from a seeded generator: ``depth`` std (m) added to each depth pixel, ``pixel`` std added
+    to each RGB channel (0-255 units)."""
+
+    depth: NonNegative = 0.0
+    pixel: NonNegative = 0.0
+
+
+class CameraSpec(_Strict):
+    """A pinhole RGB-D camera at ``position`` looking at ``target`` (``up`` fixes the roll).
+
+    Intrinsics: either ``fov`` (vertical field of view, degrees; square pixels) or ``fx`` and ``fy`` (focal lengths,
+    pixels); the principal point is the image centre. Depth is valid between ``near`` and ``far`` (m); ``fps`` is the
+    rate at which it films a rollout.
+    """
+
+    name: Name
+    position: Vec3
+    target: Vec3
+    up: Vec3 = (0.0, 1.0, 0.0)
+    width: Annotated[int, Field(ge=8, le=4096)] = 320
+    height: Annotated[int, Field(ge=8, le=4096)] = 240
+    fov: Annotated[Num, Field(gt=0, lt=180)] | None = None
+    fx: Positive | None = None
+    fy: Positive | None = None
+    near: Positive = 0.05
+    far: Positive = 20.0
+    fps: Positive = 30.0
+    noise: CameraNoise = CameraNoise()
+
+    @model_validator(mode="after")
+    def _consistent(self) -> CameraSpec:
+        if (self.fov is None) == (self.fx is None and self.fy is None):
+            raise ValueError("expected either `fov` (degrees) or both `fx` and `fy` (pixels)")
+        if (self.fx is None) != (self.fy is None):
+            raise ValueError("expected both `fx` and `fy` (pixels), or `fov` instead")
+        if not self.near < self.far:
+            raise ValueError(f"expected near < far, found near={self.near}, far={self.far}")
+        forward = [t - p for t, p in zip(self.target, self.position, strict=True)]
+        norm = math.sqrt(sum(f * f for f in forward))
+        if norm < 1e-9:
+            raise ValueError("expected `target` to differ from `position`")
+        up_norm = math.sqrt(sum(u * u for u in self.up))
+        cross = (
+            forward[1] * self.up[2] - forward[2] * self.up[1],
+            forward[2] * self.up[0] - forward[0] * self.up[2],
+            forward[0] * self.up[1] - forward[1] * self.up[0],
+        )
+        if up_norm < 1e-9 or math.sqrt(sum(c * c for c in cross)) < 1e-6 * norm * up_norm:
+            raise ValueError(f"expected `up` not parallel to the viewing direction, found up={list(self.up)}")
+        return self
+
+
 class TaskSpec(_Strict):
     """A whole task: scene, piece, goal, actions, context and latent distributions, skill chain, scoring.
 
     ``ignore_collisions`` lists pairs of objects that pass through each other (e.g. a pendulum bob that
     grazes the table so that it can strike a thin puck at its centre). ``robots`` are the arms that carry
-    out actions when trials run with ``--robot``.
+    out actions when trials run with ``--robot``. ``cameras`` film the scene for perception (the first one is used;
+    without any, :func:`phyplan.perception.default_camera` frames every goal and the piece from above).
     """
 
     name: Name
@@ -325,6 +379,7 @@ class TaskSpec(_Strict):
     skills: list[PluginId] = []
     scoring: ScoringSpec
     robots: list[RobotSpec] = []
+    cameras: list[CameraSpec] = []
 
     def object(self, name: str) -> Any:
         """The object spec called ``name``."""
@@ -385,6 +440,11 @@ def _cross_check(spec: TaskSpec) -> list[tuple[str, str]]:
         if robot.name in robot_names:
             problems.append((f"robots[{i}].name", f"duplicate robot name {robot.name!r}"))
         robot_names.add(robot.name)
+    camera_names: set[str] = set()
+    for i, camera in enumerate(spec.cameras):
+        if camera.name in camera_names:
+            problems.append((f"cameras[{i}].name", f"duplicate camera name {camera.name!r}"))
+        camera_names.add(camera.name)
     for i, surface in enumerate(spec.scoring.landing_surfaces):
         ref(f"scoring.landing_surfaces[{i}]", surface, OBJECT_TYPES)
     return problems

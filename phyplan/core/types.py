@@ -98,6 +98,7 @@ class PlanReport:
     latents: Mapping[str, float] = field(default_factory=dict)  # the planner's estimates of latent parameters
     predicted: Outcome | None = None  # the model's predicted outcome of the chosen action
     notes: str = ""  # what happened while planning, in words (e.g. a language model's unusable replies)
+    perception: Mapping[str, Any] = field(default_factory=dict)  # what the planner's camera showed (name -> Seen)
 
 
 @dataclass(frozen=True, slots=True)

@@ -13,6 +13,8 @@ from phyplan.core.task import Task
 from phyplan.core.taskspec import validate_task_dict
 from phyplan.core.types import Outcome
 
+PIECE_COLOR = (30, 90, 220)
+
 
 def scene(
     name: str,
@@ -25,7 +27,11 @@ def scene(
     max_time: float = 4.0,
     ignore: Sequence[tuple[str, str]] = (),
 ) -> Task:
-    """A task for data generation: the given objects, a marker goal far away, no context distribution to speak of."""
+    """A task for data generation: the given objects, a marker goal far away, no context distribution to speak of.
+
+    The piece is drawn in its own colour (unless it has one), so that a camera can tell it apart (``--perception``).
+    """
+    objects = [{"color": list(PIECE_COLOR), **o} if o["name"] == piece else o for o in objects]
     spec = {
         "name": name,
         "physics": {"max_time": max_time},

@@ -185,11 +185,15 @@ def train_skill(
     lbfgs_steps: int = 500,
     data: Dataset | None = None,
     progress: Callable[[int, int], None] | None = None,
+    simulator: Any = None,
 ) -> NetworkSkill:
-    """Generate data from the fine simulator (unless given) and train one variant of a skill from scratch."""
+    """Generate data from the fine simulator (unless given) and train one variant of a skill from scratch.
+
+    ``simulator`` generates the data (default pybullet; ``pybullet-perceived`` for data as a camera sees it).
+    """
     skill = cls(variant, weights=None, seed=seed)
     if data is None and variant != "physics":
-        data = cls.generate(rollouts or cls.default_rollouts, seed)
+        data = cls.generate(rollouts or cls.default_rollouts, seed, simulator=simulator)
     fit(skill, data, steps=steps, lbfgs_steps=lbfgs_steps, eps=cls.eps, seed=seed, progress=progress)
     return skill
 

@@ -32,6 +32,11 @@ def phyplan_simulators() -> list[PluginSpec]:
             "fine simulator with robot execution: the task's Franka Panda arms carry out each action",
         ),
         PluginSpec(
+            "pybullet-perceived",
+            "phyplan.perception.simulator:PerceivedSimulator",
+            "pybullet, with every outcome's tracks as a camera framing the rollout perceives them (skill data)",
+        ),
+        PluginSpec(
             "skills",
             "phyplan.plugins.simulators.skills_sim:SkillsSimulator",
             "coarse simulator: the task's skill chain of learned skills, batched",
@@ -51,6 +56,11 @@ _PLANNERS = {
     "ppo-noadapt": (_PPO, "ppo: the policy's mean action at every trial", {"adapt": False}),
     "phyplan": (_PHYPLAN, "MCTS over composed skill networks, GP adaptation, latent inference", {}),
     "phyplan-noadapt": (_PHYPLAN, "phyplan without the GP correction", {"adapt": False}),
+    "phyplan-perception": (
+        _PHYPLAN,
+        "phyplan that sees the world through the task's camera: goal, piece and observed tracks perceived",
+        {"perception": True},
+    ),
     "phyplan-nolatent": (_PHYPLAN, "phyplan without latent-parameter inference", {"infer_latents": False}),
     "phyplan-nn": (_PHYPLAN, "phyplan with skills trained without physics (nn variant)", {"skills": "nn"}),
     "phyplan-paper": (
@@ -84,3 +94,14 @@ _SKILLS = {
 @hookimpl
 def phyplan_skills() -> list[PluginSpec]:
     return [PluginSpec(name, f"phyplan.plugins.skills.{target}", about) for name, (target, about) in _SKILLS.items()]
+
+
+@hookimpl
+def phyplan_perceptions() -> list[PluginSpec]:
+    return [
+        PluginSpec(
+            "color",
+            "phyplan.perception.detector:ColorDetector",
+            "classical: segment by the objects' declared colours, back-project the mask with the depth",
+        )
+    ]

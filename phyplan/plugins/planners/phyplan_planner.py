@@ -17,12 +17,16 @@ Algorithm 1 of the paper, with these deliberate choices (each an option):
   and the discrepancy is recomputed for every past trial under the updated model. With ``correct="reward"`` the GP
   learns η = r_real − r_sim, as in the paper; with ``correct="landing"`` (the default, not in the paper) two GPs
   learn the landing point's error in x and y, and the leaf value is the reward of the corrected landing point plus
-  sqrt(β)·σ/d_init: a reward discrepancy cannot tell in which direction a prediction is off, a landing error can.
+  sqrt(β)·σ/d_init: a reward discrepancy cannot tell in which direction a prediction is off, a landing error can;
+* with ``perception`` (the paper's "PhyPlan"; off: "PhyPlan – No Perception"), the planner sees the world only
+  through the task's camera: the goal and the piece come from a frame of the scene, and each real trial's landing
+  point and the track used for latent inference from frames of the rollout (:class:`phyplan.perception.Perceiver`).
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 
@@ -62,6 +66,7 @@ class PhyPlanPlanner(Planner):
         infer_latents: bool = True,
         skills: str = "pinn",
         simulator: str = "skills",
+        perception: bool | str = False,
     ):
         super().__init__(task)
         samples, iterations, ucb, beta, refine = int(samples), int(iterations), float(ucb), float(beta), float(refine)
@@ -76,6 +81,37 @@ class PhyPlanPlanner(Planner):
         self.gps = [DiscrepancyGP(dim)] if correct == "reward" else [DiscrepancyGP(dim), DiscrepancyGP(dim)]
         self.latents: dict[str, float] = {}
         self._estimates: dict[str, list[float]] = {}
+        self.perceiver = None
+        if perception:
+            from phyplan.perception import Perceiver
+
+            self.perceiver = Perceiver(task, "color" if perception is True else str(perception))
+        self._world: Context | None = None  # what the camera films (perception); the planner reads only the frames
+        self._seen = None
+
+    # -- perception: what the planner is shown, in place of the true context and outcomes ----------------------
+    def start(self, context: Context) -> None:
+        if self.perceiver is None:
+            return super().start(context)
+        self._world = context.public()
+        perceived, self._seen = self.perceiver.perceive_context(self._world, key=(context.index, 0))
+        super().start(perceived)
+
+    def observe(self, observation: Observation) -> None:
+        if self.perceiver is None:
+            return super().observe(observation)
+        assert self._world is not None and self.context is not None
+        track = self.infer and bool(self.task.spec.latents)  # the landing point alone, unless a track is needed
+        outcome, seen = self.perceiver.perceive_outcome(
+            self._world,
+            observation.action,
+            observation.outcome,
+            track=track,
+            key=(self._world.index, len(self.history) + 1),
+        )
+        if self.report is not None and self._seen is not None:
+            self.report = replace(self.report, perception={"scene": self._seen, "rollout": seen})
+        super().observe(Observation(observation.action, outcome, self.task.score(self.context, outcome)))
 
     # -- the model the search queries -------------------------------------------------------------------
     def _model_context(self) -> Context:
@@ -203,3 +239,5 @@ class PhyPlanPlanner(Planner):
 
     def close(self) -> None:
         self.model.close()
+        if self.perceiver is not None:
+            self.perceiver.close()

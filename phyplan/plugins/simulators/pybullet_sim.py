@@ -156,6 +156,19 @@ class Engine:
         return placed, bodies
 
     # -- rendering ------------------------------------------------------------------------------------
+    def paint(self, placed: dict[str, Placed], bodies: dict[str, int | None]) -> dict[str, int]:
+        """Give every object its declared colour; a goal patch without collision gets a body to be seen by."""
+        cid, shown = self.cid, {}
+        for name, body in bodies.items():
+            rgba = [c / 255 for c in placed[name].spec.color] + [1.0]
+            if body is None:  # a goal patch without collision: draw it anyway
+                shape = self._goal_shape(placed[name].spec, visual=True)
+                body = pb.createMultiBody(0, -1, shape, basePosition=placed[name].position, physicsClientId=cid)
+            for link in range(-1, pb.getNumJoints(body, physicsClientId=cid)):
+                pb.changeVisualShape(body, link, rgbaColor=rgba, textureUniqueId=-1, physicsClientId=cid)
+            shown[name] = body
+        return shown
+
     def render(self, task: Task, context: Context, size: int = 64, action: np.ndarray | None = None) -> np.ndarray:
         """A top-down RGB image (size, size, 3) of the scene, uint8, every object in its declared colour.
 
@@ -164,13 +177,7 @@ class Engine:
         """
         cid = self.cid
         placed, bodies = self.build_scene(task, context, action)
-        for name, body in bodies.items():
-            rgba = [c / 255 for c in placed[name].spec.color] + [1.0]
-            if body is None:  # a goal patch without collision: draw it anyway
-                shape = self._goal_shape(placed[name].spec, visual=True)
-                body = pb.createMultiBody(0, -1, shape, basePosition=placed[name].position, physicsClientId=cid)
-            for link in range(-1, pb.getNumJoints(body, physicsClientId=cid)):
-                pb.changeVisualShape(body, link, rgbaColor=rgba, textureUniqueId=-1, physicsClientId=cid)
+        self.paint(placed, bodies)
         x0, x1, y0, y1 = extent(task)
         cx, cy, half = (x0 + x1) / 2, (y0 + y1) / 2, max(x1 - x0, y1 - y0) / 2
         height = 20.0  # far above with a narrow field of view: nearly orthographic
@@ -181,6 +188,30 @@ class Engine:
             size, size, view, proj, renderer=pb.ER_TINY_RENDERER, physicsClientId=cid
         )
         return np.asarray(pixels, dtype=np.uint8).reshape(size, size, 4)[:, :, :3].copy()
+
+    def capture(self, camera: Any, rng: np.random.Generator | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """The current world through ``camera`` (a :class:`phyplan.perception.Camera`): RGB (H, W, 3) uint8 and
+        depth (H, W) float32 metres, with the camera's noise drawn from ``rng``. No segmentation is rendered."""
+        w, h = camera.width, camera.height
+        _, _, pixels, buffer, _ = pb.getCameraImage(
+            w,
+            h,
+            camera.view_matrix(),
+            camera.projection_matrix(),
+            renderer=pb.ER_TINY_RENDERER,
+            flags=pb.ER_NO_SEGMENTATION_MASK,
+            physicsClientId=self.cid,
+        )
+        rgb = np.asarray(pixels, dtype=np.uint8).reshape(h, w, 4)[:, :, :3]
+        depth = camera.depth_from_buffer(np.asarray(buffer).reshape(h, w))
+        if rng is not None and camera.pixel_noise > 0:
+            noisy = rgb.astype(np.float32) + rng.normal(0.0, camera.pixel_noise, rgb.shape).astype(np.float32)
+            rgb = np.clip(np.rint(noisy), 0, 255).astype(np.uint8)
+        else:
+            rgb = rgb.copy()
+        if rng is not None and camera.depth_noise > 0:
+            depth = depth + rng.normal(0.0, camera.depth_noise, depth.shape).astype(np.float32)
+        return rgb, depth
 
     # -- running --------------------------------------------------------------------------------------
     def rollout(

@@ -83,7 +83,7 @@ class Swing(NetworkSkill):
                         "bob_size": 0.03,
                         "bob_mass": 0.5,
                     },
-                    {"name": "marker", "type": "sphere", "radius": 0.02, "mass": 0.01, "position": [5, 5, 0.02]},
+                    {"name": "marker", "type": "sphere", "radius": 0.02, "mass": 0.01, "position": [0.6, 0.6, 0.02]},
                 ],
                 "marker",
                 [

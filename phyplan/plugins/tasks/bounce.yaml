@@ -32,3 +32,7 @@ scoring:
 robots:
   - {name: wedge_arm, position: [-0.5, 0.5, 0.1], yaw: -pi/4}
   - {name: ball_arm, position: [0.35, 0.35, 0.9], yaw: -3*pi/4}
+# The RGB-D camera that perception (`phyplan-perception`) sees the scene through: straight above, every goal in view.
+cameras:
+  - {name: overhead, position: [0.0, -0.375, 2.05], target: [0.0, -0.375, 0.1],
+     fov: 60, width: 320, height: 240, fps: 30, far: 3.0}

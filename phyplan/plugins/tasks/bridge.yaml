@@ -45,3 +45,7 @@ scoring:
 robots:
   - {name: arm, position: [0.5, 0.5, 0.1], yaw: -3*pi/4}
   - {name: bridge_arm, position: [-0.45, 0.25, 0.25], yaw: -0.507}
+# The RGB-D camera that perception (`phyplan-perception`) sees the scene through: straight above, every goal in view.
+cameras:
+  - {name: overhead, position: [-0.73, -0.75, 1.95], target: [-0.73, -0.75, 0.1],
+     fov: 60, width: 320, height: 240, fps: 30, far: 3.0}

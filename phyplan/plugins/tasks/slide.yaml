@@ -37,3 +37,7 @@ scoring:
 # The arm that swings the pendulum out: it stands beside the scene, on the far side from the goals.
 robots:
   - {name: arm, position: [0.5, 0.5, 0.1], yaw: -3*pi/4}
+# The RGB-D camera that perception (`phyplan-perception`) sees the scene through: straight above, every goal in view.
+cameras:
+  - {name: overhead, position: [-0.78, -0.8, 2.05], target: [-0.78, -0.8, 0.1],
+     fov: 60, width: 320, height: 240, fps: 30, far: 3.0}

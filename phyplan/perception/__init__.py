@@ -1,0 +1,21 @@
+"""Perception: simulated RGB-D cameras, the built-in colour detector, and the perception step for planners and
+skill data. The interface (:class:`~phyplan.core.perception.Perception`) lives in :mod:`phyplan.core.perception`."""
+
+from phyplan.core.perception import Appearance, Detection, Frame, Perception, appearances
+from phyplan.perception.camera import Camera, default_camera, framing_camera
+from phyplan.perception.detector import ColorDetector
+from phyplan.perception.perceiver import Perceiver, Seen
+
+__all__ = [
+    "Appearance",
+    "Camera",
+    "ColorDetector",
+    "Detection",
+    "Frame",
+    "Perceiver",
+    "Perception",
+    "Seen",
+    "appearances",
+    "default_camera",
+    "framing_camera",
+]

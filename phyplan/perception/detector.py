@@ -1,0 +1,81 @@
+"""The built-in detector: segment by the objects' declared colours, back-project the mask with the depth.
+
+Each pixel goes to the scene colour it is closest to once shading is allowed for (a lit surface shows its colour
+scaled by a factor in ``shading``); pixels too far from every colour belong to nothing. The decision is tabulated
+once per palette over RGB quantised to 6 bits per channel, so a frame costs one lookup per pixel. An object's mask
+is back-projected pixel by pixel with the measured depth, and its reference point is the mean of those surface
+points moved ``offset`` further along the viewing ray (the visible surface is the side facing the camera).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from phyplan.core.perception import Appearance, Detection, Frame, Perception
+
+_BITS = 6  # colour quantisation of the lookup table, bits per channel
+_LUTS: dict[tuple, np.ndarray] = {}  # (palette, tolerance, shading) -> labels of every quantised colour
+
+
+class ColorDetector(Perception):
+    """Classical colour segmentation + depth back-projection. Reads frames only."""
+
+    id = "color"
+
+    def __init__(self, min_pixels: int = 4, tolerance: float = 40.0, shading: tuple[float, float] = (0.35, 1.4)):
+        if int(min_pixels) < 1 or float(tolerance) <= 0 or not 0 < shading[0] < shading[1]:
+            raise ValueError(
+                f"expected min_pixels >= 1, tolerance > 0 and 0 < shading[0] < shading[1], got {min_pixels}, "
+                f"{tolerance}, {shading}"
+            )
+        self.min_pixels, self.tolerance, self.shading = int(min_pixels), float(tolerance), tuple(shading)
+
+    def labels(self, rgb: np.ndarray, scene: Sequence[Appearance]) -> np.ndarray:
+        """(H, W) index into ``scene`` of each pixel's colour, -1 where it matches none."""
+        lut = self._lut(tuple(tuple(a.color) for a in scene))
+        q = (rgb >> (8 - _BITS)).astype(np.int32)
+        return lut[(q[..., 0] << (2 * _BITS)) | (q[..., 1] << _BITS) | q[..., 2]]
+
+    def _lut(self, colors: tuple[tuple[int, ...], ...]) -> np.ndarray:
+        """The label of every quantised RGB value, for one palette (cached: a scene's palette does not change)."""
+        key = (colors, self.tolerance, self.shading)
+        lut = _LUTS.get(key)
+        if lut is None:
+            levels = (np.arange(2**_BITS, dtype=np.float32) + 0.5) * 2 ** (8 - _BITS)
+            grid = np.stack(np.meshgrid(levels, levels, levels, indexing="ij"), axis=-1).reshape(-1, 3)
+            c = np.array(colors, dtype=np.float32).reshape(-1, 3)
+            scale = np.clip(grid @ c.T / np.maximum((c**2).sum(axis=1), 1.0), *self.shading)
+            resid = ((grid[:, None, :] - scale[:, :, None] * c[None]) ** 2).sum(axis=2)
+            best = resid.argmin(axis=1)
+            ok = resid[np.arange(len(best)), best] < self.tolerance**2
+            lut = _LUTS[key] = np.where(ok, best, -1).astype(np.int16)
+        return lut
+
+    def detect(self, frame: Frame, scene: Sequence[Appearance], names: Sequence[str]) -> dict[str, Detection]:
+        index = {a.name: i for i, a in enumerate(scene)}
+        unknown = [n for n in names if n not in index]
+        if unknown:
+            raise KeyError(f"no object called {unknown} in the scene; objects are {sorted(index)}")
+        # objects that share a colour cannot be told apart: each colour is matched once
+        colors: dict[tuple[int, int, int], int] = {}
+        for a in scene:
+            colors.setdefault(tuple(a.color), len(colors))
+        palette = [Appearance(str(i), c) for c, i in colors.items()]
+        labels = self.labels(frame.rgb, palette)
+        cam, found = frame.camera, {}
+        valid = np.isfinite(frame.depth) & (frame.depth > cam.near) & (frame.depth < cam.far * 0.999)
+        for name in names:
+            look = scene[index[name]]
+            mask = (labels == colors[tuple(look.color)]) & valid
+            rows, cols = np.nonzero(mask)
+            if len(rows) < self.min_pixels:
+                continue
+            points = cam.backproject(rows, cols, frame.depth[rows, cols])
+            mean = points.mean(axis=0)
+            ray = mean - cam.position
+            position = mean + look.offset * ray / np.linalg.norm(ray)
+            box = (int(cols.min()), int(rows.min()), int(cols.max()) + 1, int(rows.max()) + 1)
+            found[name] = Detection(name, position, len(rows), box, mask)
+        return found

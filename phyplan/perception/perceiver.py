@@ -1,0 +1,184 @@
+"""The perception step: what a planner (or a skill's data generator) learns about the world through a camera.
+
+:class:`Perceiver` stands between the world and its user. It films the scene in the fine simulator's renderer (the
+start of a context, or a finished rollout replayed at the camera's frame rate from the rollout's tracks) and hands
+only the frames to a perception plugin; the positions, tracks and velocities it returns are what the user gets.
+Scoring stays on the ground truth; only what the user sees is perceived.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+
+from phyplan.core.errors import PerceptionError
+from phyplan.core.factory import make_perception
+from phyplan.core.perception import Detection, Frame, Perception, appearances
+from phyplan.core.scene import place, yaw_quaternion
+from phyplan.core.task import Task
+from phyplan.core.types import Context, Outcome, Track
+from phyplan.perception.camera import Camera, default_camera
+
+_NOISE_STREAM = 0x7E1E
+
+
+@dataclass(frozen=True, eq=False)
+class Seen:
+    """One perception step, for logging: the frame shown to the detector and what it found."""
+
+    frame: Frame
+    detections: dict[str, Detection]
+    track: Track | None = None  # the piece's perceived track, when a rollout was filmed
+    frames: int = 1
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+class Perceiver:
+    """Films a task's world with one camera and perceives it with a perception plugin (``"color"`` by default)."""
+
+    def __init__(
+        self, task: Task, perception: str | Perception = "color", *, camera: Camera | None = None, seed: int = 0
+    ):
+        self.task = task
+        self.detector = make_perception(perception) if isinstance(perception, str) else perception
+        self.camera = camera if camera is not None else default_camera(task)
+        self.scene = appearances(task)
+        self.seed = int(seed)
+        self._engine: Any = None
+
+    def _rng(self, key: Sequence[int]) -> np.random.Generator:
+        return np.random.default_rng([_NOISE_STREAM, self.seed, *[int(k) for k in key]])
+
+    def _stage(self, context: Context, action: np.ndarray | None) -> tuple[dict, dict]:
+        if self._engine is None:
+            from phyplan.plugins.simulators.pybullet_sim import Engine
+
+            self._engine = Engine()
+        placed = place(self.task, context, action, need_latents=False)
+        placed, bodies = self._engine.build_scene(self.task, context, action, placed)
+        return placed, self._engine.paint(placed, bodies)
+
+    # -- filming ------------------------------------------------------------------------------------------------
+    def snapshot(self, context: Context, *, camera: Camera | None = None, key: Sequence[int] = ()) -> Frame:
+        """One frame of the scene at the start of ``context``, before anything moves."""
+        cam = camera or self.camera
+        self._stage(context, None)
+        rgb, depth = self._engine.capture(cam, self._rng(key))
+        return Frame(cam, rgb, depth, 0.0)
+
+    def film(
+        self,
+        context: Context,
+        action: np.ndarray,
+        outcome: Outcome,
+        *,
+        camera: Camera | None = None,
+        fps: float | None = None,
+        key: Sequence[int] = (),
+        final_only: bool = False,
+    ) -> list[Frame]:
+        """Frames of a finished rollout at ``fps`` (default: the camera's; ``math.inf``: every simulated step),
+        its last moment always included, re-posed from the rollout's tracks."""
+        cam = camera or self.camera
+        placed, bodies = self._stage(context, action)
+        times = outcome.piece.times
+        rate = cam.fps if fps is None else fps
+        if final_only:
+            picks = np.array([len(times) - 1])
+        elif math.isinf(rate):
+            picks = np.arange(len(times))
+        else:
+            wanted = np.arange(0.0, outcome.time + 1e-9, 1.0 / rate)
+            picks = np.unique(np.append(np.searchsorted(times, wanted - 1e-9).clip(0, len(times) - 1), len(times) - 1))
+        import pybullet as pb
+
+        cid, rng, frames = self._engine.cid, self._rng(key), []
+        piece = self.task.spec.piece
+        for k in picks:
+            self._pose(pb, cid, placed[piece], bodies[piece], outcome.piece.positions[k])
+            for name, tr in outcome.tracks.items():
+                if name in bodies:
+                    self._pose(pb, cid, placed[name], bodies[name], tr.positions[min(k, len(tr.positions) - 1)])
+            rgb, depth = self._engine.capture(cam, rng)
+            frames.append(Frame(cam, rgb, depth, float(times[k])))
+        return frames
+
+    @staticmethod
+    def _pose(pb: Any, cid: int, placed: Any, body: int, position: np.ndarray) -> None:
+        """Put a body where its track says: a pendulum by its bob's angle, anything else by its base position."""
+        if placed.spec.type == "pendulum":
+            pivot = np.asarray(placed.position)
+            axis = np.array([math.cos(placed.yaw), math.sin(placed.yaw)])
+            dx = float((np.asarray(position[:2]) - pivot[:2]) @ axis)
+            angle = math.atan2(dx, -(float(position[2]) - pivot[2]))
+            pb.resetJointState(body, 0, angle, 0.0, physicsClientId=cid)
+        else:
+            pb.resetBasePositionAndOrientation(body, list(position), yaw_quaternion(placed.yaw), physicsClientId=cid)
+
+    # -- perceiving ---------------------------------------------------------------------------------------------
+    def perceive_context(self, context: Context, *, key: Sequence[int] = ()) -> tuple[Context, Seen]:
+        """The context as the camera sees it: goal and piece from one frame, the initial distance between them."""
+        spec = self.task.spec
+        frame = self.snapshot(context, key=key)
+        found = self.detector.locate(frame, self.scene, [spec.goal, spec.piece])
+        goal_xy, piece = found[spec.goal].position[:2], found[spec.piece].position
+        goal = (float(goal_xy[0]), float(goal_xy[1]), float(spec.object(spec.goal).z))  # its height is in the task
+        start = (float(piece[0]), float(piece[1]), float(piece[2]))
+        seen = replace(
+            context.public(),
+            goal=goal,
+            piece_start=start,
+            init_distance=float(math.hypot(goal[0] - start[0], goal[1] - start[1])),
+        )
+        return seen, Seen(frame, found)
+
+    def perceive_outcome(
+        self,
+        context: Context,
+        action: np.ndarray,
+        outcome: Outcome,
+        *,
+        track: bool = True,
+        camera: Camera | None = None,
+        fps: float | None = None,
+        key: Sequence[int] = (),
+    ) -> tuple[Outcome, Seen]:
+        """The rollout as the camera saw it: the piece's track (``track``; else only where it came to land) and the
+        tracks of the other moving bodies that it saw, velocities by numerical differentiation."""
+        piece = self.task.spec.piece
+        frames = self.film(context, action, outcome, camera=camera, fps=fps, key=key, final_only=not track)
+        seen_track: Track | None = None
+        tracks: dict[str, Track] = {}
+        if track:
+            seen_track = self.detector.track(frames, self.scene, piece)
+            for name in outcome.tracks:
+                try:
+                    tracks[name] = self.detector.track(frames, self.scene, name)
+                except PerceptionError:
+                    continue  # out of view or hidden: a camera does not see everything
+        last = self.detector.detect(frames[-1], self.scene, [piece])
+        if piece in last:
+            landing = last[piece].position
+        elif seen_track is not None:
+            landing = seen_track.positions[-1]
+        else:  # not seen where it stopped: film the whole rollout for its last sighting
+            return self.perceive_outcome(context, action, outcome, track=True, camera=camera, fps=fps, key=key)
+        if seen_track is None:
+            seen_track = Track(np.array([frames[-1].time]), landing[None].copy(), np.zeros((1, 3)))
+        perceived = replace(
+            outcome,
+            piece=seen_track,
+            landing=(float(landing[0]), float(landing[1]), float(landing[2])),
+            tracks=tracks,
+        )
+        return perceived, Seen(frames[-1], last, seen_track, len(frames))
+
+    def close(self) -> None:
+        if self._engine is not None:
+            self._engine.close()
+            self._engine = None
+        self.detector.close()

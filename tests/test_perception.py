@@ -1,0 +1,252 @@
+"""Perception: camera geometry, the colour detector on rendered and on synthetic frames, clear errors for a camera
+that cannot see, noise, the perceived-data simulator, and perception-mode runs of every task."""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+
+import numpy as np
+import pytest
+import rerun as rr
+
+from phyplan.cli import main
+from phyplan.core import PerceptionError, TaskFileError, load_task, make_planner
+from phyplan.core.perception import Appearance, Frame, appearances
+from phyplan.core.registry import get_registry
+from phyplan.core.runner import RunConfig, run
+from phyplan.core.taskspec import validate_task_dict
+from phyplan.perception import Camera, ColorDetector, Perceiver, default_camera
+from phyplan.perception.simulator import PerceivedSimulator
+
+from .conftest import BUILTIN_TASKS
+
+
+@pytest.fixture(scope="module")
+def perceivers(tasks):
+    made = {name: Perceiver(task) for name, task in tasks.items()}
+    yield made
+    for p in made.values():
+        p.close()
+
+
+def test_projection_and_back_projection_are_inverse():
+    cam = Camera.look_at("c", (0.3, -0.2, 1.5), (0.0, 0.1, 0.0), width=64, height=48, fov=50)
+    rng = np.random.default_rng(0)
+    points = rng.uniform([-0.3, -0.2, 0.0], [0.3, 0.3, 0.4], (20, 3))
+    uv, depth = cam.project(points)
+    assert cam.sees(points).all()
+    # back-projection takes pixel indices; the camera's sampling convention maps them to image coordinates
+    back = cam.backproject(uv[:, 1] - 1.0, uv[:, 0], depth)
+    np.testing.assert_allclose(back, points, atol=1e-9)
+    assert not cam.sees([[0.3, -0.2, 2.0]])[0]  # behind the camera
+
+
+def _synthetic_frame(cam: Camera, centre: np.ndarray, radius: float, color, floor_color) -> Frame:
+    """Ray-cast a shaded sphere over a floor at z=0 in numpy: no simulator involved."""
+    rows, cols = np.mgrid[0 : cam.height, 0 : cam.width]
+    rows, cols = rows.ravel(), cols.ravel()
+    direction = cam.backproject(rows, cols, np.ones(len(rows))) - cam.position  # unit depth along the axis
+    o = cam.position - centre
+    b = direction @ o
+    a = (direction**2).sum(axis=1)
+    disc = b**2 - a * ((o**2).sum() - radius**2)
+    s_sphere = np.where(disc > 0, (-b - np.sqrt(np.maximum(disc, 0))) / a, np.inf)
+    s_floor = -cam.position[2] / direction[:, 2]
+    hit_sphere = s_sphere < s_floor
+    depth = np.where(hit_sphere, s_sphere, s_floor)
+    normal = (cam.position + depth[:, None] * direction - centre) / radius
+    shade = np.clip(-(normal * direction).sum(axis=1) / np.linalg.norm(direction, axis=1), 0.3, 1.0)
+    rgb = np.where(hit_sphere[:, None], shade[:, None] * np.array(color), np.array(floor_color))
+    return Frame(
+        cam,
+        rgb.reshape(cam.height, cam.width, 3).astype(np.uint8),
+        depth.reshape(cam.height, cam.width).astype(np.float32),
+    )
+
+
+def test_detector_reads_frames_alone_and_corrects_for_the_visible_surface():
+    """Arrays and calibration in, a position out: the detector gets no simulator, no body ids, no truth."""
+    assert "pybullet" not in vars(sys.modules[ColorDetector.__module__])
+    cam = Camera.look_at("synthetic", (0.1, 0.0, 1.2), (0.0, 0.0, 0.0), width=160, height=120, fov=45)
+    centre = np.array([0.07, -0.05, 0.03])
+    scene = [Appearance("ball", (30, 90, 220), 2 * 0.03 / 3), Appearance("floor", (200, 200, 200))]
+    frame = _synthetic_frame(cam, centre, 0.03, scene[0].color, scene[1].color)
+    found = ColorDetector().locate(frame, scene, ["ball"])["ball"]
+    assert np.linalg.norm(found.position - centre) < 0.003
+    naive = ColorDetector().locate(frame, [Appearance("ball", (30, 90, 220)), scene[1]], ["ball"])["ball"]
+    assert naive.position[2] > centre[2] + 0.01  # without the offset it reports the visible cap, not the centre
+    u0, v0, u1, v1 = found.box
+    assert found.mask[v0:v1, u0:u1].sum() == found.pixels == found.mask.sum()
+
+
+@pytest.mark.parametrize("name", BUILTIN_TASKS)
+def test_detector_finds_goal_and_piece_in_rendered_scenes(tasks, perceivers, name):
+    task, perceiver = tasks[name], perceivers[name]
+    errors = []
+    for c in range(4):
+        truth = task.context(3, c)
+        seen, info = perceiver.perceive_context(truth)
+        errors.append(math.dist(seen.goal[:2], truth.goal[:2]))
+        errors.append(math.dist(seen.piece_start, truth.piece_start))
+        assert seen.latents == {} and seen.index == truth.index
+        assert math.isclose(seen.init_distance, math.dist(seen.goal[:2], seen.piece_start[:2]))
+        assert set(info.detections) == {task.spec.goal, task.spec.piece}
+    assert max(errors) < 0.01, errors
+    assert min(errors) > 0.0  # perceived, not copied
+
+
+def test_frames_hold_no_ground_truth(tasks, perceivers):
+    """The same arrays, detached from the simulator (its client closed), give the same detections."""
+    task = tasks["bounce"]
+    perceiver = Perceiver(task)
+    frame = perceiver.snapshot(task.context(0, 1))
+    names = [task.spec.goal, task.spec.piece]
+    before = perceiver.detector.detect(frame, perceiver.scene, names)
+    perceiver.close()
+    copy = Frame(frame.camera, frame.rgb.copy(), frame.depth.copy(), frame.time)
+    after = ColorDetector().detect(copy, appearances(task), names)
+    for n in names:
+        np.testing.assert_array_equal(before[n].position, after[n].position)
+
+
+def _with_camera(task, camera: dict):
+    data = json.loads(task.spec.model_dump_json())
+    data["cameras"] = [camera]
+    return load_task_from(data)
+
+
+def load_task_from(data):
+    from phyplan.core.task import Task
+
+    return Task(validate_task_dict(data, "<test>"))
+
+
+def test_a_camera_that_cannot_see_the_object_is_a_clear_error(tasks):
+    task = _with_camera(tasks["slide"], {"name": "wall_cam", "position": [5, 5, 0.5], "target": [9, 9, 0.5], "fov": 40})
+    perceiver = Perceiver(task)
+    try:
+        with pytest.raises(PerceptionError, match=r"camera 'wall_cam'.*cannot see 'goal', 'puck'"):
+            perceiver.perceive_context(task.context(0, 0))
+    finally:
+        perceiver.close()
+
+
+def test_camera_spec_errors_name_the_yaml_path(tasks):
+    data = json.loads(tasks["launch"].spec.model_dump_json())
+    data["cameras"] = [{"name": "top", "position": [0, 0, 2], "target": [0, 0, 0], "up": [0, 0, 1], "fov": 60}]
+    with pytest.raises(TaskFileError, match=r"cameras\[0\]: .*`up` not parallel"):
+        validate_task_dict(data, "<t>")
+    data["cameras"] = [{"name": "top", "position": [0, 0, 2], "target": [0, 0, 0], "fov": 60, "fx": 300, "fy": 300}]
+    with pytest.raises(TaskFileError, match=r"cameras\[0\]: .*either `fov`"):
+        validate_task_dict(data, "<t>")
+
+
+def test_declared_camera_is_used_and_noise_is_seeded(tasks):
+    camera = {
+        "name": "noisy",
+        "position": [0, -0.3, 2.0],
+        "target": [-0.3, -0.3, 0.1],
+        "fx": 250,
+        "fy": 240,
+        "width": 160,
+        "height": 120,
+        "noise": {"depth": 0.002, "pixel": 4},
+    }
+    task = _with_camera(tasks["launch"], camera)
+    cam = default_camera(task)
+    assert (cam.name, cam.width, cam.fx, cam.fy, cam.depth_noise) == ("noisy", 160, 250.0, 240.0, 0.002)
+    a, b = Perceiver(task, seed=1), Perceiver(task, seed=2)
+    try:
+        ctx = task.context(0, 0)
+        f1, f2, f3 = a.snapshot(ctx, key=(0,)), a.snapshot(ctx, key=(0,)), b.snapshot(ctx, key=(0,))
+        np.testing.assert_array_equal(f1.rgb, f2.rgb)
+        np.testing.assert_array_equal(f1.depth, f2.depth)
+        assert not np.array_equal(f1.depth, f3.depth)
+        seen, _ = a.perceive_context(ctx)
+        assert math.dist(seen.goal[:2], ctx.goal[:2]) < 0.02
+    finally:
+        a.close()
+        b.close()
+
+
+def test_perceived_tracks_follow_the_rollout(tasks, sim):
+    task = tasks["launch"]
+    ctx = task.context(0, 2)
+    action = task.action_space.denormalise(np.array([0.4, 0.7]))
+    (truth,) = sim.rollout(task, ctx, action)
+    perceiver = Perceiver(task)
+    try:
+        outcome, seen = perceiver.perceive_outcome(ctx, action, truth)
+    finally:
+        perceiver.close()
+    track = outcome.piece
+    assert seen.frames == len(track.times) and len(track.times) < len(truth.piece.times)
+    assert np.all(np.diff(track.times) > 0) and track.times[-1] == pytest.approx(truth.time)
+    k = np.searchsorted(truth.piece.times, track.times - 1e-9)
+    assert np.median(np.linalg.norm(track.positions - truth.piece.positions[k], axis=1)) < 0.01
+    assert math.dist(outcome.landing[:2], truth.landing[:2]) < 0.01
+    flying = (track.times > 0.4) & (track.times < truth.time - 0.1)
+    if flying.sum() >= 3:
+        v_err = np.linalg.norm(track.velocities[flying] - truth.piece.velocities[k[flying]], axis=1)
+        assert np.median(v_err) < 0.3 * np.median(np.linalg.norm(truth.piece.velocities[k[flying]], axis=1))
+
+
+def test_perceived_simulator_gives_skill_data_from_the_camera():
+    cls = get_registry().load("skill", "swing")
+    with PerceivedSimulator(fps=60.0) as sim:
+        perceived = cls.generate(1, 0, simulator=sim)
+    truth = cls.generate(1, 0)
+    assert len(perceived) > 0
+    n = min(len(perceived), len(truth))
+    rel = float((perceived.y[:n] - truth.y[:n]).norm() / truth.y[:n].norm())
+    assert 0.0 < rel < 1.0
+
+
+def test_skills_train_perception_writes_perception_trained_weights(tmp_path, capsys, monkeypatch):
+    import phyplan.pinn
+
+    real = phyplan.pinn.validation_data
+    monkeypatch.setattr(phyplan.pinn, "validation_data", lambda cls: real(cls, rollouts=2))
+    assert main(["skills", "train", "--skill", "swing", "--perception", "--rollouts", "1"]) != 0
+    assert "give --out DIR" in capsys.readouterr().err
+    code = main(
+        ["skills", "train", "--skill", "swing", "--variant", "nn", "--perception", "--rollouts", "1", "--steps", "3",
+         "--lbfgs-steps", "0", "--out", str(tmp_path)]
+    )  # fmt: skip
+    assert code == 0
+    meta = json.loads((tmp_path / "swing-nn.pt.json").read_text())
+    assert "perception" in json.dumps(meta)
+
+
+def test_perception_plugin_kind_is_listed():
+    reg = get_registry()
+    assert "color" in reg.ids("perception")
+    assert "pybullet-perceived" in reg.ids("simulator")
+    assert reg.get("planner", "phyplan-perception").options == {"perception": True}
+
+
+@pytest.mark.parametrize("name", BUILTIN_TASKS)
+def test_perception_mode_runs_every_task(tasks, tmp_path, name):
+    options = {"samples": 6, "iterations": 3}
+    out = tmp_path / name
+    records = run(
+        RunConfig(name, "phyplan-perception", out, contexts=1, trials=2, planner_options=options, log=name == "slide")
+    )
+    assert [r.trial for r in records] == [0, 1]
+    truth = tasks[name].context(0, 0)
+    assert records[0].goal == list(truth.goal)  # scored on the ground truth
+    planner = make_planner("phyplan-perception", load_task(name), **options)
+    try:
+        planner.start(truth)
+        assert planner.context is not None and planner.context.goal != truth.goal
+        assert math.dist(planner.context.goal[:2], truth.goal[:2]) < 0.01
+    finally:
+        planner.close()
+    if name == "slide":
+        entities = set(
+            rr.chunk.RrdReader(out / "recordings" / "context-000" / "trial-01.rrd").store().schema().entity_paths()
+        )
+        assert {"/camera/scene/rgb", "/camera/scene/depth", "/camera/scene/rgb/detections"} <= entities
+        assert {"/world/perceived/goal", "/world/perceived/trajectory", "/metrics/perception_error/goal"} <= entities
