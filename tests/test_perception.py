@@ -12,8 +12,18 @@ import pytest
 import rerun as rr
 
 from phyplan.cli import main
-from phyplan.core import PerceptionError, TaskFileError, load_task, make_planner
-from phyplan.core.perception import Appearance, Frame, appearances
+from phyplan.core import (
+    Observation,
+    PerceptionError,
+    PluginSpec,
+    Registry,
+    TaskFileError,
+    hookimpl,
+    load_task,
+    make_planner,
+)
+from phyplan.core.factory import make_perception
+from phyplan.core.perception import Appearance, Detection, Frame, Perception, appearances
 from phyplan.core.registry import get_registry
 from phyplan.core.runner import RunConfig, run
 from phyplan.core.taskspec import validate_task_dict
@@ -92,7 +102,7 @@ def test_detector_finds_goal_and_piece_in_rendered_scenes(tasks, perceivers, nam
         errors.append(math.dist(seen.piece_start, truth.piece_start))
         assert seen.latents == {} and seen.index == truth.index
         assert math.isclose(seen.init_distance, math.dist(seen.goal[:2], seen.piece_start[:2]))
-        assert set(info.detections) == {task.spec.goal, task.spec.piece}
+        assert {task.spec.goal, task.spec.piece} <= set(info.detections)
     assert max(errors) < 0.01, errors
     assert min(errors) > 0.0  # perceived, not copied
 
@@ -250,3 +260,52 @@ def test_perception_mode_runs_every_task(tasks, tmp_path, name):
         )
         assert {"/camera/scene/rgb", "/camera/scene/depth", "/camera/scene/rgb/detections"} <= entities
         assert {"/world/perceived/goal", "/world/perceived/trajectory", "/metrics/perception_error/goal"} <= entities
+
+
+def test_a_lost_piece_is_noted_and_not_learned_from(tasks, sim, monkeypatch):
+    task = tasks["launch"]
+    planner = make_planner("phyplan-perception", task, samples=4, iterations=2)
+    try:
+        ctx = task.context(0, 0)
+        planner.start(ctx)
+        action = planner.propose(np.random.default_rng(0))
+        (outcome,) = sim.rollout(task, ctx, action)
+
+        def lost(*args, **kwargs):
+            raise PerceptionError("camera 'overhead' cannot see 'ball'")
+
+        monkeypatch.setattr(planner.perceiver, "perceive_outcome", lost)
+        planner.observe(Observation(action, outcome, task.score(ctx, outcome)))
+        assert planner.history == [] and "cannot see 'ball'" in planner.report.notes
+    finally:
+        planner.close()
+
+
+class Centre(Perception):
+    """A stand-in learned detector: every object at the image centre, 1 m in front of the camera."""
+
+    id = "centre"
+
+    def detect(self, frame, scene, names):
+        cam = frame.camera
+        point = cam.backproject(np.array([cam.height / 2 - 1]), np.array([cam.width / 2]), np.array([1.0]))[0]
+        return {n: Detection(n, point, 1, (0, 0, 1, 1), np.zeros(frame.rgb.shape[:2], bool)) for n in names}
+
+
+def test_a_perception_plugin_from_another_distribution_is_used(tasks):
+    class Plugin:
+        @hookimpl
+        def phyplan_perceptions(self):
+            return [PluginSpec("centre", f"{__name__}:Centre", "test detector")]
+
+    reg = Registry(autoload=False)
+    reg.register(Plugin(), name="test-perception")
+    detector = make_perception("centre", registry=reg)
+    task = tasks["slide"]
+    perceiver = Perceiver(task, detector)
+    try:
+        seen, _ = perceiver.perceive_context(task.context(0, 0))
+    finally:
+        perceiver.close()
+    cam = perceiver.camera
+    assert seen.goal[:2] == pytest.approx(tuple(cam.position[:2]), abs=0.01)

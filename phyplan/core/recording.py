@@ -166,8 +166,9 @@ class TrialRecorder:
                 for name in names:
                     found = seen.detections[name].position
                     rec.log(f"{PERCEIVED}/{name}", rr.Points3D([found], radii=0.008, colors=[[250, 0, 250]]))
-                    error = float(np.hypot(*(found[:2] - truth[name][:2])))
-                    rec.log(f"{METRICS}/perception_error/{name}", rr.Scalars(error))
+                    if name in truth:
+                        error = float(np.hypot(*(found[:2] - truth[name][:2])))
+                        rec.log(f"{METRICS}/perception_error/{name}", rr.Scalars(error))
             elif seen.track is not None:
                 rec.log(
                     f"{PERCEIVED}/trajectory",

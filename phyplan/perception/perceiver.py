@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -34,7 +34,6 @@ class Seen:
     detections: dict[str, Detection]
     track: Track | None = None  # the piece's perceived track, when a rollout was filmed
     frames: int = 1
-    extra: dict[str, Any] = field(default_factory=dict)
 
 
 class Perceiver:
@@ -121,10 +120,14 @@ class Perceiver:
 
     # -- perceiving ---------------------------------------------------------------------------------------------
     def perceive_context(self, context: Context, *, key: Sequence[int] = ()) -> tuple[Context, Seen]:
-        """The context as the camera sees it: goal and piece from one frame, the initial distance between them."""
+        """The context as the camera sees it: goal and piece from one frame, the initial distance between them.
+
+        The returned :class:`Seen` also holds the tools (the objects actions move) wherever the camera sees them."""
         spec = self.task.spec
         frame = self.snapshot(context, key=key)
         found = self.detector.locate(frame, self.scene, [spec.goal, spec.piece])
+        tools = [n for n in dict.fromkeys(a.object for a in spec.actions) if n not in found]
+        found.update(self.detector.detect(frame, self.scene, tools))  # tools where seen: logged, not needed
         goal_xy, piece = found[spec.goal].position[:2], found[spec.piece].position
         goal = (float(goal_xy[0]), float(goal_xy[1]), float(spec.object(spec.goal).z))  # its height is in the task
         start = (float(piece[0]), float(piece[1]), float(piece[2]))

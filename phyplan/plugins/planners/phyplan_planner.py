@@ -30,6 +30,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from phyplan.core.errors import PerceptionError
 from phyplan.core.factory import make_simulator
 from phyplan.core.planner import Planner
 from phyplan.core.task import Task
@@ -102,13 +103,18 @@ class PhyPlanPlanner(Planner):
             return super().observe(observation)
         assert self._world is not None and self.context is not None
         track = self.infer and bool(self.task.spec.latents)  # the landing point alone, unless a track is needed
-        outcome, seen = self.perceiver.perceive_outcome(
-            self._world,
-            observation.action,
-            observation.outcome,
-            track=track,
-            key=(self._world.index, len(self.history) + 1),
-        )
+        try:
+            outcome, seen = self.perceiver.perceive_outcome(
+                self._world,
+                observation.action,
+                observation.outcome,
+                track=track,
+                key=(self._world.index, len(self.history) + 1),
+            )
+        except PerceptionError as exc:  # the camera lost the piece: nothing was observed to learn from
+            if self.report is not None:
+                self.report = replace(self.report, notes=f"{self.report.notes} perception: {exc}".strip())
+            return None
         if self.report is not None and self._seen is not None:
             self.report = replace(self.report, perception={"scene": self._seen, "rollout": seen})
         super().observe(Observation(observation.action, outcome, self.task.score(self.context, outcome)))

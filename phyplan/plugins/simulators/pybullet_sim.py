@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 import multiprocessing
 from concurrent.futures import ProcessPoolExecutor
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pybullet as pb
@@ -19,6 +19,9 @@ from phyplan.core.scene import Placed, extent, goal_boxes, place, wedge_vertices
 from phyplan.core.simulator import Simulator
 from phyplan.core.task import Task
 from phyplan.core.types import Context, LandingEvent, Outcome, Track
+
+if TYPE_CHECKING:
+    from phyplan.perception.camera import Camera
 
 
 class Engine:
@@ -189,7 +192,7 @@ class Engine:
         )
         return np.asarray(pixels, dtype=np.uint8).reshape(size, size, 4)[:, :, :3].copy()
 
-    def capture(self, camera: Any, rng: np.random.Generator | None = None) -> tuple[np.ndarray, np.ndarray]:
+    def capture(self, camera: Camera, rng: np.random.Generator | None = None) -> tuple[np.ndarray, np.ndarray]:
         """The current world through ``camera`` (a :class:`phyplan.perception.Camera`): RGB (H, W, 3) uint8 and
         depth (H, W) float32 metres, with the camera's noise drawn from ``rng``. No segmentation is rendered."""
         w, h = camera.width, camera.height

@@ -1,0 +1,160 @@
+"""Perception: how well the task cameras and the colour detector see, and what perception costs PhyPlan (Table I).
+
+1. Position error of the goal and the piece (median, 95th percentile, m) against the ground truth over many contexts
+   of every task, with each task's camera as declared (noiseless) and with sensor noise added.
+2. Error along perceived trajectories (camera fps): position and velocity (central differences) against the
+   simulator's track at the same instants, over random actions.
+3. Frames per second of render + detect at 320×240 (the task cameras' resolution), and each part's time.
+4. Table I: regret after each trial for PhyPlan without perception (``phyplan``) and with it
+   (``phyplan-perception``), on the same seeded contexts.
+
+    python benchmarks/perception.py [--contexts 50] [--error-contexts 100] [--tasks launch slide ...] [--skip-table]
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import statistics
+import tempfile
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from phyplan.core import load_task, make_simulator
+from phyplan.core.perception import Frame
+from phyplan.core.runner import RunConfig, run
+from phyplan.core.stats import mean_ci
+from phyplan.perception import Perceiver, default_camera
+
+TASKS = ("launch", "slide", "bounce", "bridge")
+NOISE = {"depth_noise": 0.002, "pixel_noise": 3.0}  # 2 mm depth, 3/255 RGB
+
+
+def positions(tasks: list[str], contexts: int) -> None:
+    """Goal and piece position errors over ``contexts`` contexts per task, clean and noisy camera."""
+    print("task | camera | goal median m | goal p95 m | piece median m | piece p95 m")
+    for name in tasks:
+        task = load_task(name)
+        for label, noise in (("clean", {}), ("noisy", NOISE)):
+            perceiver = Perceiver(task, camera=replace(default_camera(task), **noise))
+            goal, piece = [], []
+            for c in range(contexts):
+                truth = task.context(0, c)
+                seen, _ = perceiver.perceive_context(truth, key=(c,))
+                goal.append(math.dist(seen.goal[:2], truth.goal[:2]))
+                piece.append(math.dist(seen.piece_start, truth.piece_start))
+            perceiver.close()
+            cells = [f"{np.median(e):.4f} | {np.percentile(e, 95):.4f}" for e in (goal, piece)]
+            print(f"{name} | {label} | " + " | ".join(cells), flush=True)
+
+
+def trajectories(tasks: list[str], rollouts: int) -> None:
+    """Perceived tracks against the truth at the same instants, over random actions."""
+    print("task | frames | position median m | position p95 m | speed median m/s | velocity error median m/s | p95")
+    sim = make_simulator("pybullet")
+    for name in tasks:
+        task = load_task(name)
+        perceiver = Perceiver(task)
+        rng = np.random.default_rng(7)
+        pos_err, vel_err, speeds, frames = [], [], [], 0
+        for i in range(rollouts):
+            ctx = task.context(1, i)
+            action = task.action_space.denormalise(rng.random(task.action_space.dim))
+            (truth,) = sim.rollout(task, ctx, action)
+            try:
+                outcome, seen = perceiver.perceive_outcome(ctx, action, truth, key=(i,))
+            except Exception as exc:  # a piece that leaves the view: counted, not hidden
+                print(f"{name}: rollout {i}: {exc}")
+                continue
+            track, frames = outcome.piece, frames + seen.frames
+            k = np.searchsorted(truth.piece.times, track.times - 1e-9)
+            pos_err += list(np.linalg.norm(track.positions - truth.piece.positions[k], axis=1))
+            vel_err += list(np.linalg.norm(track.velocities - truth.piece.velocities[k], axis=1))
+            speeds += list(np.linalg.norm(truth.piece.velocities[k], axis=1))
+        perceiver.close()
+        print(
+            f"{name} | {frames} | {np.median(pos_err):.4f} | {np.percentile(pos_err, 95):.4f} | "
+            f"{np.median(speeds):.3f} | {np.median(vel_err):.3f} | {np.percentile(vel_err, 95):.3f}",
+            flush=True,
+        )
+    sim.close()
+
+
+def speed(tasks: list[str], frames: int) -> None:
+    """Render + detect frames per second at each task camera's resolution (median of per-frame times)."""
+    print("task | resolution | render ms | detect ms | render+detect frames/s")
+    for name in tasks:
+        task = load_task(name)
+        perceiver = Perceiver(task)
+        spec, cam = task.spec, perceiver.camera
+        perceiver.snapshot(task.context(0, 0))  # builds the scene and the detector's colour table
+        render, detect = [], []
+        for _ in range(frames):
+            t0 = time.perf_counter()
+            rgb, depth = perceiver._engine.capture(cam)
+            t1 = time.perf_counter()
+            frame = Frame(cam, rgb, depth)
+            t2 = time.perf_counter()
+            perceiver.detector.detect(frame, perceiver.scene, [spec.goal, spec.piece])
+            t3 = time.perf_counter()
+            render.append(t1 - t0)
+            detect.append(t3 - t2)
+        perceiver.close()
+        r, d = statistics.median(render), statistics.median(detect)
+        print(f"{name} | {cam.width}x{cam.height} | {r * 1e3:.1f} | {d * 1e3:.1f} | {1 / (r + d):.0f}", flush=True)
+
+
+def table(tasks: list[str], contexts: int, trials: int, seed: int) -> None:
+    """Table I: PhyPlan with and without perception, regret after each trial, same contexts."""
+    head = [f"regret@{k}" for k in range(1, trials + 1)]
+    print(" | ".join(["task", "planner", "C", *head, f"success@{trials}", "plan s", "adapt s", "wall s"]))
+    with tempfile.TemporaryDirectory() as tmp:
+        for name in tasks:
+            final = {}
+            for planner in ("phyplan", "phyplan-perception"):
+                t0 = time.perf_counter()
+                records = run(RunConfig(name, planner, Path(tmp) / f"{name}-{planner}", contexts=contexts,
+                                        trials=trials, seed=seed, log=False))  # fmt: skip
+                wall = time.perf_counter() - t0
+                cells = []
+                for k in range(trials):
+                    mean, ci = mean_ci([r.regret for r in records if r.trial == k])
+                    cells.append(f"{mean:.3f} ± {ci:.3f}")
+                final[planner] = statistics.mean(r.regret for r in records if r.trial == trials - 1)
+                solved = statistics.mean(r.solved for r in records if r.trial == trials - 1)
+                plan = statistics.median(r.plan_seconds for r in records)
+                adapt = statistics.median(r.adapt_seconds for r in records)
+                row = [name, planner, str(contexts), *cells, f"{solved:.0%}", f"{plan:.3f}", f"{adapt:.3f}"]
+                print(" | ".join([*row, f"{wall:.0f}"]), flush=True)
+            gap = final["phyplan-perception"] - final["phyplan"]
+            print(f"{name}: regret@{trials} with perception - without = {gap:+.3f}", flush=True)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--tasks", nargs="+", default=list(TASKS))
+    ap.add_argument("--error-contexts", type=int, default=100, help="contexts per task for the position errors")
+    ap.add_argument("--rollouts", type=int, default=10, help="random actions per task for the trajectory errors")
+    ap.add_argument("--frames", type=int, default=50, help="frames per task for the speed")
+    ap.add_argument("--contexts", type=int, default=50, help="contexts per task for Table I")
+    ap.add_argument("--trials", type=int, default=5)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--skip-table", action="store_true", help="only the perception measurements")
+    ap.add_argument("--only-table", action="store_true", help="only Table I")
+    args = ap.parse_args()
+    if not args.only_table:
+        positions(args.tasks, args.error_contexts)
+        print()
+        trajectories(args.tasks, args.rollouts)
+        print()
+        speed(args.tasks, args.frames)
+        print()
+    if not args.skip_table:
+        table(args.tasks, args.contexts, args.trials, args.seed)
+
+
+if __name__ == "__main__":
+    main()
