@@ -8,7 +8,7 @@
 4. Table I: regret after each trial for PhyPlan without perception (``phyplan``) and with it
    (``phyplan-perception``), on the same seeded contexts.
 
-    python benchmarks/perception.py [--contexts 50] [--error-contexts 100] [--tasks launch slide ...] [--skip-table]
+    python benchmarks/perception.py [--contexts 50] [--error-contexts 100] [--tasks launch ...] [--parts table ...]
 """
 
 from __future__ import annotations
@@ -30,6 +30,7 @@ from phyplan.core.stats import mean_ci
 from phyplan.perception import Perceiver, default_camera
 
 TASKS = ("launch", "slide", "bounce", "bridge")
+PARTS = ("positions", "trajectories", "speed", "table")
 NOISE = {"depth_noise": 0.002, "pixel_noise": 3.0}  # 2 mm depth, 3/255 RGB
 
 
@@ -53,7 +54,10 @@ def positions(tasks: list[str], contexts: int) -> None:
 
 def trajectories(tasks: list[str], rollouts: int) -> None:
     """Perceived tracks against the truth at the same instants, over random actions."""
-    print("task | frames | position median m | position p95 m | speed median m/s | velocity error median m/s | p95")
+    print(
+        "task | frames | position median m | position p95 m | moving frames | speed median m/s | "
+        "velocity error median m/s | p95 m/s | relative median"
+    )
     sim = make_simulator("pybullet")
     for name in tasks:
         task = load_task(name)
@@ -75,9 +79,12 @@ def trajectories(tasks: list[str], rollouts: int) -> None:
             vel_err += list(np.linalg.norm(track.velocities - truth.piece.velocities[k], axis=1))
             speeds += list(np.linalg.norm(truth.piece.velocities[k], axis=1))
         perceiver.close()
+        moving = np.array(speeds) > 0.05  # velocity errors where the piece moves (at rest they are trivially small)
+        v_err, v = np.array(vel_err)[moving], np.array(speeds)[moving]
         print(
-            f"{name} | {frames} | {np.median(pos_err):.4f} | {np.percentile(pos_err, 95):.4f} | "
-            f"{np.median(speeds):.3f} | {np.median(vel_err):.3f} | {np.percentile(vel_err, 95):.3f}",
+            f"{name} | {frames} | {np.median(pos_err):.4f} | {np.percentile(pos_err, 95):.4f} | {moving.sum()} | "
+            f"{np.median(v):.3f} | {np.median(v_err):.3f} | {np.percentile(v_err, 95):.3f} | "
+            f"{np.median(v_err / v):.1%}",
             flush=True,
         )
     sim.close()
@@ -142,17 +149,18 @@ def main() -> None:
     ap.add_argument("--contexts", type=int, default=50, help="contexts per task for Table I")
     ap.add_argument("--trials", type=int, default=5)
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--skip-table", action="store_true", help="only the perception measurements")
-    ap.add_argument("--only-table", action="store_true", help="only Table I")
+    ap.add_argument("--parts", nargs="+", choices=PARTS, default=list(PARTS), help="which measurements (default all)")
     args = ap.parse_args()
-    if not args.only_table:
+    if "positions" in args.parts:
         positions(args.tasks, args.error_contexts)
         print()
+    if "trajectories" in args.parts:
         trajectories(args.tasks, args.rollouts)
         print()
+    if "speed" in args.parts:
         speed(args.tasks, args.frames)
         print()
-    if not args.skip_table:
+    if "table" in args.parts:
         table(args.tasks, args.contexts, args.trials, args.seed)
 
 
