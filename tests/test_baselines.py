@@ -133,3 +133,28 @@ def test_runs_are_reproducible_and_recorded(planner_id, tmp_path):
     entities = set(rr.chunk.RrdReader(recordings[-1]).store().schema().entity_paths())
     assert "/planner/candidate_values" in entities
     assert ("/planner/view/scene" in entities) == (planner_id == "dqn")  # what the network looked at
+
+
+def test_nan_from_a_network_is_a_clear_error(tasks, tmp_path):
+    import torch
+
+    from phyplan.core import SimulationError
+
+    task = tasks["launch"]
+    net = dqn.ScoreNet(task.action_space.dim)
+    with torch.no_grad():
+        net.head[-1].bias.fill_(float("nan"))
+    path = tmp_path / "nan-dqn.pt"
+    dqn.save(net, path, task, {"rollouts": 0})
+    planner = make_planner("dqn", task, weights=str(path))
+    planner.start(task.context(0, 0))
+    with pytest.raises(SimulationError, match=r"nan-dqn\.pt predicted a non-finite reward for action"):
+        planner.propose(np.random.default_rng(0))
+
+    policy, _ = ppo.load(ppo.weights_path("launch"), task)
+    with torch.no_grad():
+        next(policy.parameters()).fill_(float("nan"))
+    path = tmp_path / "nan-ppo.pt"
+    ppo.save(policy, path, task, {"rollouts": 0})
+    with pytest.raises(SimulationError, match=r"nan-ppo\.pt gave a non-finite action distribution"):
+        make_planner("ppo", task, weights=str(path)).start(task.context(0, 0))

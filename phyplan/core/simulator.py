@@ -41,6 +41,11 @@ class Simulator(ABC):
     def prepare(self, task: Task) -> None:
         """Check that this simulator can run ``task`` and build what it needs, before any trial; raise if not."""
 
+    def render(self, task: Task, context: Context, size: int = 64) -> np.ndarray:
+        """A top-down RGB image (size, size, 3), uint8, of the scene before the robot acts (what an image-based
+        planner sees). Simulators that cannot draw raise SimulationError."""
+        raise SimulationError(f"simulator {self.id!r} cannot render images; use one that can, e.g. 'pybullet'")
+
     def infer_latents(self, task: Task, context: Context, action: np.ndarray, outcome: Outcome) -> dict[str, float]:
         """Estimates of the task's latent parameters from one observed outcome; {} if this simulator cannot."""
         return {}

@@ -22,7 +22,8 @@ import numpy as np
 import torch
 from torch import nn
 
-from phyplan.core.errors import WeightsError
+from phyplan.core.errors import SimulationError, WeightsError
+from phyplan.core.factory import make_simulator
 from phyplan.core.planner import Planner
 from phyplan.core.task import Task
 from phyplan.core.types import Context, Observation, PlanReport
@@ -92,24 +93,20 @@ class Data:
         return int(self.rewards.size)
 
 
-_ENGINE: Any = None
+_SIMULATOR: Any = None
 
 
 def _context_data(job: tuple[Task, int, int, int]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Render one context and label ``n`` random actions by fine-simulator rollouts (runs in a worker)."""
-    from phyplan.plugins.simulators.pybullet_sim import Engine
-
-    global _ENGINE
-    if _ENGINE is None:
-        _ENGINE = Engine()
+    global _SIMULATOR
+    if _SIMULATOR is None:
+        _SIMULATOR = make_simulator("pybullet")
     task, seed, index, n = job
     context = task.context(seed, index)
     unit = np.random.default_rng([_DATA_STREAM, seed, index]).random((n, task.action_space.dim))
-    image = _ENGINE.render(task, context.public(), IMAGE)
-    rewards = [
-        task.score(context, _ENGINE.rollout(task, context, a)).reward for a in task.action_space.denormalise(unit)
-    ]
-    return image, unit, np.array(rewards)
+    image = _SIMULATOR.render(task, context.public(), IMAGE)
+    outcomes = _SIMULATOR.rollout(task, context, task.action_space.denormalise(unit))
+    return image, unit, np.array([task.score(context, o).reward for o in outcomes])
 
 
 def generate(
@@ -255,18 +252,17 @@ class DQNPlanner(Planner):
         if int(samples) < 1:
             raise ValueError(f"samples must be >= 1, got {samples}")
         self.samples, self.adapt, self.beta = int(samples), bool(adapt), float(beta)
-        self.net, self.meta = load(Path(weights) if weights else weights_path(task.id), task)
+        self.weights = Path(weights) if weights else weights_path(task.id)
+        self.net, self.meta = load(self.weights, task)
         self.gp = DiscrepancyGP(task.action_space.dim)
         self._features: torch.Tensor | None = None
         self._image = np.zeros((self.net.image, self.net.image, 3), dtype=np.uint8)
-        self._engine: Any = None
+        self._renderer: Any = None  # the fine simulator draws the scene the network looks at
 
     def _start(self, context: Context) -> None:
-        from phyplan.plugins.simulators.pybullet_sim import Engine
-
-        if self._engine is None:
-            self._engine = Engine()
-        self._image = self._engine.render(self.task, context, self.net.image)
+        if self._renderer is None:
+            self._renderer = make_simulator("pybullet")
+        self._image = self._renderer.render(self.task, context, self.net.image)
         with torch.no_grad():
             self._features = self.net.encode(torch.from_numpy(self._image)[None])
         self.gp.reset()
@@ -274,7 +270,14 @@ class DQNPlanner(Planner):
     def _predict(self, unit: np.ndarray) -> np.ndarray:
         assert self._features is not None
         with torch.no_grad():
-            return self.net.score(self._features, torch.from_numpy(unit).float()[None])[0].double().numpy()
+            predicted = self.net.score(self._features, torch.from_numpy(unit).float()[None])[0].double().numpy()
+        if not np.isfinite(predicted).all():
+            row = int(np.flatnonzero(~np.isfinite(predicted))[0])
+            raise SimulationError(
+                f"planner {self.id!r}: the network in {self.weights} predicted a non-finite "
+                f"reward for action {self.task.action_space.to_dict(self.task.action_space.denormalise(unit[row]))}"
+            )
+        return predicted
 
     def _propose(self, rng: np.random.Generator) -> np.ndarray:
         space = self.task.action_space
@@ -301,6 +304,6 @@ class DQNPlanner(Planner):
         self.gp.set_data(unit, real - self._predict(unit))
 
     def close(self) -> None:
-        if self._engine is not None:
-            self._engine.close()
-            self._engine = None
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from phyplan.core.errors import WeightsError
+from phyplan.core.errors import SimulationError, WeightsError
 from phyplan.core.planner import Planner
 from phyplan.core.task import Task
 from phyplan.core.types import Context, Observation, PlanReport
@@ -123,17 +123,27 @@ class PPOPlanner(Planner):
         if int(samples) < 1:
             raise ValueError(f"samples must be >= 1, got {samples}")
         self.samples, self.adapt, self.beta = int(samples), bool(adapt), float(beta)
-        self.policy, self.meta = load(Path(weights) if weights else weights_path(task.id), task)
+        self.weights = Path(weights) if weights else weights_path(task.id)
+        self.policy, self.meta = load(self.weights, task)
         self.gp = DiscrepancyGP(task.action_space.dim)
         self._mean = self._std = np.zeros(task.action_space.dim)
 
     def _start(self, context: Context) -> None:
         from phyplan.envs import observation
 
-        with torch.no_grad():
-            dist = self.policy.get_distribution(torch.from_numpy(observation(context))[None]).distribution
-            self._mean = dist.mean[0].double().numpy()
-            self._std = dist.stddev[0].double().numpy()
+        problem = (
+            f"planner {self.id!r}: the policy in {self.weights} gave a non-finite action distribution "
+            f"for context {context.index}"
+        )
+        try:
+            with torch.no_grad():
+                dist = self.policy.get_distribution(torch.from_numpy(observation(context))[None]).distribution
+        except ValueError:  # torch's own check of the distribution's parameters
+            raise SimulationError(problem) from None
+        self._mean = dist.mean[0].double().numpy()
+        self._std = dist.stddev[0].double().numpy()
+        if not (np.isfinite(self._mean).all() and np.isfinite(self._std).all()):
+            raise SimulationError(problem)
         self.gp.reset()
 
     def _propose(self, rng: np.random.Generator) -> np.ndarray:

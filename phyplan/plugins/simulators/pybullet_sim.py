@@ -314,9 +314,15 @@ class PybulletSimulator(Simulator):
                 self._pool = ProcessPoolExecutor(self.workers, mp_context=multiprocessing.get_context("spawn"))
             jobs = [(task, context, a) for a in actions]
             return list(self._pool.map(_worker_rollout, jobs, chunksize=max(1, len(jobs) // (4 * self.workers))))
+        return [self._local().rollout(task, context, a) for a in actions]
+
+    def _local(self) -> Engine:
         if self._engine is None:
             self._engine = Engine()
-        return [self._engine.rollout(task, context, a) for a in actions]
+        return self._engine
+
+    def render(self, task: Task, context: Context, size: int = 64) -> np.ndarray:
+        return self._local().render(task, context, size)
 
     def close(self) -> None:
         if self._engine is not None:
