@@ -5,8 +5,14 @@
 2. Error along perceived trajectories (camera fps): position and velocity (central differences) against the
    simulator's track at the same instants, over random actions.
 3. Frames per second of render + detect at 320×240 (the task cameras' resolution), and each part's time.
-4. Table I: regret after each trial for PhyPlan without perception (``phyplan``) and with it
-   (``phyplan-perception``), on the same seeded contexts.
+4. Skill training data from a tracking camera (``pybullet-perceived``) against the same rollouts' ground truth:
+   seconds per rollout, and how far the perceived rows are from the physics: the relative L2 of the skill trained on
+   ground truth on the perceived rows against on the ground-truth rows of the same rollouts.
+   Then the shipped skills trained on perceived tracks against those trained on ground truth: relative L2 on held-out
+   ground-truth rollouts (in range and just outside), pinn and nn (the paper's skill-accuracy figure).
+5. Table I: regret after each trial for PhyPlan without perception (``phyplan``), with it (``phyplan-perception``:
+   goal, piece and tracks perceived, skills trained on perceived tracks), and the ablation between them (perceived
+   states, skills trained on ground truth), on the same seeded contexts.
 
     python benchmarks/perception.py [--contexts 50] [--error-contexts 100] [--tasks launch ...] [--parts table ...]
 """
@@ -30,7 +36,13 @@ from phyplan.core.stats import mean_ci
 from phyplan.perception import Perceiver, default_camera
 
 TASKS = ("launch", "slide", "bounce", "bridge")
-PARTS = ("positions", "trajectories", "speed", "table")
+PARTS = ("positions", "trajectories", "speed", "skills", "table")
+#: Table I's rows: (label, planner, options)
+ROWS = (
+    ("phyplan (no perception)", "phyplan", {}),
+    ("phyplan-perception", "phyplan-perception", {}),
+    ("perceived states, truth-trained skills", "phyplan-perception", {"skill_data": "truth"}),
+)
 NOISE = {"depth_noise": 0.002, "pixel_noise": 3.0}  # 2 mm depth, 3/255 RGB
 
 
@@ -114,6 +126,39 @@ def speed(tasks: list[str], frames: int) -> None:
         print(f"{name} | {cam.width}x{cam.height} | {r * 1e3:.1f} | {d * 1e3:.1f} | {1 / (r + d):.0f}", flush=True)
 
 
+def skills(rollouts: int) -> None:
+    """Perceived training data against the truth, then the shipped skills trained on each, on held-out truth."""
+    from phyplan.cli import _network_skills
+    from phyplan.perception.simulator import PerceivedSimulator
+    from phyplan.pinn import SHIPPED_VARIANTS, relative_l2, validation_data
+
+    head = "skill | rollouts | rows truth | rows perceived | s/rollout truth | s/rollout perceived"
+    print(f"{head} | truth-trained pinn rel L2 on perceived / on truth rows")
+    for cls in _network_skills(None):
+        t0 = time.perf_counter()
+        truth = cls.generate(rollouts, 0)
+        t1 = time.perf_counter()
+        with PerceivedSimulator() as sim:
+            seen = cls.generate(rollouts, 0, simulator=sim)
+        t2 = time.perf_counter()
+        model = cls("pinn")  # trained on ground truth: how well it predicts each set of rows
+        how = f"{relative_l2(model, seen):.2e} / {relative_l2(model, truth):.2e}"
+        cells = [cls.id, str(rollouts), str(len(truth)), str(len(seen))]
+        cells += [f"{(t1 - t0) / rollouts:.3f}", f"{(t2 - t1) / rollouts:.3f}", how]
+        print(" | ".join(cells), flush=True)
+    print()
+
+    print("skill | variant | trained on | rollouts | val rel L2 | extrap rel L2")
+    for cls in _network_skills(None):
+        validation, extrapolation = validation_data(cls)
+        for variant in SHIPPED_VARIANTS:
+            for data in ("truth", "perception"):
+                skill = cls(variant, data=data)
+                cells = [cls.id, variant, data, str(skill.training.get("rollouts", 0))]
+                cells += [f"{relative_l2(skill, validation):.2e}", f"{relative_l2(skill, extrapolation):.2e}"]
+                print(" | ".join(cells), flush=True)
+
+
 def table(tasks: list[str], contexts: int, trials: int, seed: int) -> None:
     """Table I: PhyPlan with and without perception, regret after each trial, same contexts."""
     head = [f"regret@{k}" for k in range(1, trials + 1)]
@@ -121,23 +166,24 @@ def table(tasks: list[str], contexts: int, trials: int, seed: int) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         for name in tasks:
             final = {}
-            for planner in ("phyplan", "phyplan-perception"):
+            for i, (label, planner, options) in enumerate(ROWS):
                 t0 = time.perf_counter()
-                records = run(RunConfig(name, planner, Path(tmp) / f"{name}-{planner}", contexts=contexts,
-                                        trials=trials, seed=seed, log=False))  # fmt: skip
+                records = run(RunConfig(name, planner, Path(tmp) / f"{name}-{i}", contexts=contexts, trials=trials,
+                                        seed=seed, log=False, planner_options=options))  # fmt: skip
                 wall = time.perf_counter() - t0
                 cells = []
                 for k in range(trials):
                     mean, ci = mean_ci([r.regret for r in records if r.trial == k])
                     cells.append(f"{mean:.3f} ± {ci:.3f}")
-                final[planner] = statistics.mean(r.regret for r in records if r.trial == trials - 1)
+                final[label] = statistics.mean(r.regret for r in records if r.trial == trials - 1)
                 solved = statistics.mean(r.solved for r in records if r.trial == trials - 1)
                 plan = statistics.median(r.plan_seconds for r in records)
                 adapt = statistics.median(r.adapt_seconds for r in records)
-                row = [name, planner, str(contexts), *cells, f"{solved:.0%}", f"{plan:.3f}", f"{adapt:.3f}"]
+                row = [name, label, str(contexts), *cells, f"{solved:.0%}", f"{plan:.3f}", f"{adapt:.3f}"]
                 print(" | ".join([*row, f"{wall:.0f}"]), flush=True)
-            gap = final["phyplan-perception"] - final["phyplan"]
-            print(f"{name}: regret@{trials} with perception - without = {gap:+.3f}", flush=True)
+            base = final[ROWS[0][0]]
+            gaps = ", ".join(f"{label} {final[label] - base:+.3f}" for label, _, _ in ROWS[1:])
+            print(f"{name}: regret@{trials} minus no perception: {gaps}", flush=True)
 
 
 def main() -> None:
@@ -146,6 +192,7 @@ def main() -> None:
     ap.add_argument("--error-contexts", type=int, default=100, help="contexts per task for the position errors")
     ap.add_argument("--rollouts", type=int, default=10, help="random actions per task for the trajectory errors")
     ap.add_argument("--frames", type=int, default=50, help="frames per task for the speed")
+    ap.add_argument("--data-rollouts", type=int, default=50, help="rollouts per skill for the training-data errors")
     ap.add_argument("--contexts", type=int, default=50, help="contexts per task for Table I")
     ap.add_argument("--trials", type=int, default=5)
     ap.add_argument("--seed", type=int, default=0)
@@ -159,6 +206,9 @@ def main() -> None:
         print()
     if "speed" in args.parts:
         speed(args.tasks, args.frames)
+        print()
+    if "skills" in args.parts:
+        skills(args.data_rollouts)
         print()
     if "table" in args.parts:
         table(args.tasks, args.contexts, args.trials, args.seed)

@@ -188,12 +188,8 @@ def cmd_skills_train(args: argparse.Namespace) -> int:
     from phyplan.pinn import relative_l2, train_skill, validation_data
 
     simulator = None
+    source = "perception" if args.perception else "truth"
     if args.perception:
-        if not args.out:
-            raise PhyPlanError(
-                "--perception trains on data as a camera sees it; give --out DIR for those weights "
-                "(the shipped weights are trained on the simulator's ground truth)"
-            )
         from phyplan.core.factory import make_simulator
 
         simulator = make_simulator("pybullet-perceived")
@@ -219,7 +215,7 @@ def cmd_skills_train(args: argparse.Namespace) -> int:
                     lbfgs_steps=args.lbfgs_steps,
                     progress=progress,
                 )
-            out = Path(args.out) / f"{cls.id}-{variant}.pt" if args.out else cls.shipped_weights(variant)
+            out = Path(args.out) / f"{cls.id}-{variant}.pt" if args.out else cls.shipped_weights(variant, source)
             skill.training = {**skill.training, "data_source": "perception" if args.perception else "ground truth"}
             skill.save(out)
             print(
@@ -237,7 +233,7 @@ def cmd_skills_eval(args: argparse.Namespace) -> int:
         validation, extrapolation = validation_data(cls)
         for variant in _variants(cls, args.variant):
             path = Path(args.weights) / f"{cls.id}-{variant}.pt" if args.weights else "shipped"
-            skill = cls(variant, weights=path)
+            skill = cls(variant, weights=path, data="perception" if args.perception else "truth")
             print(
                 f"{cls.id:<8} {variant:<8} {skill.training.get('rollouts', 0):>8} "
                 f"{relative_l2(skill, validation):>11.2e} {relative_l2(skill, extrapolation):>14.2e}"
@@ -368,13 +364,15 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--perception",
         action="store_true",
-        help="train on tracks a camera perceives (colour detector, every simulated step) instead of ground truth",
+        help="train on tracks a tracking camera perceives (colour detector, 60 frames/s) instead of ground truth; "
+        "without --out this writes the shipped perception-trained weights",
     )
     p.set_defaults(func=cmd_skills_train)
     p = skills.add_parser("eval", help="validation error of the skill weights on held-out rollouts")
     p.add_argument("--skill", action="append", help="skill id (repeatable; default: every learned skill)")
     p.add_argument("--variant", action="append", choices=["pinn", "nn", "physics"], help="variant (repeatable)")
     p.add_argument("--weights", help="a folder of weights from `phyplan skills train --out` (default: shipped)")
+    p.add_argument("--perception", action="store_true", help="the shipped perception-trained weights")
     p.set_defaults(func=cmd_skills_eval)
 
     baselines = sub.add_parser("baselines", help="train the learned baselines").add_subparsers(

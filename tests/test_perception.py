@@ -10,6 +10,7 @@ import sys
 import numpy as np
 import pytest
 import rerun as rr
+import torch
 
 from phyplan.cli import main
 from phyplan.core import (
@@ -29,6 +30,7 @@ from phyplan.core.runner import RunConfig, run
 from phyplan.core.taskspec import validate_task_dict
 from phyplan.perception import Camera, ColorDetector, Perceiver, default_camera
 from phyplan.perception.simulator import PerceivedSimulator
+from phyplan.pinn.data import first_impact
 
 from .conftest import BUILTIN_TASKS
 
@@ -181,11 +183,17 @@ def test_declared_camera_is_used_and_noise_is_seeded(tasks):
         b.close()
 
 
-def test_perceived_tracks_follow_the_rollout(tasks, sim):
+def _launch_rollout(tasks, sim, unit: list[float]):
+    """A Launch rollout in the fine simulator: task, context, action (from normalised ``unit``) and outcome."""
     task = tasks["launch"]
     ctx = task.context(0, 2)
-    action = task.action_space.denormalise(np.array([0.4, 0.7]))
+    action = task.action_space.denormalise(np.array(unit))
     (truth,) = sim.rollout(task, ctx, action)
+    return task, ctx, action, truth
+
+
+def test_perceived_tracks_follow_the_rollout(tasks, sim):
+    task, ctx, action, truth = _launch_rollout(tasks, sim, [0.4, 0.7])
     perceiver = Perceiver(task)
     try:
         outcome, seen = perceiver.perceive_outcome(ctx, action, truth)
@@ -203,15 +211,59 @@ def test_perceived_tracks_follow_the_rollout(tasks, sim):
         assert np.median(v_err) < 0.3 * np.median(np.linalg.norm(truth.piece.velocities[k[flying]], axis=1))
 
 
-def test_perceived_simulator_gives_skill_data_from_the_camera():
-    cls = get_registry().load("skill", "swing")
-    with PerceivedSimulator(fps=60.0) as sim:
-        perceived = cls.generate(1, 0, simulator=sim)
-    truth = cls.generate(1, 0)
-    assert len(perceived) > 0
-    n = min(len(perceived), len(truth))
-    rel = float((perceived.y[:n] - truth.y[:n]).norm() / truth.y[:n].norm())
-    assert 0.0 < rel < 1.0
+def test_first_impact_from_noisy_frames_of_a_bounce():
+    # a ball falls, bounces off a slope at t = 0.3 s and flies on; seen at 60 frames/s with 1 mm of noise
+    g, t_hit = 9.8, 0.3
+    v0, v1 = np.array([0.4, 0.0, 0.0]), np.array([1.5, 0.2, 2.0])
+    p_hit = np.array([0.0, 0.0, 1.0]) + v0 * t_hit - [0, 0, g * t_hit**2 / 2]
+    times = np.arange(0, 0.5, 1 / 60)
+    early, start = times < t_hit, np.array([0.0, 0.0, 1.0])
+    positions = np.where(
+        early[:, None],
+        start + np.outer(times, v0) - np.outer(g * times**2 / 2, [0, 0, 1]),
+        p_hit + np.outer(times - t_hit, v1) - np.outer(g * (times - t_hit) ** 2 / 2, [0, 0, 1]),
+    )
+    noisy = positions + np.random.default_rng(0).normal(0, 0.001, positions.shape)
+    found = first_impact(times, noisy, gravity=g)
+    assert found is not None
+    t, before, after = found
+    assert abs(t - t_hit) < 1 / 60
+    np.testing.assert_allclose(before, v0 - [0, 0, g * t_hit], atol=0.1)
+    np.testing.assert_allclose(after, v1, atol=0.15)
+    assert first_impact(times[early], positions[early]) is None  # free flight throughout
+
+
+def test_tracking_camera_follows_a_fast_body(tasks, sim):
+    task, ctx, action, truth = _launch_rollout(tasks, sim, [0.9, 0.9])
+    perceiver = Perceiver(task)
+    try:
+        wide = default_camera(task)
+        track = perceiver.follow(
+            ctx, action, truth, task.spec.piece, start=truth.piece.positions[0], fps=60.0, wide=wide
+        )
+    finally:
+        perceiver.close()
+    k = np.searchsorted(truth.piece.times, track.times - 1e-9)
+    assert len(track.times) >= 0.9 * truth.time * 60
+    assert np.median(np.linalg.norm(track.positions - truth.piece.positions[k], axis=1)) < 0.005
+    assert float(np.max(np.linalg.norm(truth.piece.velocities, axis=1))) > 1.0  # it did move fast
+
+
+@pytest.mark.parametrize("skill", ["swing", "hit", "bounce", "slide"])
+def test_perceived_simulator_gives_skill_data_from_the_camera(skill):
+    cls = get_registry().load("skill", skill)
+    with PerceivedSimulator() as sim:
+        perceived = cls.generate(4, 0, simulator=sim)
+    truth = cls.generate(4, 0)
+    assert len(perceived) >= 0.75 * len(truth)
+    if skill in ("hit", "bounce"):  # one row per rollout: the same rollouts, measured from frames
+        n = min(len(perceived), len(truth))
+        np.testing.assert_allclose(perceived.x[:n], truth.x[:n], rtol=0.05, atol=0.05)
+        rel = float((perceived.y[:n] - truth.y[:n]).norm() / truth.y[:n].norm())
+        assert 0.0 < rel < 0.1
+    # rows at frame times rather than simulated steps: the ground-truth-trained skill predicts them closely
+    predicted = torch.as_tensor(cls("pinn").predict(perceived.x.numpy()))
+    assert 0.0 < float((predicted - perceived.y).norm() / perceived.y.norm()) < 0.1
 
 
 def test_skills_train_perception_writes_perception_trained_weights(tmp_path, capsys, monkeypatch):
@@ -219,15 +271,36 @@ def test_skills_train_perception_writes_perception_trained_weights(tmp_path, cap
 
     real = phyplan.pinn.validation_data
     monkeypatch.setattr(phyplan.pinn, "validation_data", lambda cls: real(cls, rollouts=2))
-    assert main(["skills", "train", "--skill", "swing", "--perception", "--rollouts", "1"]) != 0
-    assert "give --out DIR" in capsys.readouterr().err
+    swing = get_registry().load("skill", "swing")
+    monkeypatch.setattr(swing, "weights_dir", tmp_path)  # where the shipped weights would be written
     code = main(
         ["skills", "train", "--skill", "swing", "--variant", "nn", "--perception", "--rollouts", "1", "--steps", "3",
-         "--lbfgs-steps", "0", "--out", str(tmp_path)]
+         "--lbfgs-steps", "0"]
     )  # fmt: skip
     assert code == 0
-    meta = json.loads((tmp_path / "swing-nn.pt.json").read_text())
-    assert "perception" in json.dumps(meta)
+    meta = json.loads((tmp_path / "perception" / "swing-nn.pt.json").read_text())
+    assert meta["config"]["training"]["data_source"] == "perception"
+    assert not (tmp_path / "swing-nn.pt").exists()  # the ground-truth weights are left alone
+    assert swing("nn", data="perception").training["rollouts"] == 1
+    assert main(["skills", "eval", "--skill", "swing", "--variant", "nn", "--perception"]) == 0
+
+
+def test_shipped_perception_trained_skills(tasks):
+    from phyplan.core.factory import make_simulator
+
+    for skill in ("swing", "throw", "slide", "hit", "bounce"):
+        cls = get_registry().load("skill", skill)
+        seen, true = cls("pinn", data="perception"), cls("pinn")
+        assert seen.training["data_source"] == "perception" and true.training.get("data_source") != "perception"
+        assert not torch.equal(seen.net[0].weight, true.net[0].weight)
+    with pytest.raises(ValueError, match="data must be one of"):
+        cls("pinn", data="camera")
+    task = tasks["bounce"]
+    ctx = task.context(0, 0)
+    actions = task.action_space.denormalise(np.random.default_rng(0).uniform(size=(16, task.action_space.dim)))
+    with make_simulator("skills") as a, make_simulator("skills", data="perception") as b:
+        gap = np.linalg.norm(a.landings(task, ctx, actions) - b.landings(task, ctx, actions), axis=1)
+    assert 0.0 < np.median(gap) < 0.05  # close, not the same: skills trained on what a camera saw
 
 
 def test_perception_plugin_kind_is_listed():

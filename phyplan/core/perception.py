@@ -75,6 +75,11 @@ def appearances(task: Task) -> list[Appearance]:
     return out
 
 
+def differentiate(times: np.ndarray, points: np.ndarray) -> Track:
+    """A track from positions seen at ``times`` (n >= 2): velocities by central differences (one-sided at the ends)."""
+    return Track(times, points, np.gradient(points, times, axis=0))
+
+
 class Perception(ABC):
     """Locates named objects in RGB-D frames. Subclasses implement :meth:`detect`."""
 
@@ -112,8 +117,7 @@ class Perception(ABC):
             raise PerceptionError(
                 f"{where} saw {name!r} in {len(points)} of {len(frames)} frames; a track needs at least 2"
             )
-        t, p = np.array(times), np.array(points)
-        return Track(t, p, np.gradient(p, t, axis=0))
+        return differentiate(np.array(times), np.array(points))
 
     def close(self) -> None:
         """Release resources. Safe to call twice."""

@@ -22,6 +22,10 @@ class Simulator(ABC):
 
     id: ClassVar[str] = ""
     fidelity: ClassVar[Literal["fine", "coarse"]] = "fine"
+    #: True where tracks are a camera's observations (positions at frame times, velocities differentiated from
+    #: them, gaps where unseen) rather than the simulator's own state at every step; data generators measure
+    #: events (impacts, hits) from such tracks by fitting free flight to the frames either side
+    observed: ClassVar[bool] = False
 
     def rollout(self, task: Task, context: Context, actions: Sequence[float] | np.ndarray) -> list[Outcome]:
         """Simulate each action from the context's initial state; actions are checked against the bounds."""

@@ -98,10 +98,11 @@ class Skill(ABC):
         save_weights(path, meta, self.state_dict())
 
     @classmethod
-    def _read(cls, path: Path) -> tuple[dict[str, Any], dict[str, torch.Tensor]]:
-        """The config and tensors :meth:`save` wrote; every failure names the file and what was wrong."""
+    def _read(cls, path: Path, hint: str | None = None) -> tuple[dict[str, Any], dict[str, torch.Tensor]]:
+        """The config and tensors :meth:`save` wrote; every failure names the file and what was wrong (and
+        ``hint``, how to regenerate it, where the file is missing)."""
         expected = {"skill": cls.id, "version": cls.version, "inputs": list(cls.inputs), "outputs": list(cls.outputs)}
-        return load_weights(path, expected)
+        return load_weights(path, expected, **({"hint": hint} if hint else {}))
 
     @classmethod
     def load(cls, path: str | Path) -> Skill:

@@ -156,7 +156,20 @@ def _top_down(
     )  # fmt: skip
 
 
-def _floor_and_top(task: Task) -> tuple[float, float]:
+def following_camera(
+    at: Any, *, floor: float, fps: float, view: float = 0.6, standoff: float = 1.0, width: int = 160, height: int = 120
+) -> Camera:
+    """A camera ``standoff`` metres straight above ``at`` whose image spans ``view`` metres across at that depth:
+    one frame of a tracking camera that is re-aimed at where a moving body is expected next."""
+    at = np.asarray(at, dtype=np.float64)
+    fov = 2 * math.degrees(math.atan(view * height / width / 2 / standoff))
+    return Camera.look_at(
+        "following", at + np.array([0.0, 0.0, standoff]), at, (0.0, 1.0, 0.0), width=width, height=height, fov=fov,
+        near=0.05, far=standoff + max(float(at[2]) - floor, 0.0) + 1.0, fps=fps,
+    )  # fmt: skip
+
+
+def floor_and_top(task: Task) -> tuple[float, float]:
     spec = task.spec
     floors = [o.height for o in spec.objects if o.type == "plane"]
     floor = min(floors) if floors else 0.0
@@ -175,7 +188,7 @@ def default_camera(task: Task, *, width: int = 320, height: int = 240, fps: floa
     object (the region of :func:`~phyplan.core.scene.extent`, with a margin)."""
     if task.spec.cameras:
         return Camera.from_spec(task.spec.cameras[0])
-    floor, top = _floor_and_top(task)
+    floor, top = floor_and_top(task)
     return _top_down("overhead", extent(task, margin=0.25), floor, top, fps, width, height)
 
 
@@ -186,7 +199,7 @@ def framing_camera(
 
     It is how an experimenter points a camera at a rig: aimed with the extent of the motion, measuring nothing.
     """
-    floor, _ = _floor_and_top(task)
+    floor, _ = floor_and_top(task)
     lo, hi = points.min(axis=0), points.max(axis=0)
     box = (lo[0] - margin, hi[0] + margin, lo[1] - margin, hi[1] + margin)
     return _top_down("framing", box, min(floor, float(lo[2])), float(hi[2]), fps, width, height)

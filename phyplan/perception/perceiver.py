@@ -9,7 +9,7 @@ Scoring stays on the ground truth; only what the user sees is perceived.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -17,11 +17,11 @@ import numpy as np
 
 from phyplan.core.errors import PerceptionError
 from phyplan.core.factory import make_perception
-from phyplan.core.perception import Detection, Frame, Perception, appearances
+from phyplan.core.perception import Detection, Frame, Perception, appearances, differentiate
 from phyplan.core.scene import place, yaw_quaternion
 from phyplan.core.task import Task
 from phyplan.core.types import Context, Outcome, Track
-from phyplan.perception.camera import Camera, default_camera
+from phyplan.perception.camera import Camera, default_camera, floor_and_top, following_camera
 
 _NOISE_STREAM = 0x7E1E
 
@@ -69,6 +69,30 @@ class Perceiver:
         rgb, depth = self._engine.capture(cam, self._rng(key))
         return Frame(cam, rgb, depth, 0.0)
 
+    def _frame_indices(self, outcome: Outcome, rate: float, final_only: bool = False) -> np.ndarray:
+        """Indices into the rollout's steps of the frames a camera at ``rate`` takes (``math.inf``: every step),
+        its last moment always included."""
+        times = outcome.piece.times
+        if final_only:
+            return np.array([len(times) - 1])
+        if math.isinf(rate):
+            return np.arange(len(times))
+        wanted = np.arange(0.0, outcome.time + 1e-9, 1.0 / rate)
+        return np.unique(np.append(np.searchsorted(times, wanted - 1e-9).clip(0, len(times) - 1), len(times) - 1))
+
+    def _replay(self, context: Context, action: np.ndarray, outcome: Outcome, picks: np.ndarray) -> Iterator[float]:
+        """Re-pose the world at each picked step of a finished rollout (from its tracks); yields the step's time."""
+        import pybullet as pb
+
+        placed, bodies = self._stage(context, action)
+        cid, piece, times = self._engine.cid, self.task.spec.piece, outcome.piece.times
+        for k in picks:
+            self._pose(pb, cid, placed[piece], bodies[piece], outcome.piece.positions[k])
+            for name, tr in outcome.tracks.items():
+                if name in bodies:
+                    self._pose(pb, cid, placed[name], bodies[name], tr.positions[min(k, len(tr.positions) - 1)])
+            yield float(times[k])
+
     def film(
         self,
         context: Context,
@@ -83,28 +107,59 @@ class Perceiver:
         """Frames of a finished rollout at ``fps`` (default: the camera's; ``math.inf``: every simulated step),
         its last moment always included, re-posed from the rollout's tracks."""
         cam = camera or self.camera
-        placed, bodies = self._stage(context, action)
-        times = outcome.piece.times
-        rate = cam.fps if fps is None else fps
-        if final_only:
-            picks = np.array([len(times) - 1])
-        elif math.isinf(rate):
-            picks = np.arange(len(times))
-        else:
-            wanted = np.arange(0.0, outcome.time + 1e-9, 1.0 / rate)
-            picks = np.unique(np.append(np.searchsorted(times, wanted - 1e-9).clip(0, len(times) - 1), len(times) - 1))
-        import pybullet as pb
-
-        cid, rng, frames = self._engine.cid, self._rng(key), []
-        piece = self.task.spec.piece
-        for k in picks:
-            self._pose(pb, cid, placed[piece], bodies[piece], outcome.piece.positions[k])
-            for name, tr in outcome.tracks.items():
-                if name in bodies:
-                    self._pose(pb, cid, placed[name], bodies[name], tr.positions[min(k, len(tr.positions) - 1)])
+        picks = self._frame_indices(outcome, cam.fps if fps is None else fps, final_only)
+        rng = self._rng(key)
+        frames = []
+        for time in self._replay(context, action, outcome, picks):
             rgb, depth = self._engine.capture(cam, rng)
-            frames.append(Frame(cam, rgb, depth, float(times[k])))
+            frames.append(Frame(cam, rgb, depth, time))
         return frames
+
+    def follow(
+        self,
+        context: Context,
+        action: np.ndarray,
+        outcome: Outcome,
+        name: str,
+        *,
+        start: np.ndarray,
+        fps: float,
+        wide: Camera,
+        view: float = 0.6,
+        size: tuple[int, int] = (160, 120),
+        noise: tuple[float, float] = (0.0, 0.0),
+        key: Sequence[int] = (),
+    ) -> Track:
+        """The track of body ``name`` as a tracking camera films it: each frame aimed where the body is expected
+        from its last two sightings (the first at ``start``, where the experimenter set it up), ``view`` metres
+        across. A frame that loses the body is followed by one from the ``wide`` camera to find it again.
+
+        Only the aim uses the past frames' detections; positions come from this frame's pixels and calibration."""
+        floor, _ = floor_and_top(self.task)
+        rng = self._rng(key)
+        times: list[float] = []
+        points: list[np.ndarray] = []
+        aim, lost = np.asarray(start, dtype=np.float64), False
+        picks = self._frame_indices(outcome, fps)
+        for time in self._replay(context, action, outcome, picks):
+            if len(points) >= 2:
+                aim = points[-1] + (points[-1] - points[-2]) / (times[-1] - times[-2]) * (time - times[-1])
+            elif points:
+                aim = points[-1]
+            if lost:
+                cam = wide
+            else:
+                cam = following_camera(aim, floor=floor, fps=fps, view=view, width=size[0], height=size[1])
+            cam = replace(cam, depth_noise=noise[0], pixel_noise=noise[1])
+            rgb, depth = self._engine.capture(cam, rng)
+            found = self.detector.detect(Frame(cam, rgb, depth, time), self.scene, [name])
+            lost = name not in found
+            if not lost:
+                times.append(time)
+                points.append(found[name].position)
+        if len(points) < 2:
+            raise PerceptionError(f"the tracking camera saw {name!r} in {len(points)} of {len(picks)} frames")
+        return differentiate(np.array(times), np.array(points))
 
     @staticmethod
     def _pose(pb: Any, cid: int, placed: Any, body: int, position: np.ndarray) -> None:

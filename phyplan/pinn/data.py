@@ -71,3 +71,63 @@ def uniform(
 ) -> dict[str, np.ndarray]:
     """``n`` uniform draws of each named parameter within its range."""
     return {k: rng.uniform(ranges[k][0], ranges[k][1], n) for k in names}
+
+
+def observed(simulator: Simulator | None) -> bool:
+    """Whether ``simulator``'s tracks are a camera's observations (see :attr:`Simulator.observed`)."""
+    return bool(simulator is not None and simulator.observed)
+
+
+def free_flight(
+    times: np.ndarray, positions: np.ndarray, at: float, gravity: float = 9.8
+) -> tuple[np.ndarray, np.ndarray]:
+    """Position and velocity at ``at`` of the free flight (x, y uniform, z under ``gravity``) that fits the
+    positions (n >= 2) seen at ``times`` best in least squares."""
+    t = np.asarray(times, dtype=np.float64) - at
+    lhs = np.stack([np.ones_like(t), t], axis=1)
+    rhs = np.array(positions, dtype=np.float64)
+    rhs[:, 2] += 0.5 * gravity * t**2
+    (p, v), *_ = np.linalg.lstsq(lhs, rhs, rcond=None)
+    return p, v
+
+
+def first_impact(
+    times: np.ndarray,
+    positions: np.ndarray,
+    *,
+    gravity: float = 9.8,
+    tolerance: float = 0.005,
+    after: float = 0.1,
+    least: int = 3,
+) -> tuple[float, np.ndarray, np.ndarray] | None:
+    """The first impact in a track seen by a camera: its time and the velocities just before and just after it.
+
+    The impact lies before the first frame that departs by more than ``tolerance`` (m) from the free flight
+    fitted to all frames before it. That frame's predecessor may straddle the impact and is left out; a free flight
+    is fitted to the frames before it (at least ``least``) and one to the frames after, up to ``after`` seconds
+    on (at least 2). The impact is where the two flights meet, and each flight's velocity there is the
+    measurement. None when the track shows no impact or too few frames either side.
+    """
+    times, positions = np.asarray(times, dtype=np.float64), np.asarray(positions, dtype=np.float64)
+    for k in range(least + 1, len(times)):
+        p, _ = free_flight(times[:k], positions[:k], times[k], gravity)
+        if np.linalg.norm(positions[k] - p) > tolerance:
+            break
+    else:
+        return None
+    before = np.arange(k - 1)
+    post = np.arange(k, len(times))[times[k:] <= times[k] + after]
+    if len(before) < least or len(post) < 2:
+        return None
+    candidates = np.linspace(times[k - 2], times[k], 81)
+    gaps = [
+        np.linalg.norm(
+            free_flight(times[before], positions[before], t, gravity)[0]
+            - free_flight(times[post], positions[post], t, gravity)[0]
+        )
+        for t in candidates
+    ]
+    t_hit = float(candidates[int(np.argmin(gaps))])
+    _, v_before = free_flight(times[before], positions[before], t_hit, gravity)
+    _, v_after = free_flight(times[post], positions[post], t_hit, gravity)
+    return t_hit, v_before, v_after

@@ -56,8 +56,12 @@ def mlp(n_in: int, n_out: int, hidden: tuple[int, ...], seed: int) -> nn.Sequent
     return nn.Sequential(*layers)
 
 
+DATA_SOURCES = ("truth", "perception")
+
+
 class NetworkSkill(Skill):
-    """A learned skill. ``weights="shipped"`` loads the package's weights for ``variant``; ``None`` starts untrained."""
+    """A learned skill. ``weights="shipped"`` loads the package's weights for ``variant``, trained on ``data``:
+    the fine simulator's ground truth, or what a camera perceives of its rollouts; ``None`` starts untrained."""
 
     variants: ClassVar[tuple[str, ...]] = VARIANTS
     hidden: ClassVar[tuple[int, ...]] = (48, 48, 48)
@@ -70,8 +74,15 @@ class NetworkSkill(Skill):
     eps: ClassVar[float] = 1.0  # weight of the physics loss in the pinn variant
 
     def __init__(
-        self, variant: str = "pinn", weights: str | Path | None = "shipped", gravity: float = 9.8, seed: int = 0
+        self,
+        variant: str = "pinn",
+        weights: str | Path | None = "shipped",
+        gravity: float = 9.8,
+        seed: int = 0,
+        data: str = "truth",
     ):
+        if data not in DATA_SOURCES:
+            raise ValueError(f"skill {self.id!r}: data must be one of {list(DATA_SOURCES)}, not {data!r}")
         if variant not in self.variants:
             raise ValueError(f"skill {self.id!r} has variants {list(self.variants)}, not {variant!r}")
         if variant == "physics" and not self.has_physics():
@@ -86,20 +97,25 @@ class NetworkSkill(Skill):
         self._lo = torch.tensor([self.input_ranges[n][0] for n in self.inputs])
         self._hi = torch.tensor([self.input_ranges[n][1] for n in self.inputs])
         self._t = self.inputs.index(self.time_input) if self.time_input else None
+        hint = None
         if weights == "shipped":
-            weights = self.shipped_weights(variant)
+            weights = self.shipped_weights(variant, data)
+            flag = " --perception" if data == "perception" else ""
+            hint = f"regenerate it with `phyplan skills train --skill {self.id} --variant {variant}{flag}`"
         if weights is not None:
-            meta, state = self._read(Path(weights))
+            meta, state = self._read(Path(weights), hint)
             config = meta.get("config", {})
             if config.get("variant") != variant:
                 raise WeightsError(f"{weights}: holds variant {config.get('variant')!r}, not {variant!r}")
             self._restore(Path(weights), config, state)
 
     @classmethod
-    def shipped_weights(cls, variant: str) -> Path:
+    def shipped_weights(cls, variant: str, data: str = "truth") -> Path:
+        """The package's weights file for ``variant`` trained on ``data`` (perception: in ``perception/``)."""
         if cls.weights_dir is None:
             raise WeightsError(f"skill {cls.id!r} ships no weights; train it with `phyplan skills train`")
-        return cls.weights_dir / f"{cls.id}-{variant}.pt"
+        folder = cls.weights_dir / "perception" if data == "perception" else cls.weights_dir
+        return folder / f"{cls.id}-{variant}.pt"
 
     @classmethod
     def has_physics(cls) -> bool:

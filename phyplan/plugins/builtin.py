@@ -58,7 +58,8 @@ _PLANNERS = {
     "phyplan-noadapt": (_PHYPLAN, "phyplan without the GP correction", {"adapt": False}),
     "phyplan-perception": (
         _PHYPLAN,
-        "phyplan that sees the world through the task's camera: goal, piece and observed tracks perceived",
+        "phyplan as the paper has it with perception: goal, piece and observed tracks seen through the task's camera,"
+        " skills trained on tracks a camera perceived",
         {"perception": True},
     ),
     "phyplan-nolatent": (_PHYPLAN, "phyplan without latent-parameter inference", {"infer_latents": False}),

@@ -20,7 +20,9 @@ Algorithm 1 of the paper, with these deliberate choices (each an option):
   sqrt(β)·σ/d_init: a reward discrepancy cannot tell in which direction a prediction is off, a landing error can;
 * with ``perception`` (the paper's "PhyPlan"; off: "PhyPlan – No Perception"), the planner sees the world only
   through the task's camera: the goal and the piece come from a frame of the scene, and each real trial's landing
-  point and the track used for latent inference from frames of the rollout (:class:`phyplan.perception.Perceiver`).
+  point and the track used for latent inference from frames of the rollout (:class:`phyplan.perception.Perceiver`),
+  and the model composes skills trained on tracks a camera perceived, as in the paper (``skill_data``: "truth" or
+  "perception"; by default the one that goes with ``perception``).
 """
 
 from __future__ import annotations
@@ -66,6 +68,7 @@ class PhyPlanPlanner(Planner):
         correct: str = "landing",
         infer_latents: bool = True,
         skills: str = "pinn",
+        skill_data: str | None = None,
         simulator: str = "skills",
         perception: bool | str = False,
     ):
@@ -77,7 +80,10 @@ class PhyPlanPlanner(Planner):
         if correct not in ("landing", "reward"):
             raise ValueError(f"correct must be 'landing' or 'reward', got {correct!r}")
         self.adapt, self.correct, self.infer = adapt, correct, infer_latents
-        self.model = make_simulator(simulator, **({"variant": skills} if simulator == "skills" else {}))
+        if skill_data is None:  # as the paper pairs them: perception-trained skills with perception
+            skill_data = "perception" if perception else "truth"
+        coarse = {"variant": skills, "data": skill_data} if simulator == "skills" else {}
+        self.model = make_simulator(simulator, **coarse)
         dim = task.action_space.dim
         self.gps = [DiscrepancyGP(dim)] if correct == "reward" else [DiscrepancyGP(dim), DiscrepancyGP(dim)]
         self.latents: dict[str, float] = {}

@@ -24,20 +24,22 @@ from phyplan.core.types import Context, LandingEvent, Outcome, Track
 
 
 class SkillsSimulator(Simulator):
-    """Composes the skill networks of a task's chain. ``variant`` picks the skills' weights (pinn or nn)."""
+    """Composes the skill networks of a task's chain. ``variant`` picks the learned skills' weights (pinn or nn),
+    ``data`` what they were trained on (``truth``, or ``perception``: tracks a camera perceived)."""
 
     id = "skills"
     fidelity = "coarse"
 
-    def __init__(self, variant: str = "pinn"):
-        self.variant = variant
+    def __init__(self, variant: str = "pinn", data: str = "truth"):
+        self.variant, self.data = variant, data
         self._skills: dict[str, Skill] = {}
 
     def skill(self, skill_id: str) -> Skill:
         if skill_id not in self._skills:
             cls = get_registry().load("skill", skill_id)
-            takes_variant = "variant" in inspect.signature(cls.__init__).parameters  # learned skills do
-            self._skills[skill_id] = make_skill(skill_id, **({"variant": self.variant} if takes_variant else {}))
+            takes = inspect.signature(cls.__init__).parameters  # learned skills take both
+            options = {"variant": self.variant, "data": self.data}
+            self._skills[skill_id] = make_skill(skill_id, **{k: v for k, v in options.items() if k in takes})
         return self._skills[skill_id]
 
     def _run(self, task: Task, context: Context, actions: np.ndarray, record: bool) -> tuple[World, PieceBatch]:

@@ -8,7 +8,7 @@ frictionless reflection plus a learned correction scaled by v_in, for every vari
 
 Training data: a ball dropped with a horizontal velocity onto a fixed wedge of incline α, restitution e and
 friction μ in the pybullet fine simulator; the velocities just before and after the first contact are measured
-from the track (the inputs are the measured ones).
+from the track (the inputs are the measured ones), from a camera's frames by fitting free flights either side.
 """
 
 from __future__ import annotations
@@ -21,12 +21,32 @@ from typing import Any, ClassVar
 import numpy as np
 import torch
 
+from phyplan.core.types import Track
 from phyplan.pinn import Dataset, NetworkSkill
-from phyplan.pinn.data import rollouts, scene
+from phyplan.pinn.data import first_impact, observed, rollouts, scene
 
 G = 9.8
 DEPTH = 0.2  # the wedge's extent along its slope direction
 RADIUS = 0.02
+
+
+def _first_contact(track: Track, v_in: float, seen: bool) -> tuple[np.ndarray, np.ndarray] | None:
+    """The ball's velocities just before and just after its first contact; None if the track shows none.
+
+    From the simulator's state at every step: the first step whose velocity change is not gravity's, and the
+    velocity three steps later with those steps of gravity undone. From a camera (``seen``): free flights fitted
+    to the frames either side of the impact (:func:`~phyplan.pinn.data.first_impact`)."""
+    if seen:
+        hit = first_impact(track.times, track.positions, gravity=G)
+        return None if hit is None else (hit[1], hit[2])
+    dt = 1 / 240
+    v = track.velocities
+    jump = np.linalg.norm(np.diff(v, axis=0) - np.array([0, 0, -G * dt]), axis=1)
+    hits = np.nonzero(jump > 0.02 * v_in)[0]
+    if len(hits) == 0 or hits[0] + 4 >= len(v):
+        return None
+    k = int(hits[0])  # v[k] is the last velocity before the contact
+    return v[k], v[k + 4] + np.array([0, 0, G * 3 * dt])
 
 
 class Bounce(NetworkSkill):
@@ -66,7 +86,6 @@ class Bounce(NetworkSkill):
     def _generate(
         cls, rollouts_: int, rng: np.random.Generator, r: Mapping[str, tuple[float, float]], seed: int, simulator: Any
     ) -> Dataset:
-        dt = 1 / 240
         rows, outs = [], []
         for _ in range(rollouts_):
             v_in, vh_in, alpha, e, mu = (rng.uniform(*r[k]) for k in cls.inputs)
@@ -101,14 +120,11 @@ class Bounce(NetworkSkill):
                 max_time=fall + 0.3,
             )
             (o,) = rollouts(task, np.array([[-vh_in]]), simulator=simulator)
-            v = o.piece.velocities
-            jump = np.linalg.norm(np.diff(v, axis=0) - np.array([0, 0, -G * dt]), axis=1)
-            hits = np.nonzero(jump > 0.02 * v_in)[0]
-            if len(hits) == 0 or hits[0] + 4 >= len(v):
+            measured = _first_contact(o.piece, v_in, observed(simulator))
+            if measured is None:
                 continue
-            k = int(hits[0])  # v[k] is the last velocity before the contact
-            after = v[k + 4] + np.array([0, 0, G * 3 * dt])  # undo three steps of gravity after the contact
-            rows.append([-v[k, 2], -v[k, 1], alpha, e, mu])
+            before, after = measured
+            rows.append([-before[2], -before[1], alpha, e, mu])
             outs.append([-after[1], after[2]])
         # the measured inputs can stray past the range's edge: keep only rows inside it
         return Dataset.of([np.array(rows)], [np.array(outs)], [np.arange(len(rows))], rollouts_, seed, r, cls.inputs)

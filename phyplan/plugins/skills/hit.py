@@ -7,7 +7,8 @@ percent, so the prior is weighted lightly). The ansatz is that ideal impact plus
 
 Training data: the Launch arrangement (a ball at rest on a frictionless pillar, the bob's lowest point touching
 it) in the pybullet fine simulator, over bob speed u at impact, bob mass, piece mass and restitution e (the
-product of the two bodies' values, as pybullet combines them). Speeds are measured from the tracks.
+product of the two bodies' values, as pybullet combines them). Speeds are measured from the tracks (see
+:func:`_strike` for a camera's).
 """
 
 from __future__ import annotations
@@ -20,11 +21,54 @@ from typing import Any, ClassVar
 import numpy as np
 import torch
 
+from phyplan.core.types import Track
 from phyplan.pinn import Dataset, NetworkSkill
-from phyplan.pinn.data import rollouts, scene
+from phyplan.pinn.data import observed, rollouts, scene
 
+G = 9.8
 LENGTH = 0.3
 BALL_Z = 0.32
+
+
+def _strike(ball: Track, bob: Track | None, seen: bool) -> tuple[float, float, float] | None:
+    """The bob's speed as it strikes, the ball's speed after and the bob's velocity after; None if no strike shows.
+
+    From the simulator's state at every step: the steps either side of the first that moves the ball. From a
+    camera (``seen``): the strike lies before the first frame that shows the ball moved (by 5 mm); the ball's
+    speed is the slope of a line through its frames from there on (it flies with constant horizontal velocity),
+    and the bob's speeds at the lowest point of its arc follow by energy conservation from its last frame before
+    and its first after the strike whose central differences do not straddle it."""
+    if bob is None:
+        return None
+    if not seen:
+        moving = np.nonzero(np.abs(ball.velocities[:, 0]) > 1e-3)[0]  # horizontal: the ball settles first
+        if len(moving) == 0 or moving[0] + 2 >= len(bob.times):
+            return None
+        k = int(moving[0])
+        return (
+            float(np.linalg.norm(bob.velocities[k - 1])),
+            float(np.max(-ball.velocities[:, 0])),
+            float(-bob.velocities[k + 1, 0]),
+        )
+    moved = np.nonzero(np.abs(ball.positions[:, 0] - ball.positions[0, 0]) > 0.005)[0]
+    if len(moved) == 0 or len(ball.times) - moved[0] < 2:
+        return None
+    k = int(moved[0])
+    slope = np.polyfit(ball.times[k:], ball.positions[k:, 0], 1)[0]
+    v_piece = float(-slope)
+    if v_piece <= 0:
+        return None
+    t_hit = ball.times[k] - (ball.positions[0, 0] - ball.positions[k, 0]) / v_piece
+    pre = np.nonzero(bob.times[1:] < t_hit)[0]  # frame j's central difference reaches frame j + 1 only
+    post = np.nonzero(bob.times[:-1] > t_hit)[0] + 1
+    if len(pre) == 0 or len(post) == 0:
+        return None
+    j, i = int(pre[-1]), int(post[0])
+
+    def at_bottom(n: int) -> float:
+        return float(np.sqrt(max(bob.velocities[n] @ bob.velocities[n] + 2 * G * (bob.positions[n, 2] - BALL_Z), 0)))
+
+    return at_bottom(j), v_piece, float(np.sign(-bob.velocities[i, 0])) * at_bottom(i)
 
 
 class Hit(NetworkSkill):
@@ -63,13 +107,12 @@ class Hit(NetworkSkill):
     def _generate(
         cls, rollouts_: int, rng: np.random.Generator, r: Mapping[str, tuple[float, float]], seed: int, simulator: Any
     ) -> Dataset:
-        g = 9.8
         rows, outs = [], []
         for _ in range(rollouts_):
             u = rng.uniform(*r["u"])
             mb, mp = (float(np.exp(rng.uniform(np.log(r[k][0]), np.log(r[k][1])))) for k in ("m_bob", "m_piece"))
             e = rng.uniform(*r["e"])
-            theta = math.acos(max(-1.0, 1 - u * u / (2 * g * LENGTH)))
+            theta = math.acos(max(-1.0, 1 - u * u / (2 * G * LENGTH)))
             task = scene(
                 "hit_data",
                 [
@@ -117,16 +160,11 @@ class Hit(NetworkSkill):
                 max_time=2.0,
             )
             (o,) = rollouts(task, np.array([[theta]]), simulator=simulator)
-            ball, bob = o.piece, o.tracks["pendulum"]
-            moving = np.nonzero(np.abs(ball.velocities[:, 0]) > 1e-3)[0]  # horizontal: the ball settles first
-            if len(moving) == 0 or moving[0] + 2 >= len(bob.times):
+            measured = _strike(o.piece, o.tracks.get("pendulum"), observed(simulator))
+            if measured is None:
                 continue
-            k = int(moving[0])
-            u_hit = float(np.linalg.norm(bob.velocities[k - 1]))
-            v_piece = float(np.max(-ball.velocities[:, 0]))
-            v_bob = float(-bob.velocities[k + 1, 0])
-            rows.append([u_hit, mb, mp, e])
-            outs.append([v_piece, v_bob])
+            rows.append([measured[0], mb, mp, e])
+            outs.append(list(measured[1:]))
         # the measured inputs can stray past the range's edge: keep only rows inside it
         return Dataset.of([np.array(rows)], [np.array(outs)], [np.arange(len(rows))], rollouts_, seed, r, cls.inputs)
 

@@ -18,7 +18,7 @@ import numpy as np
 import torch
 
 from phyplan.pinn import Dataset, NetworkSkill
-from phyplan.pinn.data import rollouts, scene, uniform
+from phyplan.pinn.data import observed, rollouts, scene, uniform
 
 SAMPLES = 20
 START_X = -15.0
@@ -86,9 +86,14 @@ class Slide(NetworkSkill):
         xs, ys, ids = [], [], []
         for i, o in enumerate(outcomes):
             tr = o.piece
-            dt = tr.times[1] - tr.times[0]
-            t = np.round(rng.uniform(0.0, r["t"][1], SAMPLES) / dt) * dt  # at simulated steps
-            k = np.minimum(np.round(t / dt).astype(int), len(tr.times) - 1)  # past the end the puck is at rest
+            t = rng.uniform(0.0, r["t"][1], SAMPLES)
+            if observed(simulator):  # at the nearest frame; past the last the puck is at rest
+                k = np.abs(tr.times[None, :] - t[:, None]).argmin(axis=1)
+                t = np.where(t <= tr.times[-1], tr.times[k], t)
+            else:
+                dt = tr.times[1] - tr.times[0]
+                t = np.round(t / dt) * dt  # at simulated steps
+                k = np.minimum(np.round(t / dt).astype(int), len(tr.times) - 1)  # past the end the puck is at rest
             v = np.where(t <= tr.times[-1], tr.velocities[k, 0], 0.0)
             xs.append(np.stack([t, np.full(SAMPLES, draws["v0"][i]), np.full(SAMPLES, draws["mu"][i])], axis=1))
             ys.append(np.stack([tr.positions[k, 0] - START_X, v], axis=1))

@@ -107,7 +107,9 @@ class Swing(NetworkSkill):
                 max_time=r["t"][1] + 0.01,
             )
             (outcome,) = rollouts(task, np.array([[draws["theta0"][i], draws["omega0"][i]]]), simulator=simulator)
-            track = outcome.tracks["pendulum"]
+            track = outcome.tracks.get("pendulum")
+            if track is None:  # a camera that lost the bob
+                continue
             k = rng.integers(0, len(track.times), SAMPLES)
             k = k[track.times[k] <= r["t"][1]]
             dx, dz = track.positions[k, 0] - PIVOT[0], track.positions[k, 2] - PIVOT[2]
