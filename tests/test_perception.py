@@ -109,6 +109,14 @@ def test_detector_finds_goal_and_piece_in_rendered_scenes(tasks, perceivers, nam
     assert min(errors) > 0.0  # perceived, not copied
 
 
+def test_detector_finds_the_wedge(tasks, perceivers):
+    task = tasks["bounce"]
+    _, info = perceivers["bounce"].perceive_context(task.context(3, 0))
+    wedge = task.spec.object("wedge")
+    slope = np.add(wedge.position, [0, 0, wedge.size[1] * math.tan(wedge.incline) / 2])  # its slope's centroid
+    assert math.dist(info.detections["wedge"].position, slope) < 0.01
+
+
 def test_frames_hold_no_ground_truth(tasks, perceivers):
     """The same arrays, detached from the simulator (its client closed), give the same detections."""
     task = tasks["bounce"]

@@ -36,7 +36,8 @@ class Frame:
 class Appearance:
     """What the task file says an object looks like: its colour, and how far its reference point lies behind the
     mean of its visible surface along the viewing ray (a sphere: 2r/3; a box or puck seen from above: half its
-    height; a goal: its plate)."""
+    height; a goal: its plate). A wedge is found where the centroid of its slope is, half its height straight above
+    its position (the footprint's centre), whatever its yaw."""
 
     name: str
     color: tuple[int, int, int]
@@ -69,6 +70,7 @@ def appearances(task: Task) -> list[Appearance]:
             offset = obj.bob_size / 2
         elif kind == "goal":
             offset = obj.thickness
+
         else:
             offset = 0.0
         out.append(Appearance(obj.name, tuple(obj.color), float(offset)))

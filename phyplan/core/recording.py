@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from phyplan.core.scene import Placed, goal_boxes, place, wedge_vertices, yaw_quaternion
+from phyplan.core.scene import WEDGE_TRIANGLES, Placed, goal_boxes, place, wedge_vertices, yaw_quaternion
 from phyplan.core.task import Task
 from phyplan.core.types import Context, Outcome, PlanReport, Score
 
@@ -36,8 +36,6 @@ CAMERA = "camera"  # the planner's camera frames: rgb, depth, detected boxes
 PLANNER = "planner"  # what a planner considered that has no place in the 3D world
 METRICS = "metrics"
 LOG = "log"
-
-_PRISM_TRIANGLES = [[0, 2, 1], [0, 3, 2], [0, 1, 5], [0, 5, 4], [3, 4, 5], [3, 5, 2], [0, 4, 3], [1, 2, 5]]
 
 
 def recording_path(directory: str | Path, context: int, trial: int) -> Path:
@@ -273,7 +271,7 @@ class TrialRecorder:
             verts = _rot(obj.yaw, wedge_vertices(spec.size, spec.incline)) + np.array(pos)
             rec.log(
                 path,
-                rr.Mesh3D(vertex_positions=verts, triangle_indices=_PRISM_TRIANGLES, albedo_factor=list(spec.color)),
+                rr.Mesh3D(vertex_positions=verts, triangle_indices=WEDGE_TRIANGLES, albedo_factor=list(spec.color)),
                 static=True,
             )
         elif spec.type == "goal":

@@ -136,6 +136,10 @@ def yaw_quaternion(yaw: float) -> list[float]:
     return [0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2)]
 
 
+#: the wedge's eight triangles over :func:`wedge_vertices`, for drawing it
+WEDGE_TRIANGLES = ((0, 2, 1), (0, 3, 2), (0, 1, 5), (0, 5, 4), (3, 4, 5), (3, 5, 2), (0, 4, 3), (1, 2, 5))
+
+
 def wedge_vertices(size: tuple[float, float], incline: float) -> np.ndarray:
     """The six corners of a wedge in its own frame: footprint centred at the origin, rising toward +y."""
     sx, sy = size[0] / 2, size[1] / 2

@@ -72,8 +72,10 @@ class ColorDetector(Perception):
             rows, cols = np.nonzero(mask)
             if len(rows) < self.min_pixels:
                 continue
-            points = cam.backproject(rows, cols, frame.depth[rows, cols])
-            mean = points.mean(axis=0)
+            depth = frame.depth[rows, cols].astype(np.float64)
+            points = cam.backproject(rows, cols, depth)
+            area = depth**2  # a pixel covers surface in proportion to depth²: the mean over the surface, not the image
+            mean = (points * area[:, None]).sum(axis=0) / area.sum()
             ray = mean - cam.position
             position = mean + look.offset * ray / np.linalg.norm(ray)
             box = (int(cols.min()), int(rows.min()), int(cols.max()) + 1, int(rows.max()) + 1)

@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pybullet as pb
 
-from phyplan.core.scene import Placed, extent, goal_boxes, place, wedge_vertices, yaw_quaternion
+from phyplan.core.scene import WEDGE_TRIANGLES, Placed, extent, goal_boxes, place, wedge_vertices, yaw_quaternion
 from phyplan.core.simulator import Simulator
 from phyplan.core.task import Task
 from phyplan.core.types import Context, LandingEvent, Outcome, Track
@@ -49,11 +49,12 @@ class Engine:
             physicsClientId=self.cid,
         )
 
-    def _body(self, placed: Placed, shape: int, mass: float) -> int:
+    def _body(self, placed: Placed, shape: int, mass: float, visual: int = -1) -> int:
         spec, cid = placed.spec, self.cid
         body = pb.createMultiBody(
             baseMass=mass,
             baseCollisionShapeIndex=shape,
+            baseVisualShapeIndex=visual,
             basePosition=placed.position,
             baseOrientation=yaw_quaternion(placed.yaw),
             physicsClientId=cid,
@@ -87,9 +88,17 @@ class Engine:
         elif kind == "box":
             shape = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=[s / 2 for s in spec.size], physicsClientId=cid)
         elif kind == "wedge":
-            shape = pb.createCollisionShape(
-                pb.GEOM_MESH, vertices=wedge_vertices(spec.size, spec.incline).tolist(), physicsClientId=cid
-            )
+            corners = wedge_vertices(spec.size, spec.incline)
+            shape = pb.createCollisionShape(pb.GEOM_MESH, vertices=corners.tolist(), physicsClientId=cid)
+            # the renderer draws a convex hull only from a visual mesh: flat faces, each with its own normal
+            faces = corners[np.array(WEDGE_TRIANGLES)]
+            normals = np.cross(faces[:, 1] - faces[:, 0], faces[:, 2] - faces[:, 0])
+            normals = np.repeat(normals / np.linalg.norm(normals, axis=1, keepdims=True), 3, axis=0)
+            visual = pb.createVisualShape(
+                pb.GEOM_MESH, vertices=faces.reshape(-1, 3).tolist(), indices=list(range(3 * len(faces))),
+                normals=normals.tolist(), physicsClientId=cid,
+            )  # fmt: skip
+            return self._body(placed, shape, 0.0 if spec.fixed else float(spec.mass), visual)
         else:  # the task-file schema admits no other type
             raise ValueError(f"no pybullet builder for object type {kind!r}")
         return self._body(placed, shape, 0.0 if spec.fixed else float(spec.mass))
