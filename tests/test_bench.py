@@ -68,6 +68,13 @@ def test_invalid_experiment_files_name_the_field(tmp_path, text, where, message)
         load_experiment(experiment_file(tmp_path, text))
 
 
+def test_schema_problems_and_unknown_plugins_are_reported_together(tmp_path):
+    text = TINY.replace("trials: 2", "trials: 0").replace("[random,", "[randm,")
+    with pytest.raises(TaskFileError, match="2 problem") as info:
+        load_experiment(experiment_file(tmp_path, text))
+    assert {path for path, _ in info.value.problems} == {"trials", "planners[0].id"}
+
+
 def test_resume_after_a_kill_loses_and_duplicates_nothing(tmp_path):
     experiment = load_experiment(experiment_file(tmp_path))
     whole = tmp_path / "whole"

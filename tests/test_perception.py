@@ -117,6 +117,16 @@ def test_detector_finds_the_wedge(tasks, perceivers):
     assert math.dist(info.detections["wedge"].position, slope) < 0.01
 
 
+def test_a_simulator_that_cannot_draw_has_no_studio(tasks):
+    from phyplan.core import SimulationError, make_simulator
+
+    with make_simulator("skills") as coarse, pytest.raises(SimulationError, match="cannot film"):
+        coarse.studio(tasks["slide"])
+    perceiver = Perceiver(tasks["slide"], renderer="skills")
+    with pytest.raises(SimulationError, match="cannot film"):
+        perceiver.snapshot(tasks["slide"].context(0, 0))
+
+
 def test_frames_hold_no_ground_truth(tasks, perceivers):
     """The same arrays, detached from the simulator (its client closed), give the same detections."""
     task = tasks["bounce"]

@@ -126,25 +126,46 @@ def _unknown(kind: str, name: str, known: list[str]) -> str:
 
 
 def load_experiment(path: str | Path, registry: Any = None) -> Experiment:
-    """Read and validate an experiment file; plugins must be installed (tasks may also be task files)."""
+    """Read and validate an experiment file; plugins must be installed (tasks may also be task files).
+
+    Schema problems and unknown plugins are reported together, in one error."""
     from phyplan.core.registry import get_registry
 
-    experiment = validate_model(Experiment, read_yaml(path, KIND), str(path), KIND)
+    data = read_yaml(path, KIND)
     reg = registry or get_registry()
     base = Path(path).parent
-    problems = []
-    for i, task in enumerate(experiment.tasks):
-        if task not in reg.ids("task") and not (base / task).is_file() and not Path(task).is_file():
-            problems.append((f"tasks[{i}]", _unknown("task", task, reg.ids("task")) + " (or a task file)"))
-    for i, p in enumerate(experiment.planners):
-        try:
-            reg.get("planner", p.id)
-        except UnknownPluginError:
-            problems.append((f"planners[{i}].id", _unknown("planner", p.id, reg.ids("planner"))))
-    if experiment.simulator not in reg.ids("simulator"):
-        problems.append(("simulator", _unknown("simulator", experiment.simulator, reg.ids("simulator"))))
-    if problems:
+    problems: list[tuple[str, str]] = []
+    try:
+        experiment = validate_model(Experiment, data, str(path), KIND)
+    except TaskFileError as exc:
+        problems, experiment = list(exc.problems), None
+    problems += [p for p in _unknown_plugins(data, reg, base) if p not in problems]
+    if problems or experiment is None:
         raise TaskFileError(str(path), problems, KIND)
     # task files are named relative to the experiment file
     tasks = [str(base / t) if t not in reg.ids("task") and (base / t).is_file() else t for t in experiment.tasks]
     return experiment.model_copy(update={"tasks": tasks})
+
+
+def _unknown_plugins(data: Any, reg: Any, base: Path) -> list[tuple[str, str]]:
+    """The plugin ids the file names that are not installed, wherever the entry is well-formed enough to tell."""
+    if not isinstance(data, dict):
+        return []
+    problems = []
+    tasks = data.get("tasks")
+    for i, task in enumerate(tasks if isinstance(tasks, list) else []):
+        known = isinstance(task, str) and (task in reg.ids("task") or (base / task).is_file() or Path(task).is_file())
+        if isinstance(task, str) and not known:
+            problems.append((f"tasks[{i}]", _unknown("task", task, reg.ids("task")) + " (or a task file)"))
+    planners = data.get("planners")
+    for i, entry in enumerate(planners if isinstance(planners, list) else []):
+        pid = entry if isinstance(entry, str) else entry.get("id") if isinstance(entry, dict) else None
+        if isinstance(pid, str):
+            try:
+                reg.get("planner", pid)
+            except UnknownPluginError:
+                problems.append((f"planners[{i}].id", _unknown("planner", pid, reg.ids("planner"))))
+    simulator = data.get("simulator", "pybullet")
+    if isinstance(simulator, str) and simulator not in reg.ids("simulator"):
+        problems.append(("simulator", _unknown("simulator", simulator, reg.ids("simulator"))))
+    return problems

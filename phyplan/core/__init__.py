@@ -19,7 +19,7 @@ from phyplan.core.factory import load_task, make_planner, make_simulator, make_s
 from phyplan.core.hookspecs import PluginSpec, hookimpl
 from phyplan.core.planner import Planner
 from phyplan.core.registry import Registry, get_registry
-from phyplan.core.simulator import Simulator
+from phyplan.core.simulator import Simulator, Studio
 from phyplan.core.skill import Skill
 from phyplan.core.space import ActionParam, ActionSpace
 from phyplan.core.task import Task, regret_curve
@@ -56,6 +56,7 @@ __all__ = [
     "SimulationError",
     "Simulator",
     "Skill",
+    "Studio",
     "Task",
     "TaskFileError",
     "TaskSpec",

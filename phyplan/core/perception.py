@@ -18,8 +18,8 @@ from phyplan.core.errors import PerceptionError
 from phyplan.core.types import Track
 
 if TYPE_CHECKING:
+    from phyplan.core.camera import Camera
     from phyplan.core.task import Task
-    from phyplan.perception.camera import Camera
 
 
 @dataclass(frozen=True, eq=False)

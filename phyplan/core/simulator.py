@@ -3,14 +3,46 @@
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from collections.abc import Sequence
-from typing import ClassVar, Literal
+from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING, ClassVar, Literal
 
 import numpy as np
 
 from phyplan.core.errors import SimulationError
 from phyplan.core.task import Task
 from phyplan.core.types import Context, Outcome
+
+if TYPE_CHECKING:
+    from phyplan.core.camera import Camera
+
+
+class Studio(ABC):
+    """A task's scene set up for cameras: built for a context (and an action), its bodies posed where a rollout's
+    tracks put them, filmed as RGB-D frames. What perception films through (:class:`phyplan.perception.Perceiver`);
+    a simulator that can draw offers one (:meth:`Simulator.studio`)."""
+
+    @abstractmethod
+    def stage(self, context: Context, action: np.ndarray | None = None) -> None:
+        """Build the scene of ``context`` as ``action`` sets it up (None: before anything is placed)."""
+
+    @abstractmethod
+    def pose(self, positions: Mapping[str, np.ndarray]) -> None:
+        """Put bodies where a track says: a pendulum by its bob's position, anything else by its base position.
+        Names the scene has no body for (a robot's links, say) are not drawn and are skipped."""
+
+    @abstractmethod
+    def capture(self, camera: Camera, rng: np.random.Generator | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """The staged scene through ``camera``: RGB (H, W, 3) uint8 and depth (H, W) float32 metres along the
+        optical axis, with the camera's noise drawn from ``rng``. Nothing else: no segmentation, no poses."""
+
+    def close(self) -> None:
+        """Release the renderer. Safe to call twice."""
+
+    def __enter__(self) -> Studio:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
 
 
 class Simulator(ABC):
@@ -49,6 +81,10 @@ class Simulator(ABC):
         """A top-down RGB image (size, size, 3), uint8, of the scene before the robot acts (what an image-based
         planner sees). Simulators that cannot draw raise SimulationError."""
         raise SimulationError(f"simulator {self.id!r} cannot render images; use one that can, e.g. 'pybullet'")
+
+    def studio(self, task: Task) -> Studio:
+        """A :class:`Studio` for ``task``'s scene, for cameras. Simulators that cannot draw raise SimulationError."""
+        raise SimulationError(f"simulator {self.id!r} cannot film a scene; use one that can, e.g. 'pybullet'")
 
     def infer_latents(self, task: Task, context: Context, action: np.ndarray, outcome: Outcome) -> dict[str, float]:
         """Estimates of the task's latent parameters from one observed outcome; {} if this simulator cannot."""

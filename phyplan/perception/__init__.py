@@ -1,8 +1,9 @@
 """Perception: simulated RGB-D cameras, the built-in colour detector, and the perception step for planners and
 skill data. The interface (:class:`~phyplan.core.perception.Perception`) lives in :mod:`phyplan.core.perception`."""
 
+from phyplan.core.camera import Camera
 from phyplan.core.perception import Appearance, Detection, Frame, Perception, appearances
-from phyplan.perception.camera import Camera, default_camera, framing_camera
+from phyplan.perception.camera import default_camera, following_camera, framing_camera
 from phyplan.perception.detector import ColorDetector
 from phyplan.perception.perceiver import Perceiver, Seen
 
@@ -17,5 +18,6 @@ __all__ = [
     "Seen",
     "appearances",
     "default_camera",
+    "following_camera",
     "framing_camera",
 ]

@@ -11,17 +11,17 @@ from __future__ import annotations
 import math
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, replace
-from typing import Any
 
 import numpy as np
 
+from phyplan.core.camera import Camera
 from phyplan.core.errors import PerceptionError
-from phyplan.core.factory import make_perception
+from phyplan.core.factory import make_perception, make_simulator
 from phyplan.core.perception import Detection, Frame, Perception, appearances, differentiate
-from phyplan.core.scene import place, yaw_quaternion
+from phyplan.core.simulator import Simulator, Studio
 from phyplan.core.task import Task
 from phyplan.core.types import Context, Outcome, Track
-from phyplan.perception.camera import Camera, default_camera, floor_and_top, following_camera
+from phyplan.perception.camera import default_camera, floor_and_top, following_camera
 
 _NOISE_STREAM = 0x7E1E
 
@@ -37,36 +37,48 @@ class Seen:
 
 
 class Perceiver:
-    """Films a task's world with one camera and perceives it with a perception plugin (``"color"`` by default)."""
+    """Films a task's world with one camera and perceives it with a perception plugin (``"color"`` by default).
+
+    The world is drawn by the :class:`~phyplan.core.simulator.Studio` of the simulator plugin ``renderer``."""
 
     def __init__(
-        self, task: Task, perception: str | Perception = "color", *, camera: Camera | None = None, seed: int = 0
+        self,
+        task: Task,
+        perception: str | Perception = "color",
+        *,
+        camera: Camera | None = None,
+        seed: int = 0,
+        renderer: str = "pybullet",
     ):
         self.task = task
         self.detector = make_perception(perception) if isinstance(perception, str) else perception
         self.camera = camera if camera is not None else default_camera(task)
         self.scene = appearances(task)
         self.seed = int(seed)
-        self._engine: Any = None
+        self.renderer = renderer
+        self._simulator: Simulator | None = None
+        self._studio: Studio | None = None
 
     def _rng(self, key: Sequence[int]) -> np.random.Generator:
         return np.random.default_rng([_NOISE_STREAM, self.seed, *[int(k) for k in key]])
 
-    def _stage(self, context: Context, action: np.ndarray | None) -> tuple[dict, dict]:
-        if self._engine is None:
-            from phyplan.plugins.simulators.pybullet_sim import Engine
-
-            self._engine = Engine()
-        placed = place(self.task, context, action, need_latents=False)
-        placed, bodies = self._engine.build_scene(self.task, context, action, placed)
-        return placed, self._engine.paint(placed, bodies)
+    def _stage(self, context: Context, action: np.ndarray | None) -> Studio:
+        if self._studio is None:
+            simulator = make_simulator(self.renderer)
+            try:
+                self._studio = simulator.studio(self.task)
+            except BaseException:
+                simulator.close()
+                raise
+            self._simulator = simulator
+        self._studio.stage(context, action)
+        return self._studio
 
     # -- filming ------------------------------------------------------------------------------------------------
     def snapshot(self, context: Context, *, camera: Camera | None = None, key: Sequence[int] = ()) -> Frame:
         """One frame of the scene at the start of ``context``, before anything moves."""
         cam = camera or self.camera
-        self._stage(context, None)
-        rgb, depth = self._engine.capture(cam, self._rng(key))
+        rgb, depth = self._stage(context, None).capture(cam, self._rng(key))
         return Frame(cam, rgb, depth, 0.0)
 
     def _frame_indices(self, outcome: Outcome, rate: float, final_only: bool = False) -> np.ndarray:
@@ -80,17 +92,12 @@ class Perceiver:
         wanted = np.arange(0.0, outcome.time + 1e-9, 1.0 / rate)
         return np.unique(np.append(np.searchsorted(times, wanted - 1e-9).clip(0, len(times) - 1), len(times) - 1))
 
-    def _replay(self, context: Context, action: np.ndarray, outcome: Outcome, picks: np.ndarray) -> Iterator[float]:
-        """Re-pose the world at each picked step of a finished rollout (from its tracks); yields the step's time."""
-        import pybullet as pb
-
-        placed, bodies = self._stage(context, action)
-        cid, piece, times = self._engine.cid, self.task.spec.piece, outcome.piece.times
+    def _replay(self, studio: Studio, outcome: Outcome, picks: np.ndarray) -> Iterator[float]:
+        """Re-pose the staged world at each picked step of a finished rollout (from its tracks); yields its time."""
+        piece, times = self.task.spec.piece, outcome.piece.times
         for k in picks:
-            self._pose(pb, cid, placed[piece], bodies[piece], outcome.piece.positions[k])
-            for name, tr in outcome.tracks.items():
-                if name in bodies:
-                    self._pose(pb, cid, placed[name], bodies[name], tr.positions[min(k, len(tr.positions) - 1)])
+            at = {name: tr.positions[min(k, len(tr.positions) - 1)] for name, tr in outcome.tracks.items()}
+            studio.pose({piece: outcome.piece.positions[k], **at})
             yield float(times[k])
 
     def film(
@@ -110,8 +117,9 @@ class Perceiver:
         picks = self._frame_indices(outcome, cam.fps if fps is None else fps, final_only)
         rng = self._rng(key)
         frames = []
-        for time in self._replay(context, action, outcome, picks):
-            rgb, depth = self._engine.capture(cam, rng)
+        studio = self._stage(context, action)
+        for time in self._replay(studio, outcome, picks):
+            rgb, depth = studio.capture(cam, rng)
             frames.append(Frame(cam, rgb, depth, time))
         return frames
 
@@ -141,7 +149,8 @@ class Perceiver:
         points: list[np.ndarray] = []
         aim, lost = np.asarray(start, dtype=np.float64), False
         picks = self._frame_indices(outcome, fps)
-        for time in self._replay(context, action, outcome, picks):
+        studio = self._stage(context, action)
+        for time in self._replay(studio, outcome, picks):
             if len(points) >= 2:
                 aim = points[-1] + (points[-1] - points[-2]) / (times[-1] - times[-2]) * (time - times[-1])
             elif points:
@@ -151,7 +160,7 @@ class Perceiver:
             else:
                 cam = following_camera(aim, floor=floor, fps=fps, view=view, width=size[0], height=size[1])
             cam = replace(cam, depth_noise=noise[0], pixel_noise=noise[1])
-            rgb, depth = self._engine.capture(cam, rng)
+            rgb, depth = studio.capture(cam, rng)
             found = self.detector.detect(Frame(cam, rgb, depth, time), self.scene, [name])
             lost = name not in found
             if not lost:
@@ -160,18 +169,6 @@ class Perceiver:
         if len(points) < 2:
             raise PerceptionError(f"the tracking camera saw {name!r} in {len(points)} of {len(picks)} frames")
         return differentiate(np.array(times), np.array(points))
-
-    @staticmethod
-    def _pose(pb: Any, cid: int, placed: Any, body: int, position: np.ndarray) -> None:
-        """Put a body where its track says: a pendulum by its bob's angle, anything else by its base position."""
-        if placed.spec.type == "pendulum":
-            pivot = np.asarray(placed.position)
-            axis = np.array([math.cos(placed.yaw), math.sin(placed.yaw)])
-            dx = float((np.asarray(position[:2]) - pivot[:2]) @ axis)
-            angle = math.atan2(dx, -(float(position[2]) - pivot[2]))
-            pb.resetJointState(body, 0, angle, 0.0, physicsClientId=cid)
-        else:
-            pb.resetBasePositionAndOrientation(body, list(position), yaw_quaternion(placed.yaw), physicsClientId=cid)
 
     # -- perceiving ---------------------------------------------------------------------------------------------
     def perceive_context(self, context: Context, *, key: Sequence[int] = ()) -> tuple[Context, Seen]:
@@ -236,7 +233,10 @@ class Perceiver:
         return perceived, Seen(frames[-1], last, seen_track, len(frames))
 
     def close(self) -> None:
-        if self._engine is not None:
-            self._engine.close()
-            self._engine = None
+        if self._studio is not None:
+            self._studio.close()
+            self._studio = None
+        if self._simulator is not None:
+            self._simulator.close()
+            self._simulator = None
         self.detector.close()

@@ -8,6 +8,7 @@ from dataclasses import replace
 import numpy as np
 
 from phyplan.core.errors import PerceptionError
+from phyplan.core.factory import make_simulator
 from phyplan.core.simulator import Simulator
 from phyplan.core.task import Task
 from phyplan.core.types import Context, Outcome
@@ -40,15 +41,13 @@ class PerceivedSimulator(Simulator):
         pixel_noise: float = 0.0,
         seed: int = 0,
     ):
-        from phyplan.plugins.simulators.pybullet_sim import PybulletSimulator
-
         if not (math.isfinite(float(fps)) and float(fps) > 0):
             raise ValueError(f"fps must be a positive frame rate, got {fps!r}")
         if not float(view) > 0:
             raise ValueError(f"view must be a positive width in metres, got {view!r}")
         self.perception, self.fps, self.view, self.seed = perception, float(fps), float(view), int(seed)
         self.size, self.noise = (int(width), int(height)), (float(depth_noise), float(pixel_noise))
-        self.inner = PybulletSimulator()
+        self.inner = make_simulator("pybullet")
         self._perceivers: dict[str, Perceiver] = {}
         self._count = 0
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import multiprocessing
+from collections.abc import Mapping
 from concurrent.futures import ProcessPoolExecutor
 from typing import TYPE_CHECKING, Any
 
@@ -16,12 +17,12 @@ import numpy as np
 import pybullet as pb
 
 from phyplan.core.scene import WEDGE_TRIANGLES, Placed, extent, goal_boxes, place, wedge_vertices, yaw_quaternion
-from phyplan.core.simulator import Simulator
+from phyplan.core.simulator import Simulator, Studio
 from phyplan.core.task import Task
 from phyplan.core.types import Context, LandingEvent, Outcome, Track
 
 if TYPE_CHECKING:
-    from phyplan.perception.camera import Camera
+    from phyplan.core.camera import Camera
 
 
 class Engine:
@@ -202,8 +203,8 @@ class Engine:
         return np.asarray(pixels, dtype=np.uint8).reshape(size, size, 4)[:, :, :3].copy()
 
     def capture(self, camera: Camera, rng: np.random.Generator | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """The current world through ``camera`` (a :class:`phyplan.perception.Camera`): RGB (H, W, 3) uint8 and
-        depth (H, W) float32 metres, with the camera's noise drawn from ``rng``. No segmentation is rendered."""
+        """The current world through ``camera``: RGB (H, W, 3) uint8 and depth (H, W) float32 metres, with the
+        camera's noise drawn from ``rng``. No segmentation is rendered."""
         w, h = camera.width, camera.height
         _, _, pixels, buffer, _ = pb.getCameraImage(
             w,
@@ -304,6 +305,44 @@ def _worker_rollout(job: tuple[Task, Context, np.ndarray]) -> Outcome:
     return _WORKER.rollout(*job)
 
 
+class PybulletStudio(Studio):
+    """A task's scene in its own pybullet client, for cameras: built, painted in the declared colours, re-posed."""
+
+    def __init__(self, task: Task):
+        self.task = task
+        self.engine = Engine()
+        self._placed: dict[str, Placed] = {}
+        self._bodies: dict[str, int] = {}
+
+    def stage(self, context: Context, action: np.ndarray | None = None) -> None:
+        placed = place(self.task, context, action, need_latents=False)  # frictions do not show
+        placed, bodies = self.engine.build_scene(self.task, context, action, placed)
+        self._placed, self._bodies = placed, self.engine.paint(placed, bodies)
+
+    def pose(self, positions: Mapping[str, np.ndarray]) -> None:
+        cid = self.engine.cid
+        for name, position in positions.items():
+            if name not in self._bodies:
+                continue
+            placed, body = self._placed[name], self._bodies[name]
+            if placed.spec.type == "pendulum":  # by the bob's angle about the pivot, in the swing plane
+                pivot = np.asarray(placed.position)
+                axis = np.array([math.cos(placed.yaw), math.sin(placed.yaw)])
+                dx = float((np.asarray(position[:2]) - pivot[:2]) @ axis)
+                angle = math.atan2(dx, -(float(position[2]) - pivot[2]))
+                pb.resetJointState(body, 0, angle, 0.0, physicsClientId=cid)
+            else:
+                pb.resetBasePositionAndOrientation(
+                    body, list(position), yaw_quaternion(placed.yaw), physicsClientId=cid
+                )
+
+    def capture(self, camera: Camera, rng: np.random.Generator | None = None) -> tuple[np.ndarray, np.ndarray]:
+        return self.engine.capture(camera, rng)
+
+    def close(self) -> None:
+        self.engine.close()
+
+
 class PybulletSimulator(Simulator):
     """The pybullet fine simulator. ``workers > 1`` spreads each batch over that many processes."""
 
@@ -332,6 +371,9 @@ class PybulletSimulator(Simulator):
 
     def render(self, task: Task, context: Context, size: int = 64) -> np.ndarray:
         return self._local().render(task, context, size)
+
+    def studio(self, task: Task) -> PybulletStudio:
+        return PybulletStudio(task)
 
     def close(self) -> None:
         if self._engine is not None:
