@@ -29,7 +29,8 @@ from pathlib import Path
 
 import numpy as np
 
-from phyplan.core import load_task, make_simulator
+from phyplan.core import Studio, load_task, make_simulator
+from phyplan.core.camera import Camera
 from phyplan.core.perception import Frame
 from phyplan.core.runner import RunConfig, run
 from phyplan.core.stats import mean_ci
@@ -109,21 +110,29 @@ def speed(tasks: list[str], frames: int) -> None:
         task = load_task(name)
         perceiver = Perceiver(task)
         spec, cam = task.spec, perceiver.camera
-        perceiver.snapshot(task.context(0, 0))  # builds the scene and the detector's colour table
-        render, detect = [], []
-        for _ in range(frames):
-            t0 = time.perf_counter()
-            rgb, depth = perceiver._engine.capture(cam)
-            t1 = time.perf_counter()
-            frame = Frame(cam, rgb, depth)
-            t2 = time.perf_counter()
-            perceiver.detector.detect(frame, perceiver.scene, [spec.goal, spec.piece])
-            t3 = time.perf_counter()
-            render.append(t1 - t0)
-            detect.append(t3 - t2)
+        perceiver.snapshot(task.context(0, 0))  # builds the detector's colour table
+        with make_simulator("pybullet") as sim, sim.studio(task) as studio:
+            studio.stage(task.context(0, 0))
+            render, detect = time_frames(studio, perceiver, cam, [spec.goal, spec.piece], frames)
         perceiver.close()
         r, d = statistics.median(render), statistics.median(detect)
         print(f"{name} | {cam.width}x{cam.height} | {r * 1e3:.1f} | {d * 1e3:.1f} | {1 / (r + d):.0f}", flush=True)
+
+
+def time_frames(studio: Studio, perceiver: Perceiver, cam: Camera, names: list[str], frames: int) -> tuple[list, list]:
+    """Seconds to render each of ``frames`` frames of the staged scene, and to detect ``names`` in it."""
+    render, detect = [], []
+    for _ in range(frames):
+        t0 = time.perf_counter()
+        rgb, depth = studio.capture(cam)
+        t1 = time.perf_counter()
+        frame = Frame(cam, rgb, depth)
+        t2 = time.perf_counter()
+        perceiver.detector.detect(frame, perceiver.scene, names)
+        t3 = time.perf_counter()
+        render.append(t1 - t0)
+        detect.append(t3 - t2)
+    return render, detect
 
 
 def skills(rollouts: int) -> None:

@@ -183,51 +183,55 @@ def _variants(cls: type, wanted: list[str] | None) -> list[str]:
 
 
 def cmd_skills_train(args: argparse.Namespace) -> int:
+    from phyplan.core.factory import make_simulator
+
+    source = "perception" if args.perception else "truth"
+    simulator = make_simulator("pybullet-perceived") if args.perception else None
+    try:
+        print(f"{'skill':<8} {'variant':<8} {'rollouts':>8} {'seconds':>8} {'val rel L2':>11}")
+        for cls in _network_skills(args.skill):
+            _train_variants(cls, args, source, simulator)
+    finally:
+        if simulator is not None:
+            simulator.close()
+    return 0
+
+
+def _train_variants(cls: type, args: argparse.Namespace, source: str, simulator: Any) -> None:
+    """One skill's data (from ``simulator``: None for the ground truth), then each asked-for variant trained on it."""
     from tqdm import tqdm
 
     from phyplan.pinn import relative_l2, train_skill, validation_data
 
-    simulator = None
-    source = "perception" if args.perception else "truth"
-    if args.perception:
-        from phyplan.core.factory import make_simulator
+    validation, _ = validation_data(cls)  # held-out ground truth, also for perception-trained weights
+    data = cls.generate(args.rollouts or cls.default_rollouts, args.seed, simulator=simulator)
+    for variant in _variants(cls, args.variant):
+        with tqdm(
+            total=args.steps + args.lbfgs_steps, desc=f"{cls.id} {variant}", unit="step", disable=None, leave=False
+        ) as bar:
 
-        simulator = make_simulator("pybullet-perceived")
-    print(f"{'skill':<8} {'variant':<8} {'rollouts':>8} {'seconds':>8} {'val rel L2':>11}")
-    for cls in _network_skills(args.skill):
-        validation, _ = validation_data(cls)  # held-out ground truth, also for perception-trained weights
-        data = cls.generate(args.rollouts or cls.default_rollouts, args.seed, simulator=simulator)
-        for variant in _variants(cls, args.variant):
-            with tqdm(
-                total=args.steps + args.lbfgs_steps, desc=f"{cls.id} {variant}", unit="step", disable=None, leave=False
-            ) as bar:
+            def progress(done: int, total: int) -> None:
+                bar.n = done
+                bar.refresh()
 
-                def progress(done: int, total: int) -> None:
-                    bar.n = done
-                    bar.refresh()
-
-                skill = train_skill(
-                    cls,
-                    variant,
-                    data=data,
-                    seed=args.seed,
-                    steps=args.steps,
-                    lbfgs_steps=args.lbfgs_steps,
-                    progress=progress,
-                )
-            out = Path(args.out) / f"{cls.id}-{variant}.pt" if args.out else cls.shipped_weights(variant, source)
-            skill.training = {**skill.training, "data_source": "perception" if args.perception else "ground truth"}
-            skill.save(out)
-            print(
-                f"{cls.id:<8} {variant:<8} {skill.training['rollouts']:>8} {skill.training['seconds']:>8.1f} "
-                f"{relative_l2(skill, validation):>11.2e}"
-            )
-    return 0
+            skill = train_skill(
+                cls, variant, data=data, seed=args.seed, steps=args.steps, lbfgs_steps=args.lbfgs_steps,
+                progress=progress,
+            )  # fmt: skip
+        out = Path(args.out) / f"{cls.id}-{variant}.pt" if args.out else cls.shipped_weights(variant, source)
+        skill.training = {**skill.training, "data_source": source}
+        skill.save(out)
+        print(
+            f"{cls.id:<8} {variant:<8} {skill.training['rollouts']:>8} {skill.training['seconds']:>8.1f} "
+            f"{relative_l2(skill, validation):>11.2e}"
+        )
 
 
 def cmd_skills_eval(args: argparse.Namespace) -> int:
     from phyplan.pinn import relative_l2, validation_data
 
+    if args.perception and args.weights:
+        raise PhyPlanError("--perception picks the shipped perception-trained weights, --weights others: give one")
     print(f"{'skill':<8} {'variant':<8} {'rollouts':>8} {'val rel L2':>11} {'extrap rel L2':>14}")
     for cls in _network_skills(args.skill):
         validation, extrapolation = validation_data(cls)

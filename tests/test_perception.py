@@ -16,8 +16,10 @@ from phyplan.cli import main
 from phyplan.core import (
     Observation,
     PerceptionError,
+    PluginLoadError,
     PluginSpec,
     Registry,
+    SimulationError,
     TaskFileError,
     hookimpl,
     load_task,
@@ -118,13 +120,18 @@ def test_detector_finds_the_wedge(tasks, perceivers):
 
 
 def test_a_simulator_that_cannot_draw_has_no_studio(tasks):
-    from phyplan.core import SimulationError, make_simulator
+    from phyplan.core import make_simulator
 
     with make_simulator("skills") as coarse, pytest.raises(SimulationError, match="cannot film"):
         coarse.studio(tasks["slide"])
     perceiver = Perceiver(tasks["slide"], renderer="skills")
     with pytest.raises(SimulationError, match="cannot film"):
         perceiver.snapshot(tasks["slide"].context(0, 0))
+    perceiver.close()
+    with PerceivedSimulator() as sim, sim.studio(tasks["slide"]) as studio:  # it films through the pybullet one
+        studio.stage(tasks["slide"].context(0, 0))
+        rgb, depth = studio.capture(default_camera(tasks["slide"]))
+    assert rgb.shape == (240, 320, 3) and np.isfinite(depth).all()
 
 
 def test_frames_hold_no_ground_truth(tasks, perceivers):
@@ -249,6 +256,31 @@ def test_first_impact_from_noisy_frames_of_a_bounce():
     np.testing.assert_allclose(before, v0 - [0, 0, g * t_hit], atol=0.1)
     np.testing.assert_allclose(after, v1, atol=0.15)
     assert first_impact(times[early], positions[early]) is None  # free flight throughout
+    found = 0  # noisier cameras: the threshold grows with the noise the fits show
+    for seed in range(40):
+        noisy = positions + np.random.default_rng(seed).normal(0, 0.003, positions.shape)
+        hit = first_impact(times, noisy, gravity=g)
+        found += hit is not None and abs(hit[0] - t_hit) < 1 / 60
+    assert found >= 38
+
+
+def test_a_lost_piece_is_a_skipped_rollout_not_a_failed_run(monkeypatch):
+    throw = get_registry().load("skill", "throw")
+    real, calls = Perceiver.follow, []
+
+    def lose_the_first(self, *args, **kwargs):
+        calls.append(1)
+        if len(calls) == 1:
+            raise PerceptionError("the tracking camera saw 'ball' in 1 of 60 frames")
+        return real(self, *args, **kwargs)
+
+    monkeypatch.setattr(Perceiver, "follow", lose_the_first)
+    with PerceivedSimulator() as sim:
+        data = throw.generate(3, 0, simulator=sim)
+    assert data.rollout.unique().tolist() == [1, 2]  # the first rollout's rows are missing, the rest are there
+    monkeypatch.setattr(Perceiver, "follow", lambda *a, **k: (_ for _ in ()).throw(PerceptionError("lost")))
+    with PerceivedSimulator() as sim, pytest.raises(SimulationError, match="skill 'throw': none of the 2 rollouts"):
+        throw.generate(2, 0, simulator=sim)
 
 
 def test_tracking_camera_follows_a_fast_body(tasks, sim):
@@ -274,11 +306,15 @@ def test_perceived_simulator_gives_skill_data_from_the_camera(skill):
         perceived = cls.generate(4, 0, simulator=sim)
     truth = cls.generate(4, 0)
     assert len(perceived) >= 0.75 * len(truth)
-    if skill in ("hit", "bounce"):  # one row per rollout: the same rollouts, measured from frames
-        n = min(len(perceived), len(truth))
-        np.testing.assert_allclose(perceived.x[:n], truth.x[:n], rtol=0.05, atol=0.05)
-        rel = float((perceived.y[:n] - truth.y[:n]).norm() / truth.y[:n].norm())
-        assert 0.0 < rel < 0.1
+    exact = {"hit": [1, 2, 3], "bounce": [2, 3, 4]}.get(skill)  # the inputs copied from the draws, not measured
+    if exact:  # one row per rollout: pair each perceived row with the ground-truth row of the same rollout
+        pairs = [(i, j) for i in range(len(perceived)) for j in range(len(truth))
+                 if torch.equal(perceived.x[i, exact], truth.x[j, exact])]  # fmt: skip
+        assert len(pairs) == len(perceived)
+        seen, true = perceived.x[[i for i, _ in pairs]], truth.x[[j for _, j in pairs]]
+        np.testing.assert_allclose(seen, true, rtol=0.05, atol=0.05)
+        ys, yt = perceived.y[[i for i, _ in pairs]], truth.y[[j for _, j in pairs]]
+        assert 0.0 < float((ys - yt).norm() / yt.norm()) < 0.1
     # rows at frame times rather than simulated steps: the ground-truth-trained skill predicts them closely
     predicted = torch.as_tensor(cls("pinn").predict(perceived.x.numpy()))
     assert 0.0 < float((predicted - perceived.y).norm() / perceived.y.norm()) < 0.1
@@ -301,6 +337,8 @@ def test_skills_train_perception_writes_perception_trained_weights(tmp_path, cap
     assert not (tmp_path / "swing-nn.pt").exists()  # the ground-truth weights are left alone
     assert swing("nn", data="perception").training["rollouts"] == 1
     assert main(["skills", "eval", "--skill", "swing", "--variant", "nn", "--perception"]) == 0
+    assert main(["skills", "eval", "--skill", "swing", "--perception", "--weights", str(tmp_path)]) != 0
+    assert "give one" in capsys.readouterr().err
 
 
 def test_shipped_perception_trained_skills(tasks):
@@ -313,6 +351,8 @@ def test_shipped_perception_trained_skills(tasks):
         assert not torch.equal(seen.net[0].weight, true.net[0].weight)
     with pytest.raises(ValueError, match="data must be one of"):
         cls("pinn", data="camera")
+    with pytest.raises(PluginLoadError, match="data must be one of"):
+        make_simulator("skills", data="camera")
     task = tasks["bounce"]
     ctx = task.context(0, 0)
     actions = task.action_space.denormalise(np.random.default_rng(0).uniform(size=(16, task.action_space.dim)))

@@ -165,7 +165,7 @@ def _unknown_plugins(data: Any, reg: Any, base: Path) -> list[tuple[str, str]]:
                 reg.get("planner", pid)
             except UnknownPluginError:
                 problems.append((f"planners[{i}].id", _unknown("planner", pid, reg.ids("planner"))))
-    simulator = data.get("simulator", "pybullet")
+    simulator = data.get("simulator", Experiment.model_fields["simulator"].default)
     if isinstance(simulator, str) and simulator not in reg.ids("simulator"):
         problems.append(("simulator", _unknown("simulator", simulator, reg.ids("simulator"))))
     return problems

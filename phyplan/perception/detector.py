@@ -74,7 +74,9 @@ class ColorDetector(Perception):
                 continue
             depth = frame.depth[rows, cols].astype(np.float64)
             points = cam.backproject(rows, cols, depth)
-            area = depth**2  # a pixel covers surface in proportion to depth²: the mean over the surface, not the image
+            # a pixel's footprint on a plane facing the camera grows as depth²: weighted so, the mean does not favour
+            # the nearer parts of a surface that recedes (a wedge's slope) the way the image's pixel count does
+            area = depth**2
             mean = (points * area[:, None]).sum(axis=0) / area.sum()
             ray = mean - cam.position
             position = mean + look.offset * ray / np.linalg.norm(ray)

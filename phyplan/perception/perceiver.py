@@ -1,9 +1,10 @@
 """The perception step: what a planner (or a skill's data generator) learns about the world through a camera.
 
-:class:`Perceiver` stands between the world and its user. It films the scene in the fine simulator's renderer (the
-start of a context, or a finished rollout replayed at the camera's frame rate from the rollout's tracks) and hands
-only the frames to a perception plugin; the positions, tracks and velocities it returns are what the user gets.
-Scoring stays on the ground truth; only what the user sees is perceived.
+:class:`Perceiver` stands between the world and its user. It films the scene through a simulator's
+:class:`~phyplan.core.simulator.Studio` (the start of a context, or a finished rollout replayed at the camera's frame
+rate from the rollout's tracks) and hands only the frames to a perception plugin; the positions, tracks and
+velocities it returns are what the user gets. Scoring stays on the ground truth; only what the user sees is
+perceived.
 """
 
 from __future__ import annotations

@@ -9,7 +9,7 @@ import numpy as np
 
 from phyplan.core.errors import PerceptionError
 from phyplan.core.factory import make_simulator
-from phyplan.core.simulator import Simulator
+from phyplan.core.simulator import Simulator, Studio
 from phyplan.core.task import Task
 from phyplan.core.types import Context, Outcome
 from phyplan.perception.camera import framing_camera
@@ -80,6 +80,9 @@ class PerceivedSimulator(Simulator):
             piece = seen.pop(task.spec.piece)
             outcomes.append(replace(outcome, piece=piece, tracks=seen))
         return outcomes
+
+    def studio(self, task: Task) -> Studio:
+        return self.inner.studio(task)
 
     def close(self) -> None:
         for perceiver in self._perceivers.values():

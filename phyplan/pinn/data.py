@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 
+from phyplan.core.errors import PerceptionError
 from phyplan.core.factory import make_simulator
 from phyplan.core.simulator import Simulator
 from phyplan.core.task import Task
@@ -52,15 +53,29 @@ def rollouts(
     actions: np.ndarray,
     latents: Sequence[Mapping[str, float]] | None = None,
     simulator: Simulator | None = None,
-) -> list[Outcome]:
-    """Roll out one action per row, each with its own latent values, in the fine simulator."""
+) -> list[Outcome | None]:
+    """Roll out one action per row, each with its own latent values, in the fine simulator.
+
+    With a simulator whose tracks a camera observed, a rollout whose piece the camera could not follow is None (a
+    lost measurement, to be skipped), not an error that ends the data generation."""
     own = simulator is None
     sim = simulator if simulator is not None else make_simulator("pybullet")
     try:
         base = task.context(0, 0)
-        if latents is None:
-            return sim.rollout(task, base, actions)
-        return [sim.rollout(task, base.with_latents(lat), a)[0] for a, lat in zip(actions, latents, strict=True)]
+        contexts = [base] * len(actions) if latents is None else [base.with_latents(lat) for lat in latents]
+        if len(contexts) != len(actions):
+            raise ValueError(f"{len(actions)} actions but {len(contexts)} latent settings")
+        if not sim.observed:
+            if latents is None:
+                return list(sim.rollout(task, base, actions))
+            return [sim.rollout(task, c, a)[0] for a, c in zip(actions, contexts, strict=True)]
+        seen: list[Outcome | None] = []
+        for a, c in zip(actions, contexts, strict=True):
+            try:
+                seen.append(sim.rollout(task, c, a[None])[0])
+            except PerceptionError:
+                seen.append(None)
+        return seen
     finally:
         if own:
             sim.close()
@@ -102,16 +117,25 @@ def first_impact(
 ) -> tuple[float, np.ndarray, np.ndarray] | None:
     """The first impact in a track seen by a camera: its time and the velocities just before and just after it.
 
-    The impact lies before the first frame that departs by more than ``tolerance`` (m) from the free flight
-    fitted to all frames before it. That frame's predecessor may straddle the impact and is left out; a free flight
-    is fitted to the frames before it (at least ``least``) and one to the frames after, up to ``after`` seconds
-    on (at least 2). The impact is where the two flights meet, and each flight's velocity there is the
-    measurement. None when the track shows no impact or too few frames either side.
+    The impact lies before the first of two frames in a row that depart from the free flight fitted to all frames
+    before them, by more than ``tolerance`` (m) or three standard errors of the fit's prediction of that frame
+    (the noise estimated from the fit's residual), whichever is larger, so that noisy frames do not fake an
+    impact. The frame before the departure may straddle the impact and is left out; a free flight is fitted to the
+    frames before it (at least ``least``, >= 3) and one to the frames after, up to ``after`` seconds on (at least
+    2). The impact is where the two flights meet, and each flight's velocity there is the measurement. None when
+    the track shows no impact or too few frames either side.
     """
+    least = max(int(least), 3)
     times, positions = np.asarray(times, dtype=np.float64), np.asarray(positions, dtype=np.float64)
-    for k in range(least + 1, len(times)):
-        p, _ = free_flight(times[:k], positions[:k], times[k], gravity)
-        if np.linalg.norm(positions[k] - p) > tolerance:
+    for k in range(least + 1, len(times) - 1):
+        p, v = free_flight(times[:k], positions[:k], times[k], gravity)
+        fitted = _flight(p, v, times[:k] - times[k], gravity)
+        # three standard errors of predicting each frame from the fit (noise estimated from its residual)
+        noise = np.sum((positions[:k] - fitted) ** 2) / (k - 2)  # per frame, all three axes
+        t, mean = times[k : k + 2], times[:k].mean()
+        spread = 3 * np.sqrt(noise * (1 + 1 / k + (t - mean) ** 2 / np.sum((times[:k] - mean) ** 2)))
+        ahead = _flight(p, v, t - times[k], gravity)
+        if (np.linalg.norm(positions[k : k + 2] - ahead, axis=1) > np.maximum(tolerance, spread)).all():
             break
     else:
         return None
@@ -131,3 +155,10 @@ def first_impact(
     _, v_before = free_flight(times[before], positions[before], t_hit, gravity)
     _, v_after = free_flight(times[post], positions[post], t_hit, gravity)
     return t_hit, v_before, v_after
+
+
+def _flight(p: np.ndarray, v: np.ndarray, dt: np.ndarray, gravity: float) -> np.ndarray:
+    """Positions (n, 3) of the free flight through ``p`` with velocity ``v``, ``dt`` seconds on."""
+    out = p + np.outer(dt, v)
+    out[:, 2] -= 0.5 * gravity * dt**2
+    return out

@@ -26,7 +26,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from phyplan.core.errors import WeightsError
+from phyplan.core.errors import SimulationError, WeightsError
 from phyplan.core.skill import Skill
 
 if TYPE_CHECKING:
@@ -102,6 +102,8 @@ class NetworkSkill(Skill):
             weights = self.shipped_weights(variant, data)
             flag = " --perception" if data == "perception" else ""
             hint = f"regenerate it with `phyplan skills train --skill {self.id} --variant {variant}{flag}`"
+            if data == "perception":
+                hint += ", or plan with the ground-truth-trained skills (planner option skill_data=truth)"
         if weights is not None:
             meta, state = self._read(Path(weights), hint)
             config = meta.get("config", {})
@@ -140,9 +142,12 @@ class NetworkSkill(Skill):
     ) -> Dataset:
         """Training data from ``rollouts`` fine-simulator rollouts, inputs drawn from ``seed`` within the training
         range (or ``ranges`` where given, e.g. just outside it for extrapolation)."""
-        return cls._generate(
-            rollouts, np.random.default_rng(seed), {**cls.input_ranges, **(ranges or {})}, seed, simulator
-        )
+        try:
+            return cls._generate(
+                rollouts, np.random.default_rng(seed), {**cls.input_ranges, **(ranges or {})}, seed, simulator
+            )
+        except SimulationError as exc:
+            raise SimulationError(f"skill {cls.id!r}: {exc} (give more rollouts, or check the simulator)") from None
 
     @classmethod
     def _generate(

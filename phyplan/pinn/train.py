@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from phyplan.core.errors import SimulationError
 from phyplan.pinn.skill import NetworkSkill
 
 
@@ -37,6 +38,8 @@ class Dataset:
     ) -> Dataset:
         """A dataset from per-rollout numpy blocks; with ``within``, rows whose (measured) inputs stray outside those
         ranges are dropped."""
+        if not any(len(block) for block in xs):
+            raise SimulationError(f"none of the {rollouts} rollouts gave a usable measurement")
         x = torch.tensor(np.concatenate(xs), dtype=torch.float32)
         y = torch.tensor(np.concatenate(ys), dtype=torch.float32)
         rollout = torch.tensor(np.concatenate(ids))

@@ -31,6 +31,10 @@ class SkillsSimulator(Simulator):
     fidelity = "coarse"
 
     def __init__(self, variant: str = "pinn", data: str = "truth"):
+        from phyplan.pinn.skill import DATA_SOURCES
+
+        if data not in DATA_SOURCES:
+            raise ValueError(f"data must be one of {list(DATA_SOURCES)}, not {data!r}")
         self.variant, self.data = variant, data
         self._skills: dict[str, Skill] = {}
 

@@ -120,7 +120,7 @@ class Bounce(NetworkSkill):
                 max_time=fall + 0.3,
             )
             (o,) = rollouts(task, np.array([[-vh_in]]), simulator=simulator)
-            measured = _first_contact(o.piece, v_in, observed(simulator))
+            measured = None if o is None else _first_contact(o.piece, v_in, observed(simulator))
             if measured is None:
                 continue
             before, after = measured

@@ -34,10 +34,10 @@ def _strike(ball: Track, bob: Track | None, seen: bool) -> tuple[float, float, f
     """The bob's speed as it strikes, the ball's speed after and the bob's velocity after; None if no strike shows.
 
     From the simulator's state at every step: the steps either side of the first that moves the ball. From a
-    camera (``seen``): the strike lies before the first frame that shows the ball moved (by 5 mm); the ball's
-    speed is the slope of a line through its frames from there on (it flies with constant horizontal velocity),
-    and the bob's speeds at the lowest point of its arc follow by energy conservation from its last frame before
-    and its first after the strike whose central differences do not straddle it."""
+    camera (``seen``): the strike lies before the first of two frames in a row that show the ball moved (by 5 mm);
+    the ball's speed is the slope of a line through its frames from there on (it flies with constant horizontal
+    velocity), and the bob's speeds at the lowest point of its arc follow by energy conservation from its last
+    frame before and its first after the strike whose central differences do not straddle it."""
     if bob is None:
         return None
     if not seen:
@@ -50,8 +50,9 @@ def _strike(ball: Track, bob: Track | None, seen: bool) -> tuple[float, float, f
             float(np.max(-ball.velocities[:, 0])),
             float(-bob.velocities[k + 1, 0]),
         )
-    moved = np.nonzero(np.abs(ball.positions[:, 0] - ball.positions[0, 0]) > 0.005)[0]
-    if len(moved) == 0 or len(ball.times) - moved[0] < 2:
+    away = np.abs(ball.positions[:, 0] - ball.positions[0, 0]) > 0.005
+    moved = np.nonzero(away[:-1] & away[1:])[0]  # two frames in a row: one noisy frame is not a strike
+    if len(moved) == 0:
         return None
     k = int(moved[0])
     slope = np.polyfit(ball.times[k:], ball.positions[k:, 0], 1)[0]
@@ -160,7 +161,7 @@ class Hit(NetworkSkill):
                 max_time=2.0,
             )
             (o,) = rollouts(task, np.array([[theta]]), simulator=simulator)
-            measured = _strike(o.piece, o.tracks.get("pendulum"), observed(simulator))
+            measured = None if o is None else _strike(o.piece, o.tracks.get("pendulum"), observed(simulator))
             if measured is None:
                 continue
             rows.append([measured[0], mb, mp, e])

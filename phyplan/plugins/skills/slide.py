@@ -85,6 +85,8 @@ class Slide(NetworkSkill):
         outcomes = rollouts(task, draws["v0"][:, None], [{"mu": float(m)} for m in draws["mu"]], simulator=simulator)
         xs, ys, ids = [], [], []
         for i, o in enumerate(outcomes):
+            if o is None:  # a camera that lost the piece
+                continue
             tr = o.piece
             t = rng.uniform(0.0, r["t"][1], SAMPLES)
             if observed(simulator):  # at the nearest frame; past the last the puck is at rest

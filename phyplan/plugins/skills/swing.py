@@ -107,7 +107,7 @@ class Swing(NetworkSkill):
                 max_time=r["t"][1] + 0.01,
             )
             (outcome,) = rollouts(task, np.array([[draws["theta0"][i], draws["omega0"][i]]]), simulator=simulator)
-            track = outcome.tracks.get("pendulum")
+            track = None if outcome is None else outcome.tracks.get("pendulum")
             if track is None:  # a camera that lost the bob
                 continue
             k = rng.integers(0, len(track.times), SAMPLES)

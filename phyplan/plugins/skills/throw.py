@@ -67,6 +67,8 @@ class Throw(NetworkSkill):
         outcomes = rollouts(task, np.stack([draws["vh0"], draws["vz0"]], axis=1), simulator=simulator)
         xs, ys, ids = [], [], []
         for i, o in enumerate(outcomes):
+            if o is None:  # a camera that lost the piece
+                continue
             tr = o.piece
             k = rng.integers(0, len(tr.times), SAMPLES)
             k = k[tr.times[k] <= r["t"][1]]
