@@ -15,7 +15,7 @@ import platform
 import statistics
 import subprocess
 from collections import defaultdict
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from importlib import metadata
 from pathlib import Path
 from typing import Any
@@ -88,6 +88,17 @@ def _panels(plt: Any, tasks: list[str], trials: int, xlabel: str, ylabel: str) -
     return fig, list(axes[0])
 
 
+def _series(
+    axes: list[Any], tasks: list[str], planners: list[str], groups: dict[tuple[str, str], Any]
+) -> Iterator[tuple[Any, str, str, dict[int, list[TrialRecord]]]]:
+    """(panel, task, planner, records by trial) for every task's panel and every planner with results there."""
+    for ax, task in zip(axes, tasks, strict=True):
+        for planner in planners:
+            by_trial = groups.get((task, planner))
+            if by_trial:
+                yield ax, task, planner, by_trial
+
+
 def _save(plt: Any, fig: Any, axes: list[Any], path: Path) -> None:
     axes[-1].legend(fontsize=7)
     fig.tight_layout()
@@ -138,18 +149,15 @@ def build(out: str | Path) -> Path:
     head = ["task", "planner", "contexts", *[f"regret@{k}" for k in range(1, trials + 1)]]
     rows = []
     fig, axes = _panels(plt, tasks, trials, "real trials", "regret (mean, 95% CI)")
-    for ax, task in zip(axes, tasks, strict=True):
-        for planner in planners:
-            by_trial = groups.get((task, planner))
-            if not by_trial:
-                continue
-            stats = [mean_ci([r.regret for r in by_trial[k]]) for k in range(trials)]
-            rows.append([task, planner, str(len(by_trial[0])), *[f"{m:.3f} ± {c:.3f}" for m, c in stats]])
-            ks = np.arange(1, trials + 1)
-            mean = np.array([m for m, _ in stats])
-            ci = np.array([c for _, c in stats])
-            ax.plot(ks, mean, marker="o", label=planner)
-            ax.fill_between(ks, mean - ci, mean + ci, alpha=0.2)
+    for ax, task, planner, by_trial in _series(axes, tasks, planners, groups):
+        stats = [mean_ci([r.regret for r in by_trial[k]]) for k in range(trials)]
+        rows.append([task, planner, str(len(by_trial[0])), *[f"{m:.3f} ± {c:.3f}" for m, c in stats]])
+        ks = np.arange(1, trials + 1)
+        mean = np.array([m for m, _ in stats])
+        ci = np.array([c for _, c in stats])
+        ax.plot(ks, mean, marker="o", label=planner)
+        ax.fill_between(ks, mean - ci, mean + ci, alpha=0.2)
+    for ax in axes:
         ax.set_ylim(bottom=0)
     _save(plt, fig, axes, out / "regret.png")
     lines += [*_table(head, rows), "", "![regret](regret.png)", ""]
@@ -165,14 +173,11 @@ def build(out: str | Path) -> Path:
     head = ["task", "planner", *[f"solved@{k}" for k in range(1, trials + 1)], "AUCCESS"]
     rows = []
     fig, axes = _panels(plt, tasks, trials, "attempts", "fraction of contexts solved")
-    for ax, task in zip(axes, tasks, strict=True):
-        for planner in planners:
-            by_trial = groups.get((task, planner))
-            if not by_trial:
-                continue
-            solved = [statistics.mean(r.solved for r in by_trial[k]) for k in range(trials)]
-            rows.append([task, planner, *[f"{s:.0%}" for s in solved], f"{auccess(solved):.3f}"])
-            ax.step(range(1, trials + 1), solved, where="post", marker="o", label=planner)
+    for ax, task, planner, by_trial in _series(axes, tasks, planners, groups):
+        solved = [statistics.mean(r.solved for r in by_trial[k]) for k in range(trials)]
+        rows.append([task, planner, *[f"{s:.0%}" for s in solved], f"{auccess(solved):.3f}"])
+        ax.step(range(1, trials + 1), solved, where="post", marker="o", label=planner)
+    for ax in axes:
         ax.set_ylim(0, 1.02)
     _save(plt, fig, axes, out / "solved.png")
     lines += [*_table(head, rows), "", "![solved](solved.png)", ""]

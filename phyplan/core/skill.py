@@ -102,7 +102,7 @@ class Skill(ABC):
         """The config and tensors :meth:`save` wrote; every failure names the file and what was wrong (and
         ``hint``, how to regenerate it, where the file is missing)."""
         expected = {"skill": cls.id, "version": cls.version, "inputs": list(cls.inputs), "outputs": list(cls.outputs)}
-        return load_weights(path, expected, **({"hint": hint} if hint else {}))
+        return load_weights(path, expected, hint=hint)
 
     @classmethod
     def load(cls, path: str | Path) -> Skill:

@@ -392,11 +392,19 @@ class TaskSpec(_Strict):
 def _cross_check(spec: TaskSpec) -> list[tuple[str, str]]:
     """Checks that span several fields: names that must exist, modes that must fit their object."""
     problems: list[tuple[str, str]] = []
-    names: dict[str, Any] = {}
-    for i, obj in enumerate(spec.objects):
-        if obj.name in names:
-            problems.append((f"objects[{i}].name", f"duplicate object name {obj.name!r}"))
-        names[obj.name] = obj
+
+    def unique(section: str, items: list[Any], what: str) -> None:
+        seen: set[str] = set()
+        for i, item in enumerate(items):
+            if item.name in seen:
+                problems.append((f"{section}[{i}].name", f"duplicate {what} name {item.name!r}"))
+            seen.add(item.name)
+
+    unique("objects", spec.objects, "object")
+    unique("actions", spec.actions, "action")
+    unique("robots", spec.robots, "robot")
+    unique("cameras", spec.cameras, "camera")
+    names = {obj.name: obj for obj in spec.objects}
     known = sorted(names)
 
     def ref(path: str, name: str, types: tuple[str, ...]) -> Any:
@@ -413,11 +421,7 @@ def _cross_check(spec: TaskSpec) -> list[tuple[str, str]]:
     if piece is not None and piece.fixed:
         problems.append(("piece", f"the piece {spec.piece!r} must not be fixed"))
     ref("goal", spec.goal, ("goal",))
-    seen: set[str] = set()
     for i, act in enumerate(spec.actions):
-        if act.name in seen:
-            problems.append((f"actions[{i}].name", f"duplicate action name {act.name!r}"))
-        seen.add(act.name)
         obj = ref(f"actions[{i}].object", act.object, tuple(MODES))
         if obj is not None and act.mode not in MODES[obj.type]:
             problems.append(
@@ -435,16 +439,6 @@ def _cross_check(spec: TaskSpec) -> list[tuple[str, str]]:
     for i, pair in enumerate(spec.ignore_collisions):
         for j, name in enumerate(pair):
             ref(f"ignore_collisions[{i}][{j}]", name, OBJECT_TYPES)
-    robot_names: set[str] = set()
-    for i, robot in enumerate(spec.robots):
-        if robot.name in robot_names:
-            problems.append((f"robots[{i}].name", f"duplicate robot name {robot.name!r}"))
-        robot_names.add(robot.name)
-    camera_names: set[str] = set()
-    for i, camera in enumerate(spec.cameras):
-        if camera.name in camera_names:
-            problems.append((f"cameras[{i}].name", f"duplicate camera name {camera.name!r}"))
-        camera_names.add(camera.name)
     for i, surface in enumerate(spec.scoring.landing_surfaces):
         ref(f"scoring.landing_surfaces[{i}]", surface, OBJECT_TYPES)
     return problems

@@ -49,16 +49,17 @@ def save_weights(path: str | Path, meta: Mapping[str, Any], state: Mapping[str, 
 
 
 def load_weights(
-    path: str | Path, expect: Mapping[str, Any] | None = None, *, hint: str = "regenerate it or check the path"
+    path: str | Path, expect: Mapping[str, Any] | None = None, *, hint: str | None = None
 ) -> tuple[dict[str, Any], dict[str, torch.Tensor]]:
-    """The (meta, state) that :func:`save_weights` wrote; each ``expect`` key must match in the meta."""
+    """The (meta, state) that :func:`save_weights` wrote; each ``expect`` key must match in the meta. ``hint`` says
+    how to make a missing file."""
     import torch
 
     path = Path(path)
     sidecar = meta_path(path)
     for p in (path, sidecar):
         if not p.is_file():
-            raise WeightsError(f"{p}: weights file not found ({hint})")
+            raise WeightsError(f"{p}: weights file not found ({hint or 'regenerate it or check the path'})")
     try:
         meta = json.loads(sidecar.read_text())
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
@@ -75,3 +76,12 @@ def load_weights(
     if not isinstance(state, dict):
         raise WeightsError(f"{path}: corrupt weights file (expected a state_dict, found {type(state).__name__})")
     return meta, state
+
+
+def restore(module: torch.nn.Module, state: Mapping[str, torch.Tensor], path: str | Path, what: str) -> Any:
+    """``module`` with ``state`` loaded, in eval mode; a state that does not fit names the file and ``what``."""
+    try:
+        module.load_state_dict(state)
+    except RuntimeError as exc:
+        raise WeightsError(f"{path}: weights do not match {what} ({exc})") from None
+    return module.eval()

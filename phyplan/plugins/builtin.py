@@ -34,7 +34,7 @@ def phyplan_simulators() -> list[PluginSpec]:
         PluginSpec(
             "pybullet-perceived",
             "phyplan.perception.simulator:PerceivedSimulator",
-            "pybullet, with every outcome's tracks as a camera framing the rollout perceives them (skill data)",
+            "pybullet, with every outcome's tracks as a tracking camera perceives them (skill data from perception)",
         ),
         PluginSpec(
             "skills",

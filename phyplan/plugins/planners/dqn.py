@@ -27,7 +27,7 @@ from phyplan.core.factory import make_simulator
 from phyplan.core.planner import Planner
 from phyplan.core.task import Task
 from phyplan.core.types import Context, Observation, PlanReport
-from phyplan.core.weights import load_weights, save_weights
+from phyplan.core.weights import load_weights, restore, save_weights
 from phyplan.gp import DiscrepancyGP
 
 IMAGE = 64
@@ -231,12 +231,7 @@ def load(path: Path, task: Task) -> tuple[ScoreNet, dict[str, Any]]:
         raise WeightsError(
             f"{path}: trained for {config.get('action_dim')} action parameters, task has {task.action_space.dim}"
         )
-    net = ScoreNet(int(config["action_dim"]), int(config["image"]))
-    try:
-        net.load_state_dict(state)
-    except RuntimeError as exc:
-        raise WeightsError(f"{path}: weights do not match the DQN network ({exc})") from None
-    return net.eval(), meta
+    return restore(ScoreNet(int(config["action_dim"]), int(config["image"])), state, path, "the DQN network"), meta
 
 
 # -- the planner ----------------------------------------------------------------------------------------

@@ -22,7 +22,7 @@ from phyplan.core.errors import SimulationError, WeightsError
 from phyplan.core.planner import Planner
 from phyplan.core.task import Task
 from phyplan.core.types import Context, Observation, PlanReport
-from phyplan.core.weights import load_weights, save_weights
+from phyplan.core.weights import load_weights, restore, save_weights
 from phyplan.gp import DiscrepancyGP
 
 TRAIN_SEED = 7919  # contexts for training; evaluations use other seeds
@@ -103,12 +103,7 @@ def load(path: Path, task: Task) -> tuple[Any, dict[str, Any]]:
     want = {"action_dim": task.action_space.dim, "net_arch": NET_ARCH}
     if meta["config"] != want:
         raise WeightsError(f"{path}: config is {meta['config']}, but this code expects {want}")
-    policy = _policy(task)
-    try:
-        policy.load_state_dict(state)
-    except RuntimeError as exc:
-        raise WeightsError(f"{path}: weights do not match the PPO policy ({exc})") from None
-    return policy.eval(), meta
+    return restore(_policy(task), state, path, "the PPO policy"), meta
 
 
 class PPOPlanner(Planner):

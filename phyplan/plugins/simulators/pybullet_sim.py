@@ -67,8 +67,11 @@ class Engine:
             pb.resetBaseVelocity(body, list(placed.velocity), [0, 0, 0], physicsClientId=cid)
         return body
 
-    def build(self, placed: Placed) -> int | None:
-        """Create one object's body; None for an object without collision (a marked goal patch)."""
+    def build(self, placed: Placed, *, drawn: bool = False) -> int | None:
+        """Create one object's body; None for an object without collision (a marked goal patch).
+
+        ``drawn``: the scene is for a camera, so shapes the renderer cannot draw from collision alone get a visual
+        mesh (rollouts skip that cost)."""
         spec, cid = placed.spec, self.cid
         kind = spec.type
         if kind == "plane":
@@ -91,6 +94,9 @@ class Engine:
         elif kind == "wedge":
             corners = wedge_vertices(spec.size, spec.incline)
             shape = pb.createCollisionShape(pb.GEOM_MESH, vertices=corners.tolist(), physicsClientId=cid)
+            mass = 0.0 if spec.fixed else float(spec.mass)
+            if not drawn:
+                return self._body(placed, shape, mass)
             # the renderer draws a convex hull only from a visual mesh: flat faces, each with its own normal
             faces = corners[np.array(WEDGE_TRIANGLES)]
             normals = np.cross(faces[:, 1] - faces[:, 0], faces[:, 2] - faces[:, 0])
@@ -99,7 +105,7 @@ class Engine:
                 pb.GEOM_MESH, vertices=faces.reshape(-1, 3).tolist(), indices=list(range(3 * len(faces))),
                 normals=normals.tolist(), physicsClientId=cid,
             )  # fmt: skip
-            return self._body(placed, shape, 0.0 if spec.fixed else float(spec.mass), visual)
+            return self._body(placed, shape, mass, visual)
         else:  # the task-file schema admits no other type
             raise ValueError(f"no pybullet builder for object type {kind!r}")
         return self._body(placed, shape, 0.0 if spec.fixed else float(spec.mass))
@@ -148,11 +154,18 @@ class Engine:
         return body
 
     def build_scene(
-        self, task: Task, context: Context, action: np.ndarray | None, placed: dict[str, Placed] | None = None
+        self,
+        task: Task,
+        context: Context,
+        action: np.ndarray | None,
+        placed: dict[str, Placed] | None = None,
+        *,
+        drawn: bool = False,
     ) -> tuple[dict, dict]:
         """Reset the world and build the task's scene for one action (None: as the task file places it).
 
-        ``placed`` replaces the placement computed from the action: the state a robot left the scene in.
+        ``placed`` replaces the placement computed from the action: the state a robot left the scene in; ``drawn``
+        builds it for a camera (see :meth:`build`).
         """
         cid, spec = self.cid, task.spec
         pb.resetSimulation(physicsClientId=cid)
@@ -160,7 +173,7 @@ class Engine:
         pb.setTimeStep(spec.physics.timestep, physicsClientId=cid)
         if placed is None:
             placed = place(task, context, action, need_latents=action is not None)
-        bodies = {name: self.build(p) for name, p in placed.items()}
+        bodies = {name: self.build(p, drawn=drawn) for name, p in placed.items()}
         for a, b in spec.ignore_collisions:
             if bodies[a] is not None and bodies[b] is not None:
                 for link_a in range(-1, pb.getNumJoints(bodies[a], physicsClientId=cid)):
@@ -189,7 +202,7 @@ class Engine:
         run from +y (top) to -y, columns from -x to +x.
         """
         cid = self.cid
-        placed, bodies = self.build_scene(task, context, action)
+        placed, bodies = self.build_scene(task, context, action, drawn=True)
         self.paint(placed, bodies)
         x0, x1, y0, y1 = extent(task)
         cx, cy, half = (x0 + x1) / 2, (y0 + y1) / 2, max(x1 - x0, y1 - y0) / 2
@@ -316,7 +329,7 @@ class PybulletStudio(Studio):
 
     def stage(self, context: Context, action: np.ndarray | None = None) -> None:
         placed = place(self.task, context, action, need_latents=False)  # frictions do not show
-        placed, bodies = self.engine.build_scene(self.task, context, action, placed)
+        placed, bodies = self.engine.build_scene(self.task, context, action, placed, drawn=True)
         self._placed, self._bodies = placed, self.engine.paint(placed, bodies)
 
     def pose(self, positions: Mapping[str, np.ndarray]) -> None:
