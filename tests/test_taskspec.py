@@ -84,7 +84,7 @@ def test_wrong_type_names_found_value(tmp_path):
 
 def test_negative_mass(tmp_path):
     err = problems(tmp_path, GOOD.replace("mass: 0.03", "mass: -1"))
-    assert err.problems[0][0] == "objects[1].mass" and "greater than 0" in str(err)
+    assert err.problems[0][0] == "objects[1].mass" and "expected a mass in [1e-06, 1e+06] kg" in str(err)
 
 
 def test_missing_key(tmp_path):

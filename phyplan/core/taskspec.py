@@ -2,7 +2,8 @@
 
 A task file is YAML read with ``yaml.safe_load`` and validated here. Unknown keys are rejected and every
 problem is reported with the file, the YAML path (``objects[2].mass``), what was expected and what was found.
-Numbers may be written as arithmetic on ``pi`` (``pi/2``, ``-3*pi/4``, ``0.835*pi/2``).
+Numbers may be written as arithmetic on ``pi`` (``pi/2``, ``-3*pi/4``, ``0.835*pi/2``). Files are read under the
+limits of :mod:`phyplan.core.safeyaml`, and physical quantities must lie in sane ranges (:data:`LIMITS`).
 """
 
 from __future__ import annotations
@@ -10,14 +11,27 @@ from __future__ import annotations
 import ast
 import math
 import operator
+import reprlib
 import typing
 from pathlib import Path
 from typing import Annotated, Any, Literal, TypeVar
 
-import yaml
-from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, model_validator
+from pydantic import AfterValidator, BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, model_validator
 
 from phyplan.core.errors import TaskFileError
+from phyplan.core.safeyaml import load_yaml
+
+#: Sanity limits on physical quantities (SI units): a value outside is a typo, not an experiment.
+LIMITS = {
+    "magnitude": 1e6,  # any number
+    "expression": 200,  # characters of an expression like 'pi/2'
+    "mass": (1e-6, 1e6),  # kg
+    "size": (1e-4, 1e3),  # m: radii, lengths, box and goal sizes
+    "timestep": (1e-5, 0.05),  # s
+    "max_time": (1e-3, 120.0),  # s
+    "steps": (10, 200_000),  # max_time / timestep: the steps of one rollout
+    "gravity": (1e-3, 100.0),  # m/s²
+}
 
 _OPS = {ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul, ast.Div: operator.truediv}
 
@@ -35,27 +49,54 @@ def _eval_expr(node: ast.AST) -> float:
     raise ValueError("unsupported expression")
 
 
+def _bounded(value: float) -> float:
+    if not math.isfinite(value):
+        raise ValueError(f"expected a finite number, found {value!r}")
+    if abs(value) > LIMITS["magnitude"]:
+        raise ValueError(f"expected a number of magnitude at most {LIMITS['magnitude']:g}, found {value:.6g}")
+    return value
+
+
 def parse_number(value: Any) -> float:
-    """A YAML number, or a string of + - * / over numbers and ``pi``."""
+    """A YAML number, or a string of + - * / over numbers and ``pi``, finite and of magnitude at most 1e6."""
     if isinstance(value, bool):
         raise ValueError(f"expected a number, found {value!r}")
     if isinstance(value, int | float):
-        if math.isfinite(value):
-            return float(value)
-        raise ValueError(f"expected a finite number, found {value!r}")
+        try:
+            return _bounded(float(value))
+        except OverflowError:  # an int too big for a float
+            raise ValueError(f"expected a number of magnitude at most {LIMITS['magnitude']:g}") from None
     if isinstance(value, str):
+        if len(value) > LIMITS["expression"]:
+            raise ValueError(f"expected a number or a short expression (at most {LIMITS['expression']} characters)")
         try:
             result = _eval_expr(ast.parse(value.strip(), mode="eval").body)
-        except (SyntaxError, ValueError, ZeroDivisionError):
-            raise ValueError(f"expected a number or an expression like 'pi/2', found {value!r}") from None
-        if math.isfinite(result):
-            return result
-    raise ValueError(f"expected a finite number, found {value!r}")
+        except (SyntaxError, ValueError, ZeroDivisionError, OverflowError, RecursionError, MemoryError):
+            raise ValueError(f"expected a number or an expression like 'pi/2', found {_shown(value)}") from None
+        return _bounded(result)
+    raise ValueError(f"expected a finite number, found {_shown(value)}")
+
+
+_UNITS = {"mass": "kg", "size": "m", "timestep": "s", "max_time": "s", "gravity": "m/s²"}
+
+
+def _within(name: str) -> Any:
+    """A check that a quantity lies in its sanity range, with a message saying which range and unit."""
+    low, high = LIMITS[name]
+
+    def check(value: float) -> float:
+        if not low <= value <= high:
+            raise ValueError(f"expected a {name} in [{low:g}, {high:g}] {_UNITS[name]}, found {value:g}")
+        return value
+
+    return AfterValidator(check)
 
 
 Num = Annotated[float, BeforeValidator(parse_number)]
 Positive = Annotated[Num, Field(gt=0)]
 NonNegative = Annotated[Num, Field(ge=0)]
+Mass = Annotated[Num, _within("mass")]
+Size = Annotated[Num, _within("size")]
 Vec2 = tuple[Num, Num]
 Vec3 = tuple[Num, Num, Num]
 Color = tuple[
@@ -95,9 +136,17 @@ class _Strict(BaseModel):
 class PhysicsSpec(_Strict):
     """World settings shared by all simulators."""
 
-    gravity: Positive = 9.8
-    timestep: Positive = 1 / 240
-    max_time: Positive = 4.0
+    gravity: Annotated[Num, _within("gravity")] = 9.8
+    timestep: Annotated[Num, _within("timestep")] = 1 / 240
+    max_time: Annotated[Num, _within("max_time")] = 4.0
+
+    @model_validator(mode="after")
+    def _steps(self) -> PhysicsSpec:
+        low, high = LIMITS["steps"]
+        steps = self.max_time / self.timestep
+        if not low <= steps <= high:
+            raise ValueError(f"max_time / timestep = {steps:.6g} steps per rollout; expected between {low} and {high}")
+        return self
 
 
 class _Body(_Strict):
@@ -105,7 +154,7 @@ class _Body(_Strict):
     position: Vec3 = (0.0, 0.0, 0.0)
     yaw: Num = 0.0
     fixed: bool = False
-    mass: Positive | None = None
+    mass: Mass | None = None
     friction: NonNegative = 0.5
     restitution: Annotated[Num, Field(ge=0, le=1.5)] = 0.0
     velocity: Vec3 = (0.0, 0.0, 0.0)
@@ -121,27 +170,27 @@ class _Body(_Strict):
 
 class SphereSpec(_Body):
     type: Literal["sphere"]
-    radius: Positive
+    radius: Size
 
 
 class CylinderSpec(_Body):
     """A cylinder with its axis along z (a puck, a round table)."""
 
     type: Literal["cylinder"]
-    radius: Positive
-    height: Positive
+    radius: Size
+    height: Size
 
 
 class BoxSpec(_Body):
     type: Literal["box"]
-    size: tuple[Positive, Positive, Positive]
+    size: tuple[Size, Size, Size]
 
 
 class WedgeSpec(_Body):
     """A triangular prism: footprint ``size`` (x, y), rising at ``incline`` toward +y, base at position z."""
 
     type: Literal["wedge"]
-    size: tuple[Positive, Positive]
+    size: tuple[Size, Size]
     incline: Annotated[Num, Field(gt=0, lt=math.pi / 2)]
     fixed: bool = True
 
@@ -156,9 +205,9 @@ class PendulumSpec(_Strict):
     name: Name
     pivot: Vec3
     yaw: Num = 0.0
-    length: Positive
-    bob_size: Positive
-    bob_mass: Positive
+    length: Size
+    bob_size: Size
+    bob_mass: Mass
     friction: NonNegative = 0.0
     restitution: Annotated[Num, Field(ge=0, le=1.5)] = 1.0
     color: Color = (90, 90, 200)
@@ -183,9 +232,9 @@ class GoalSpec(_Strict):
 
     type: Literal["goal"]
     name: Name
-    size: tuple[Positive, Positive]
+    size: tuple[Size, Size]
     z: Num
-    thickness: Positive = 0.01
+    thickness: Size = 0.01
     wall_height: NonNegative = 0.0
     collide: bool = True
     friction: NonNegative = 1.0
@@ -474,6 +523,16 @@ def _describe(loc: tuple[Any, ...], root: type[BaseModel]) -> tuple[str, type[Ba
     return path, holders[0] if len(holders) == 1 else None
 
 
+_REPR = reprlib.Repr()
+_REPR.maxlevel, _REPR.maxstring, _REPR.maxother, _REPR.maxlong = 2, 60, 60, 40
+_REPR.maxlist = _REPR.maxtuple = _REPR.maxdict = _REPR.maxset = 4
+
+
+def _shown(value: Any) -> str:
+    """A bounded repr: the input may be huge (a long string, a wide list, shared references nested deep)."""
+    return _REPR.repr(value)
+
+
 def _message(err: dict[str, Any], holder: type[BaseModel] | None) -> str:
     kind, found = err["type"], err.get("input")
     if kind == "extra_forbidden":
@@ -482,12 +541,14 @@ def _message(err: dict[str, Any], holder: type[BaseModel] | None) -> str:
     if kind == "missing":
         return "required key is missing"
     if kind == "union_tag_invalid":
-        return f"unknown object type {found.get('type')!r}; expected one of {list(OBJECT_TYPES)}"
+        return f"unknown object type {_shown(found.get('type'))}; expected one of {list(OBJECT_TYPES)}"
     if kind == "union_tag_not_found":
         return f"missing `type`; expected one of {list(OBJECT_TYPES)}"
     msg = err["msg"].removeprefix("Value error, ")
+    if len(msg) > 300:
+        msg = msg[:297] + "..."
     if "found" not in msg:
-        msg += f", found {found!r}"
+        msg += f", found {_shown(found)}"
     return msg
 
 
@@ -509,18 +570,9 @@ def validate_model(root: type[M], data: Any, file: str, kind: str = "task file")
 
 
 def read_yaml(path: str | Path, kind: str = "task file") -> Any:
-    """Parse a YAML file with ``yaml.safe_load``; errors name the file and the line."""
-    path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise TaskFileError(str(path), [("", f"cannot read the file: {exc.strerror or exc}")], kind) from None
-    try:
-        return yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else ""
-        raise TaskFileError(str(path), [(where, f"not valid YAML: {getattr(exc, 'problem', exc)}")], kind) from None
+    """Parse a YAML file safely and within bounds (:func:`phyplan.core.safeyaml.load_yaml`); errors name the file
+    and the line."""
+    return load_yaml(path, kind)
 
 
 def validate_task_dict(data: Any, file: str) -> TaskSpec:
