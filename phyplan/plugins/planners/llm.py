@@ -8,24 +8,41 @@ server) configured by ``PHYPLAN_LLM_BASE_URL``, ``PHYPLAN_LLM_MODEL`` and ``PHYP
 The reply is untrusted input. A reply without a number for every parameter, or with a non-finite one, is re-asked
 up to ``retries`` times, then replaced by a uniformly random action; an out-of-bounds value is clamped and the model
 is told so; a client error or timeout counts as a bad reply. Every such event is kept in the trial's plan report.
+
+The HTTP client holds each request to a total deadline of ``timeout`` seconds (connecting, sending, the headers and
+the whole body: a server that trickles bytes is cut off), reads at most :data:`MAX_REPLY_BYTES`, follows no
+redirect (so the API key is sent to the configured server and nowhere else), and parses replies in linear time.
 """
 
 from __future__ import annotations
 
+import contextlib
+import http.client
 import json
 import math
 import os
 import re
-import urllib.request
-from typing import Protocol
+import socket
+import threading
+import time
+import urllib.parse
+from typing import Annotated, Protocol
 
 import numpy as np
+from pydantic import Field
 
 from phyplan.core.planner import Planner
 from phyplan.core.task import Task
 from phyplan.core.types import Context, Observation, PlanReport
 
-_PAIR = re.compile(r"([a-z][a-z0-9_]*)\s*=\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?|nan|inf|-inf)", re.I)
+# `name = number`; a name starts only where no name character precedes it, so every position of a long word is not
+# a fresh start (that made the match quadratic), and `\s*` runs are bounded: linear time in the reply's length
+_PAIR = re.compile(
+    r"(?<![a-z0-9_])([a-z][a-z0-9_]*)[ \t]{0,16}=[ \t]{0,16}([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?|nan|inf|-inf)",
+    re.I,
+)
+MAX_REPLY_BYTES = 1 << 18  # an ACTION line is a few hundred bytes; a longer reply is refused, not parsed
+MAX_PARSED_CHARS = 1 << 16  # the text of a reply that is searched for the action
 
 
 class ChatClient(Protocol):
@@ -72,7 +89,7 @@ class StubClient:
 
 
 class OpenAIClient:
-    """POST {base_url}/chat/completions on an OpenAI-compatible server."""
+    """POST {base_url}/chat/completions on an OpenAI-compatible server, within a total deadline of ``timeout`` s."""
 
     def __init__(
         self, base_url: str | None = None, model: str | None = None, api_key: str | None = None, timeout: float = 30.0
@@ -80,20 +97,75 @@ class OpenAIClient:
         self.base_url = (base_url or os.environ.get("PHYPLAN_LLM_BASE_URL", "http://127.0.0.1:8080/v1")).rstrip("/")
         self.model = model or os.environ.get("PHYPLAN_LLM_MODEL", "default")
         self.api_key = api_key or os.environ.get("PHYPLAN_LLM_API_KEY", "")
-        self.timeout = timeout
+        if not (isinstance(timeout, int | float) and math.isfinite(timeout) and timeout > 0):
+            raise ValueError(f"timeout must be a positive number of seconds, got {timeout!r}")
+        self.timeout = float(timeout)
+        url = urllib.parse.urlsplit(self.base_url)
+        if url.scheme not in ("http", "https") or not url.hostname:
+            raise ValueError(f"base_url must be an http:// or https:// URL, got {self.base_url!r}")
+        self._url = url
 
     def complete(self, messages: list[dict[str, str]]) -> str:
         body = json.dumps({"model": self.model, "messages": messages, "temperature": 0}).encode()
-        headers = {"Content-Type": "application/json"}
+        headers = {"Content-Type": "application/json", "Content-Length": str(len(body))}
         if self.api_key:
             headers["Authorization"] = f"Bearer {self.api_key}"
-        request = urllib.request.Request(f"{self.base_url}/chat/completions", data=body, headers=headers)
-        with urllib.request.urlopen(request, timeout=self.timeout) as response:
-            data = json.loads(response.read(1 << 20))
+        raw = self._post(f"{self._url.path}/chat/completions", body, headers)
+        data = json.loads(raw)
         content = data["choices"][0]["message"]["content"]
         if not isinstance(content, str):
             raise ValueError(f"the reply's content is a {type(content).__name__}, not text")
         return content
+
+    def _post(self, path: str, body: bytes, headers: dict[str, str]) -> bytes:
+        """The body of a 200 reply, read within the deadline; a watchdog closes the socket when time is up."""
+        url = self._url
+        kind = http.client.HTTPSConnection if url.scheme == "https" else http.client.HTTPConnection
+        conn = kind(url.hostname, url.port, timeout=self.timeout)
+        deadline = time.monotonic() + self.timeout
+        expired = threading.Event()
+
+        def cut() -> None:
+            expired.set()
+            sock = conn.sock
+            if sock is not None:
+                with contextlib.suppress(OSError):  # already closed
+                    sock.shutdown(socket.SHUT_RDWR)
+
+        watchdog = threading.Timer(self.timeout, cut)
+        watchdog.daemon = True
+        watchdog.start()
+        try:
+            conn.request("POST", path, body=body, headers=headers)
+            response = conn.getresponse()
+            if 300 <= response.status < 400:
+                raise ConnectionError(
+                    f"the server answered {response.status} (a redirect to {response.getheader('Location', '?')!r});"
+                    " redirects are not followed, so the API key goes to the configured server only"
+                )
+            if response.status != 200:
+                raise ConnectionError(f"the server answered HTTP {response.status} {response.reason}")
+            chunks, size = [], 0
+            while True:
+                if time.monotonic() > deadline:
+                    raise TimeoutError
+                chunk = response.read1(1 << 16)
+                if not chunk:
+                    break
+                size += len(chunk)
+                if size > MAX_REPLY_BYTES:
+                    raise ValueError(f"the reply is longer than {MAX_REPLY_BYTES} bytes")
+                chunks.append(chunk)
+            if expired.is_set():
+                raise TimeoutError
+            return b"".join(chunks)
+        except (OSError, http.client.HTTPException) as exc:
+            if expired.is_set() or isinstance(exc, TimeoutError):
+                raise TimeoutError(f"no complete reply within the {self.timeout:g} s deadline") from None
+            raise
+        finally:
+            watchdog.cancel()
+            conn.close()
 
 
 def describe(task: Task, context: Context) -> str:
@@ -147,8 +219,8 @@ class LLMPlanner(Planner):
         task: Task,
         *,
         client: str = "stub",
-        retries: int = 2,
-        timeout: float = 30.0,
+        retries: Annotated[int, Field(ge=0, le=100)] = 2,
+        timeout: Annotated[float, Field(gt=0, le=3600)] = 30.0,
         base_url: str | None = None,
         model: str | None = None,
     ):
@@ -159,7 +231,9 @@ class LLMPlanner(Planner):
             self.client = OpenAIClient(base_url, model, timeout=float(timeout))
         else:
             raise ValueError(f"client must be 'stub' or 'openai', got {client!r}")
-        self.retries = int(retries)
+        if isinstance(retries, bool) or not isinstance(retries, int) or retries < 0:
+            raise ValueError(f"retries must be a whole number >= 0, got {retries!r}")
+        self.retries = retries
         self.messages: list[dict[str, str]] = []
 
     def _start(self, context: Context) -> None:
@@ -171,7 +245,7 @@ class LLMPlanner(Planner):
     def parse(self, reply: str) -> tuple[np.ndarray | None, list[str]]:
         """The action in a reply, clamped to the bounds, or None; and what was wrong with it."""
         space, notes = self.task.action_space, []
-        found = {k.lower(): v for k, v in _PAIR.findall(reply)}
+        found = {k.lower(): v for k, v in _PAIR.findall(reply[:MAX_PARSED_CHARS])}
         missing = [n for n in space.names if n not in found]
         if missing:
             return None, [f"the reply gives no number for {missing}"]
