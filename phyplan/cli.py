@@ -10,9 +10,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
-import yaml
-
-from phyplan.core.errors import PhyPlanError
+from phyplan.core.errors import PhyPlanError, TaskFileError
+from phyplan.core.safeyaml import parse_yaml, short_repr
 
 DEMO_TASKS = ("launch", "slide", "bounce", "bridge")
 ROBOT_SIMULATOR = "pybullet-robot"
@@ -34,9 +33,10 @@ def _options(pairs: list[str]) -> dict[str, Any]:
         if not sep or not key:
             raise PhyPlanError(f"option {pair!r}: expected KEY=VALUE, e.g. workers=2")
         try:
-            out[key] = float(value) if _is_float(value) else yaml.safe_load(value)
-        except yaml.YAMLError as exc:
-            raise PhyPlanError(f"option {pair!r}: the value is not valid YAML ({exc})") from None
+            out[key] = float(value) if _is_float(value) else parse_yaml(value, f"option {key!r}", "option value")
+        except TaskFileError as exc:
+            problem = exc.problems[0][1]
+            raise PhyPlanError(f"option {short_repr(pair)}: the value is not valid YAML ({problem})") from None
     return out
 
 

@@ -140,11 +140,29 @@ def load_experiment(path: str | Path, registry: Any = None) -> Experiment:
     except TaskFileError as exc:
         problems, experiment = list(exc.problems), None
     problems += [p for p in _unknown_plugins(data, reg, base) if p not in problems]
+    if experiment is not None and not problems:
+        problems += _option_problems(experiment, reg)
     if problems or experiment is None:
         raise TaskFileError(str(path), problems, KIND)
     # task files are named relative to the experiment file
     tasks = [str(base / t) if t not in reg.ids("task") and (base / t).is_file() else t for t in experiment.tasks]
     return experiment.model_copy(update={"tasks": tasks})
+
+
+def _option_problems(experiment: Experiment, reg: Any) -> list[tuple[str, str]]:
+    """Options that a planner or the simulator does not declare, or whose values are wrong: found before a sweep."""
+    from phyplan.core.errors import PluginLoadError
+    from phyplan.core.factory import check_options
+
+    wanted = [(f"planners[{i}].options", "planner", p.id, p.options) for i, p in enumerate(experiment.planners)]
+    wanted.append(("simulator_options", "simulator", experiment.simulator, experiment.simulator_options))
+    problems = []
+    for where, kind, pid, options in wanted:
+        try:
+            problems += [(f"{where}.{k}", f"{kind} {pid!r}: {m}") for k, m in check_options(kind, pid, options, reg)]
+        except PluginLoadError as exc:
+            problems.append((where, str(exc)))
+    return problems
 
 
 def _unknown_plugins(data: Any, reg: Any, base: Path) -> list[tuple[str, str]]:

@@ -68,7 +68,7 @@ class _BoundedLoader(yaml.SafeLoader):
                 except TypeError:  # an unhashable key: SafeLoader reports it below
                     continue
                 if twice:
-                    raise _Limit(f"duplicate key {_short(key)}", key_node.start_mark)
+                    raise _Limit(f"duplicate key {short_repr(key)}", key_node.start_mark)
         return super().construct_mapping(node, deep=deep)
 
 
@@ -105,7 +105,8 @@ def _check_size(root: Any) -> None:
             stack.extend((c, False) for c in children if id(c) not in sizes)
 
 
-def _short(value: Any, limit: int = 80) -> str:
+def short_repr(value: Any, limit: int = 80) -> str:
+    """``repr(value)``, cut to ``limit`` characters."""
     text = repr(value)
     return text if len(text) <= limit else text[: limit - 3] + "..."
 
@@ -134,7 +135,7 @@ def parse_yaml(text: str | bytes, file: str, kind: str = "task file") -> Any:
         problem = getattr(exc, "problem", None) or str(exc)
         raise fail(where, f"not valid YAML: {problem}") from None
     except (ValueError, RecursionError, MemoryError, OverflowError) as exc:
-        raise fail("", f"not valid YAML: {type(exc).__name__}: {_short(str(exc), 200)}") from None
+        raise fail("", f"not valid YAML: {type(exc).__name__}: {short_repr(str(exc), 200)}") from None
     finally:
         loader.dispose()
 
