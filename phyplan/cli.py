@@ -119,6 +119,10 @@ def _run(task: str, planner: str, args: argparse.Namespace, out: Path) -> list:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
+    from phyplan.core.results import check_out_dir
+
+    if not args.out.strip():
+        check_out_dir(args.out)  # the clear error for an empty --out, before anything is built
     records = _run(args.task, args.planner, args, Path(args.out))
     _print_summary(records, f"{args.task} · planner {args.planner} · seed {args.seed} · results in {args.out}")
     if not args.no_log:
@@ -127,10 +131,10 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
-    out = Path(args.out)
-    for task in DEMO_TASKS:  # replace the demo's own folders, nothing else under --out
-        if (out / task / "run.json").exists():
-            shutil.rmtree(out / task)
+    from phyplan.core.results import check_out_dir
+
+    out = check_out_dir(args.out)
+    args.resume = True  # a demo run already in --out/<task> is continued; nothing there is ever deleted
     for task in DEMO_TASKS:
         records = _run(task, args.planner, args, out / task)
         _print_summary(records, f"\n{task} · planner {args.planner} · seed {args.seed}")
@@ -274,7 +278,11 @@ def cmd_bench(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from phyplan.bench import load_experiment, sweep
+    from phyplan.bench.executors import check_workers
 
+    check_workers(args.workers)
+    if not args.out.strip():
+        raise PhyPlanError("--out is empty; expected the path of a results folder")
     experiment = load_experiment(args.experiment)
     options = {"address": args.address} if args.address else {}
     with tqdm(desc=experiment.name, unit="episode", mininterval=5) as bar:
@@ -343,7 +351,12 @@ def parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("demo", help="run the four benchmark tasks (the README's main job)")
-    p.add_argument("--out", default="phyplan-demo", help="results directory (its task folders are replaced)")
+    p.add_argument(
+        "--out",
+        default="phyplan-demo",
+        help="results directory; a task's folder from an earlier demo with the same planner and seed is continued, "
+        "one from a different run is refused (nothing is deleted)",
+    )
     p.add_argument("--planner", default="phyplan", help="planner plugin id (default phyplan)")
     _add_run_args(p)
     p.set_defaults(contexts=5)
@@ -398,7 +411,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("experiment", help="experiment file (YAML), e.g. experiments/smoke.yaml")
     p.add_argument("--out", required=True, help="results directory")
     p.add_argument("--executor", choices=["local", "ray", "inline"], default="local", help="where episodes run")
-    p.add_argument("--workers", type=int, help="worker processes (default: one per core)")
+    p.add_argument("--workers", type=int, help="worker processes, at least 1 (default: one per core)")
     p.add_argument("--address", help="ray: the address of an existing cluster (default: start a local one)")
     p.add_argument("--resume", action="store_true", help="skip the episodes already finished in --out")
     p.set_defaults(func=cmd_bench)
@@ -422,6 +435,12 @@ def main(argv: list[str] | None = None) -> int:
         return int(args.func(args))
     except PhyPlanError as exc:
         print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:  # a file or folder the command could not read or write
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except (RecursionError, MemoryError) as exc:
+        print(f"error: the input is too large or too deeply nested ({type(exc).__name__})", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("interrupted; finished trials are saved (resume with --resume)", file=sys.stderr)

@@ -126,7 +126,7 @@ def test_resume_detects_a_changed_record(tmp_path):
     first = json.loads(lines[0])
     first["reward"] += 0.5
     (out / "results.jsonl").write_text(json.dumps(first) + "\n")
-    with pytest.raises(ResultsError, match="replays to reward"):
+    with pytest.raises(ResultsError, match=r"replays to reward|regret .* is not 1 - best reward"):
         run(RunConfig("launch", "random", out, contexts=1, trials=2, seed=0, log=False, resume=True))
 
 

@@ -11,6 +11,8 @@ from __future__ import annotations
 import concurrent.futures as cf
 import multiprocessing
 import os
+import threading
+import time
 from abc import ABC, abstractmethod
 from collections.abc import Callable
 from typing import Any
@@ -18,6 +20,23 @@ from typing import Any
 from phyplan.core.errors import PhyPlanError
 
 EXECUTORS = ("inline", "local", "ray")
+
+
+def _watch_parent(parent: int) -> None:
+    """In a worker: exit as soon as the sweep's process is gone (killed with -9, say), leaving no orphan."""
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(0.5)
+        os._exit(70)
+
+    threading.Thread(target=watch, name="phyplan-parent-watch", daemon=True).start()
+
+
+def check_workers(workers: int | None) -> None:
+    """Refuse a worker count below 1 (None: one per core)."""
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
+        raise PhyPlanError(f"--workers must be a whole number >= 1 (leave it out for one per core), got {workers!r}")
 
 
 def _failed(episode: Any, error: str) -> dict[str, Any]:
@@ -78,7 +97,9 @@ class LocalExecutor(Executor):
     def _live_pool(self) -> cf.ProcessPoolExecutor:
         if self._pool is None:
             context = multiprocessing.get_context("spawn")
-            self._pool = cf.ProcessPoolExecutor(self.workers, mp_context=context)
+            self._pool = cf.ProcessPoolExecutor(
+                self.workers, mp_context=context, initializer=_watch_parent, initargs=(os.getpid(),)
+            )
         return self._pool
 
     def submit(self, episode: Any) -> cf.Future:
@@ -168,6 +189,7 @@ class RayExecutor(Executor):
 
 def make_executor(name: str, workers: int | None = None, **options: Any) -> Executor:
     """An executor by name: inline, local or ray (``address=`` for an existing Ray cluster)."""
+    check_workers(workers)
     if name == "inline":
         return InlineExecutor()
     if name == "local":

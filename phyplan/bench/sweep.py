@@ -3,7 +3,9 @@
 ``DIR/experiment.json`` holds the validated experiment (a resumed sweep must match it); ``DIR/results.jsonl``
 one line per finished episode: ``{"key", "status": "ok", "records": [...]}`` or ``{"key", "status": "failed",
 "error"}``. ``--resume`` skips episodes whose last line is ``ok``. An episode that raises, or whose worker dies,
-is retried once; if it fails again it is recorded as failed and the sweep goes on.
+is retried once; if it fails again it is recorded as failed and the sweep goes on. Any failure inside an episode
+(an exception, a plugin's sys.exit(), a non-finite result) is that episode's failure, never the sweep's. While a sweep
+writes ``DIR`` it holds the folder's lock; every line read back is checked.
 """
 
 from __future__ import annotations
@@ -17,9 +19,10 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
-from phyplan.bench.executors import Executor, make_executor
+from phyplan.bench.executors import Executor, check_workers, make_executor
 from phyplan.bench.experiment import Episode, Experiment, episodes
 from phyplan.core.errors import ResultsError
+from phyplan.core.results import OutputLock, append_line, check_contexts, check_out_dir, check_record
 from phyplan.core.types import TrialRecord
 from phyplan.core.weights import atomic_write
 
@@ -75,10 +78,14 @@ def _play(episode: Episode) -> dict[str, Any]:
 
 
 def safe_run_episode(episode: Episode) -> dict[str, Any]:
-    """:func:`run_episode`, with an exception returned as a failed result (the worker lives on)."""
+    """:func:`run_episode`, with any failure (SystemExit included) returned as a failed result (the worker lives on)."""
     try:
-        return run_episode(episode)
-    except Exception as exc:
+        result = run_episode(episode)
+        for i, r in enumerate(result["records"]):
+            check_record(r, f"episode {episode.key}, trial {i}")
+        json.dumps(result, allow_nan=False)
+        return result
+    except (Exception, SystemExit) as exc:
         return {
             "key": episode.key,
             "status": "failed",
@@ -90,19 +97,23 @@ def safe_run_episode(episode: Episode) -> dict[str, Any]:
 class EpisodeLog:
     """``results.jsonl`` of a sweep: read back (a half-written last line is dropped) and appended line by line."""
 
-    def __init__(self, directory: Path):
+    def __init__(self, directory: Path, *, repair: bool = True):
         self.path = directory / RESULTS_FILE
         self.lines: list[dict[str, Any]] = []
-        if self.path.exists():
-            raw = self.path.read_text().splitlines()
+        if self.path.is_file():
+            raw = self.path.read_bytes().split(b"\n")
+            while raw and not raw[-1].strip():
+                raw.pop()
             for i, line in enumerate(raw):
                 try:
-                    self.lines.append(json.loads(line))
-                except json.JSONDecodeError:
+                    data = json.loads(line)
+                except ValueError:
                     if i < len(raw) - 1:
                         raise ResultsError(f"{self.path}: line {i + 1} is not JSON; the file is damaged") from None
-                    # the last line of a killed sweep: keep the file consistent by dropping it
-                    self.path.write_text("".join(line + "\n" for line in raw[:-1]))
+                    if repair:  # the last line of a killed sweep: keep the file consistent by dropping it
+                        self.path.write_bytes(b"".join(line + b"\n" for line in raw[:-1]))
+                    break
+                self.lines.append(_check_line(data, f"{self.path}, line {i + 1}"))
 
     def finished(self) -> set[str]:
         status: dict[str, str] = {}
@@ -111,11 +122,31 @@ class EpisodeLog:
         return {k for k, s in status.items() if s == "ok"}
 
     def append(self, line: dict[str, Any]) -> None:
-        with self.path.open("a") as fh:
-            fh.write(json.dumps(line, sort_keys=True) + "\n")
-            fh.flush()
-            os.fsync(fh.fileno())
+        append_line(self.path, line, f"the result of episode {line['key']}")
         self.lines.append(line)
+
+
+def _check_line(data: Any, where: str) -> dict[str, Any]:
+    """One line of a sweep's results.jsonl, checked: its key, its status, and (if ok) its trial records."""
+    hint = " (a `phyplan run` folder? `phyplan report` reads the folders of `phyplan bench`)"
+    if not isinstance(data, dict) or not isinstance(data.get("key"), str) or data.get("status") not in ("ok", "failed"):
+        raise ResultsError(f"{where}: not an episode line of a sweep's results{hint}")
+    if data["status"] == "ok":
+        records = data.get("records")
+        if not isinstance(records, list) or not records:
+            raise ResultsError(f"{where}: episode {data['key']} is ok but holds no trial records; the file is damaged")
+        fields = {f.name for f in dataclasses.fields(TrialRecord)}
+        checked = [
+            check_record({k: v for k, v in r.items() if k in fields} if isinstance(r, dict) else r, where)
+            for r in records
+        ]
+        check_contexts(checked, where)
+        first = checked[0]
+        if not data["key"].endswith(f"/{first.planner}/seed{first.seed}/context{first.context}"):
+            raise ResultsError(f"{where}: episode {data['key']} holds the records of another episode; damaged file")
+        if len({r.context for r in checked}) != 1:
+            raise ResultsError(f"{where}: episode {data['key']} mixes contexts; the file is damaged")
+    return data
 
 
 def _prepare(experiment: Experiment, out: Path, resume: bool) -> EpisodeLog:
@@ -124,7 +155,10 @@ def _prepare(experiment: Experiment, out: Path, resume: bool) -> EpisodeLog:
     if path.exists() or (out / RESULTS_FILE).exists():
         if not resume:
             raise ResultsError(f"{out} already holds a sweep; pass --resume to continue it, or choose another --out")
-        saved = json.loads(path.read_text()) if path.exists() else None
+        try:
+            saved = json.loads(path.read_text(encoding="utf-8")) if path.exists() else None
+        except (OSError, ValueError) as exc:
+            raise ResultsError(f"{path}: cannot read the experiment description ({exc})") from None
         if saved != identity:
             changed = sorted(k for k in identity if (saved or {}).get(k) != identity[k])
             raise ResultsError(f"{out}: cannot resume a different experiment (changed: {', '.join(changed)})")
@@ -145,7 +179,21 @@ def sweep(
     **executor_options: Any,
 ) -> dict[str, Any]:
     """Run every unfinished episode; return a summary (episodes run, failed, wall seconds)."""
-    out = Path(out)
+    check_workers(workers)
+    out = check_out_dir(out)
+    with OutputLock(out):
+        return _sweep(experiment, out, executor, workers, resume, progress, executor_options)
+
+
+def _sweep(
+    experiment: Experiment,
+    out: Path,
+    executor: str | Executor,
+    workers: int | None,
+    resume: bool,
+    progress: Callable[[int, int], None] | None,
+    executor_options: dict[str, Any],
+) -> dict[str, Any]:
     log = _prepare(experiment, out, resume)
     every = episodes(experiment)
     done = log.finished()
@@ -177,8 +225,7 @@ def sweep(
         "wall_seconds": time.perf_counter() - start,
         "finished_at": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
     }
-    with (out / SWEEPS_FILE).open("a") as fh:
-        fh.write(json.dumps(summary, sort_keys=True) + "\n")
+    append_line(out / SWEEPS_FILE, summary, "the sweep's summary")
     return summary
 
 
@@ -203,8 +250,8 @@ def _with_retries(runner: Executor, todo: list[Episode]) -> Iterator[tuple[Episo
 
 def load_records(out: str | Path) -> tuple[list[TrialRecord], list[dict[str, Any]]]:
     """The trial records of a sweep's finished episodes (sorted), and its failed episodes' lines."""
-    log = EpisodeLog(Path(out))
-    if not log.path.exists():
+    log = EpisodeLog(Path(out), repair=False)
+    if not log.path.is_file():
         raise ResultsError(f"{log.path}: no results here (run `phyplan bench EXPERIMENT.yaml --out {out}`)")
     last: dict[str, dict[str, Any]] = {}
     for line in log.lines:

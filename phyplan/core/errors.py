@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import difflib
 from collections.abc import Iterable
+from typing import Any
 
 
 class PhyPlanError(Exception):
@@ -43,6 +44,26 @@ class UnknownPluginError(PhyPlanError, KeyError):
 
 class PluginLoadError(PhyPlanError):
     """A plugin could not be imported, registered or constructed."""
+
+
+class PluginError(PhyPlanError):
+    """A plugin's call failed: it raised (anything, SystemExit included) or returned something it must not."""
+
+
+def plugin_call(who: str, what: str, function: Any, *args: Any, **kwargs: Any) -> Any:
+    """``function(*args, **kwargs)``, with any failure of it turned into one PluginError naming ``who`` and ``what``.
+
+    Only KeyboardInterrupt passes through: a plugin's sys.exit(), RecursionError or MemoryError is its failure, not
+    the program's."""
+    try:
+        return function(*args, **kwargs)
+    except PluginError:
+        raise
+    except (Exception, SystemExit) as exc:
+        detail = str(exc) if isinstance(exc, PhyPlanError) else f"{type(exc).__name__}: {exc}"
+        if len(detail) > 2000:
+            detail = detail[:1997] + "..."
+        raise PluginError(f"{who} failed in {what}(): {detail}") from exc
 
 
 class ActionError(PhyPlanError, ValueError):

@@ -7,6 +7,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from phyplan.core.errors import ActionError
 from phyplan.core.task import Task
 from phyplan.core.types import Context, Observation, PlanReport
 
@@ -42,7 +43,10 @@ class Planner(ABC):
         """The action for the next real trial, as a vector in the task's action order."""
         if self.context is None:
             raise RuntimeError(f"planner {self.id!r}: call start(context) before propose()")
-        return self.task.check_actions(self._propose(rng))[0]
+        action = self.task.check_actions(self._propose(rng), who=f"planner {self.id or type(self).__name__!r} proposed")
+        if len(action) != 1:
+            raise ActionError(f"planner {self.id!r} proposed {len(action)} actions; expected one")
+        return action[0]
 
     def observe(self, observation: Observation) -> None:
         """Learn from the outcome of a real trial."""

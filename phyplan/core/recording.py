@@ -4,20 +4,30 @@ Layout: ``DIR/recordings/context-CCC/trial-KK.rrd``. Every file holds the scene,
 the ``sim_time`` timeline, the goal, the action, and the reward and regret of the context's trials so far on
 the ``trial`` timeline, under the blueprint below. All trials of a context share one recording id, so the
 viewer shows a whole context as one recording when given its files together.
+
+A recording is written under a temporary name, read back (a truncated file, from a kill or a full disk, fails), and
+renamed, so a killed run never leaves half a file under the final name; beside it ``trial-KK.rrd.sha256`` holds its
+checksum, which a resumed run checks (:func:`recording_ok`) to re-record any trial whose file is missing, truncated
+or altered.
 """
 
 from __future__ import annotations
 
+import hashlib
 import math
+import os
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from phyplan.core.errors import ResultsError
 from phyplan.core.scene import WEDGE_TRIANGLES, Placed, goal_boxes, place, wedge_vertices, yaw_quaternion
 from phyplan.core.task import Task
 from phyplan.core.types import Context, Outcome, PlanReport, Score
+from phyplan.core.weights import atomic_write
 
 APPLICATION_ID = "phyplan"
 RECORDINGS = "recordings"
@@ -40,6 +50,58 @@ LOG = "log"
 
 def recording_path(directory: str | Path, context: int, trial: int) -> Path:
     return Path(directory) / RECORDINGS / f"context-{context:03d}" / f"trial-{trial:02d}.rrd"
+
+
+def _checksum_path(path: Path) -> Path:
+    return path.with_name(path.name + ".sha256")
+
+
+def _temporary(path: Path) -> Path:
+    return path.with_name(f".{path.name}.{os.getpid()}.tmp")
+
+
+def _readable(path: Path) -> bool:
+    """Whether Rerun reads ``path`` as a whole recording (its footer and every message present)."""
+    import rerun as rr
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")  # "no footer": a truncated file
+            return bool(rr.chunk.RrdReader(path).recordings())
+    except Exception:
+        return False
+
+
+def publish_recording(temporary: Path, path: Path) -> None:
+    """Check the recording Rerun wrote at ``temporary``, write its checksum, and rename it to ``path``.
+
+    A file Rerun could not finish (a full disk) is a ResultsError, and no file is left."""
+    try:
+        if not _readable(temporary):
+            size = temporary.stat().st_size if temporary.exists() else 0
+            raise OSError(f"Rerun could not write it whole ({size} bytes written; is the disk full?)")
+        data = temporary.read_bytes()
+        digest = f"{hashlib.sha256(data).hexdigest()} {len(data)}\n".encode()
+        atomic_write(_checksum_path(path), lambda fh: fh.write(digest))
+        with open(temporary, "rb") as fh:
+            os.fsync(fh.fileno())
+        os.replace(temporary, path)
+    except OSError as exc:
+        temporary.unlink(missing_ok=True)
+        raise ResultsError(
+            f"{path}: cannot write the recording ({exc.strerror or exc}); the trial's result is saved, and "
+            "--resume writes the recording again"
+        ) from None
+
+
+def recording_ok(path: Path) -> bool:
+    """Whether ``path`` is a complete recording: present, and matching the checksum written with it."""
+    try:
+        want = _checksum_path(path).read_text().split()
+        data = path.read_bytes()
+    except (OSError, UnicodeDecodeError):
+        return False
+    return len(want) == 2 and want == [hashlib.sha256(data).hexdigest(), str(len(data))]
 
 
 def _rot(yaw: float, v: np.ndarray) -> np.ndarray:
@@ -86,9 +148,13 @@ class TrialRecorder:
         import rerun as rr
 
         path = recording_path(self.directory, context.index, trial)
-        path.parent.mkdir(parents=True, exist_ok=True)
+        temporary = _temporary(path)
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise ResultsError(f"{path.parent}: cannot write the recording ({exc.strerror or exc})") from None
         rec = rr.RecordingStream(APPLICATION_ID, recording_id=f"{self.run_id}-context{context.index}")
-        rec.save(path, default_blueprint=blueprint())
+        rec.save(temporary, default_blueprint=blueprint())
         rec.send_recording_name(f"{self.task.id} · context {context.index} · trial {trial}")
         rec.log(WORLD, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         # with robot execution, the scene is where the arms left it and its rollout starts at their release
@@ -138,8 +204,17 @@ class TrialRecorder:
                 level=rr.TextLogLevel.INFO,
             ),
         )
-        rec.flush()
-        rec.disconnect()
+        try:
+            rec.flush()  # Rerun raises RuntimeError here when its file writer failed (a full disk)
+        except RuntimeError as exc:
+            temporary.unlink(missing_ok=True)
+            raise ResultsError(
+                f"{path}: cannot write the recording ({exc}; is the disk full?); the trial's result is saved, and "
+                "--resume writes the recording again"
+            ) from None
+        finally:
+            rec.disconnect()
+        publish_recording(temporary, path)
         return path
 
     def _log_perception(self, rec: Any, perception: Any, context: Context, outcome: Outcome) -> None:

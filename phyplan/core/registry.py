@@ -91,7 +91,7 @@ class Registry:
                 continue
             try:
                 plugin = ep.load()
-            except Exception as exc:
+            except (Exception, SystemExit) as exc:  # a plugin that calls sys.exit() fails alone
                 self.failures.append(PluginFailure(ep.name, dist, "import", f"{type(exc).__name__}: {exc}"))
                 continue
             self.register(plugin, name=ep.name, distribution=dist, version=version)
@@ -101,7 +101,7 @@ class Registry:
         try:
             self._pm.register(plugin, name=name)
             self._pm.check_pending()
-        except Exception as exc:
+        except (Exception, SystemExit) as exc:
             if self._pm.get_plugin(name) is plugin:
                 self._pm.unregister(plugin)
             self.failures.append(PluginFailure(name, distribution, "register", f"{type(exc).__name__}: {exc}"))
@@ -129,7 +129,7 @@ class Registry:
                     bad = [s for s in specs if not isinstance(s, PluginSpec)]
                     if bad:
                         raise TypeError(f"{_HOOKS[kind]}() must return PluginSpec objects, got {bad[0]!r}")
-                except Exception as exc:
+                except (Exception, SystemExit) as exc:
                     self.failures.append(
                         PluginFailure(impl.plugin_name, dist, "hook", f"{_HOOKS[kind]}: {type(exc).__name__}: {exc}")
                     )
@@ -186,7 +186,7 @@ class Registry:
             obj = importlib.import_module(module_name)
             for part in attr.split("."):
                 obj = getattr(obj, part)
-        except Exception as exc:
+        except (Exception, SystemExit) as exc:
             raise PluginLoadError(f"{where} failed to import: {type(exc).__name__}: {exc}") from exc
         return obj
 

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
-import math
 import time
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
@@ -13,12 +12,12 @@ from typing import Any
 
 import numpy as np
 
-from phyplan.core.errors import PhyPlanError, ResultsError
+from phyplan.core.errors import ActionError, PhyPlanError, ResultsError, plugin_call
 from phyplan.core.factory import load_task, make_planner, make_simulator
 from phyplan.core.planner import Planner
-from phyplan.core.recording import TrialRecorder, recording_path
+from phyplan.core.recording import TrialRecorder, recording_ok, recording_path
 from phyplan.core.registry import Registry
-from phyplan.core.results import ResultsStore
+from phyplan.core.results import OutputLock, ResultsStore, check_out_dir, check_replay
 from phyplan.core.simulator import Simulator
 from phyplan.core.task import Task
 from phyplan.core.types import Context, Observation, Outcome, PlanReport, Score, TrialRecord
@@ -108,22 +107,21 @@ def play(
     """One episode: ``trials`` real trials of ``planner`` in ``context``; returns every trial's record.
 
     ``previous`` records (from a resumed run) are replayed through the deterministic simulator, checked, and
-    observed by the planner before the new trials. ``on_trial(record, trial, replayed)`` runs after each.
+    observed by the planner before the new trials. ``on_trial(record, trial, replayed)`` runs after each. Any
+    failure of a plugin's call is one PluginError naming the plugin and the call.
     """
-    planner.start(context)
+    who_plans = f"planner {label!r}"
+    who_sims = f"simulator {simulator.id or type(simulator).__name__!r}"
+    plugin_call(who_plans, "start", planner.start, context)
     history: list[tuple[float, float]] = []
     records: list[TrialRecord] = []
     solved = False
     for rec in previous:
-        action = task.action_space.from_dict(rec.action)
-        outcome = simulator.rollout(task, context, action)[0]
+        action = _recorded_action(task, rec, where)
+        outcome = plugin_call(who_sims, "rollout", simulator.rollout, task, context, action)[0]
         score = task.score(context, outcome)
-        if not math.isclose(score.reward, rec.reward, rel_tol=1e-9, abs_tol=1e-12):
-            raise ResultsError(
-                f"{where}: context {context.index} trial {rec.trial} replays to reward {score.reward!r}, "
-                f"but the record says {rec.reward!r}; the simulator or task changed since the run began"
-            )
-        planner.observe(Observation(_carried_out(action, outcome), outcome, score))
+        check_replay(rec, context, outcome, score, where)
+        plugin_call(who_plans, "observe", planner.observe, Observation(_carried_out(action, outcome), outcome, score))
         history.append((rec.reward, rec.regret))
         solved = rec.solved
         records.append(rec)
@@ -131,12 +129,12 @@ def play(
             on_trial(rec, Trial(context, action, outcome, score, list(history), None), True)
     for k in range(len(previous), trials):
         t0 = time.perf_counter()
-        action = planner.propose(planner_rng(seed, context.index, k))
+        action = plugin_call(who_plans, "propose", planner.propose, planner_rng(seed, context.index, k))
         t1 = time.perf_counter()
-        outcome = simulator.rollout(task, context, action)[0]
+        outcome = plugin_call(who_sims, "rollout", simulator.rollout, task, context, action)[0]
         t2 = time.perf_counter()
         score = task.score(context, outcome)
-        planner.observe(Observation(_carried_out(action, outcome), outcome, score))
+        plugin_call(who_plans, "observe", planner.observe, Observation(_carried_out(action, outcome), outcome, score))
         t3 = time.perf_counter()
         best = max([score.reward] + [r for r, _ in history])
         solved = solved or score.success
@@ -166,6 +164,23 @@ def play(
         if on_trial is not None:
             on_trial(record, Trial(context, action, outcome, score, list(history), planner.report), False)
     return records
+
+
+def _recorded_action(task: Task, record: TrialRecord, where: str) -> np.ndarray:
+    """A record's action, checked: every parameter given and within its bounds."""
+    who = f"{where}: context {record.context} trial {record.trial}"
+    try:
+        return task.check_actions(task.action_space.from_dict(record.action), who=who)[0]
+    except ActionError as exc:
+        raise ResultsError(f"{exc}; the record was edited, or the task changed since the run began") from None
+
+
+def _verify(task: Task, simulator: Simulator, context: Context, records: Sequence[TrialRecord], where: str) -> None:
+    """Replay a finished context's records through the simulator and check what they say happened."""
+    who = f"simulator {simulator.id or type(simulator).__name__!r}"
+    for rec in records:
+        outcome = plugin_call(who, "rollout", simulator.rollout, task, context, _recorded_action(task, rec, where))
+        check_replay(rec, context, outcome[0], task.score(context, outcome[0]), where)
 
 
 def run(
@@ -198,8 +213,11 @@ def _run(
     except BaseException:
         simulator.close()
         raise
+    lock = OutputLock(config.out)
     try:
-        simulator.prepare(task)
+        plugin_call(f"simulator {config.simulator!r}", "prepare", simulator.prepare, task)
+        check_out_dir(config.out)
+        lock.__enter__()
         store = ResultsStore(config.out, identity, resume=config.resume)
         done = store.by_context()
         total = config.contexts * config.trials
@@ -216,7 +234,9 @@ def _run(
                 finished += 1
                 if progress is not None:
                     progress(finished, total)
-            if recorder is None or (replayed and recording_path(config.out, record.context, record.trial).exists()):
+            if recorder is None or (
+                replayed and recording_ok(recording_path(config.out, record.context, record.trial))
+            ):
                 return
             recorder.record(
                 trial.context,
@@ -231,8 +251,10 @@ def _run(
 
         for c in range(config.contexts):
             previous = done.get(c, [])[: config.trials]
-            if len(previous) == config.trials:
-                continue
+            recorded = recorder is None or all(recording_ok(recording_path(config.out, c, r.trial)) for r in previous)
+            if len(previous) == config.trials and recorded:
+                _verify(task, simulator, task.context(config.seed, c), previous, str(store.results_path))
+                continue  # finished, checked, and every recording whole; else replayed to write the missing ones
             play(
                 task,
                 planner,
@@ -246,6 +268,7 @@ def _run(
                 where=str(store.results_path),
             )
     finally:
+        lock.__exit__()
         planner.close()
         simulator.close()
     kept = [r for r in store.records if r.context < config.contexts and r.trial < config.trials]

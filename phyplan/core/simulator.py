@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
 from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING, ClassVar, Literal
@@ -10,7 +11,7 @@ import numpy as np
 
 from phyplan.core.errors import SimulationError
 from phyplan.core.task import Task
-from phyplan.core.types import Context, Outcome
+from phyplan.core.types import Context, LandingEvent, Outcome
 
 if TYPE_CHECKING:
     from phyplan.core.camera import Camera
@@ -63,8 +64,23 @@ class Simulator(ABC):
         """Simulate each action from the context's initial state; actions are checked against the bounds."""
         batch = task.check_actions(actions)
         outcomes = self._rollout(task, context, batch)
-        if len(outcomes) != len(batch):
-            raise SimulationError(f"simulator {self.id!r} returned {len(outcomes)} outcomes for {len(batch)} actions")
+        who = f"simulator {self.id or type(self).__name__!r}"
+        if not isinstance(outcomes, Sequence) or len(outcomes) != len(batch):
+            got = f"{len(outcomes)} outcomes" if isinstance(outcomes, Sequence) else f"a {type(outcomes).__name__}"
+            raise SimulationError(f"{who} returned {got} for {len(batch)} actions")
+        for i, o in enumerate(outcomes):
+            if not isinstance(o, Outcome):
+                raise SimulationError(f"{who} returned a {type(o).__name__} for action {i}; expected an Outcome")
+            try:
+                landing = np.asarray(o.landing, dtype=np.float64)
+                ok = landing.shape == (3,) and bool(np.isfinite(landing).all()) and math.isfinite(o.time)
+            except (TypeError, ValueError, OverflowError):
+                ok = False
+            if not ok or not isinstance(o.event, LandingEvent):
+                raise SimulationError(
+                    f"{who} returned landing {o.landing!r:.200}, event {o.event!r:.40}, time {o.time!r:.40} for action "
+                    f"{i}; expected 3 finite numbers, a LandingEvent and a finite time"
+                )
         return outcomes
 
     @abstractmethod

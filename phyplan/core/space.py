@@ -61,7 +61,12 @@ class ActionSpace:
 
     def check(self, actions: Sequence[float] | np.ndarray, *, who: str = "action") -> np.ndarray:
         """Return the actions as a float (B, dim) array, or raise ActionError naming the bad value."""
-        a = np.asarray(actions, dtype=np.float64)
+        try:
+            a = np.asarray(actions, dtype=np.float64)
+        except (TypeError, ValueError, OverflowError):  # text, objects, ragged lists, an int beyond any float
+            shown = repr(actions)
+            shown = shown if len(shown) <= 80 else shown[:77] + "..."
+            raise ActionError(f"{who}: expected numbers for parameters {list(self.names)}, got {shown}") from None
         if a.ndim == 1:
             a = a[None, :]
         if a.ndim != 2 or a.shape[1] != self.dim:

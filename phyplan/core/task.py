@@ -8,11 +8,14 @@ from pathlib import Path
 
 import numpy as np
 
+from phyplan.core.errors import PhyPlanError
 from phyplan.core.space import ActionParam, ActionSpace
 from phyplan.core.taskspec import TaskSpec, load_task_spec
 from phyplan.core.types import Context, Outcome, Score
 
 _CONTEXT_STREAM = 0x7A5C  # keeps context draws independent of any other use of the same seed
+MIN_INIT_DISTANCE = 1e-3  # m: a goal closer to the piece's start makes r = 1 - d / d_init meaningless
+_GOAL_DRAWS = 100
 
 
 class Task:
@@ -47,15 +50,25 @@ class Task:
     def context(self, seed: int, index: int) -> Context:
         """The ``index``-th context drawn from ``seed``."""
         rng = np.random.default_rng([_CONTEXT_STREAM, seed, index])
-        goal_xy = self._sample_goal(rng)
+        start = self.piece_start
+        for _ in range(_GOAL_DRAWS):  # a goal on the piece's start is drawn again (its reward is undefined)
+            goal_xy = self._sample_goal(rng)
+            init_distance = float(math.hypot(goal_xy[0] - start[0], goal_xy[1] - start[1]))
+            if init_distance >= MIN_INIT_DISTANCE:
+                break
+        else:
+            raise PhyPlanError(
+                f"{self.source}: context.goal: {_GOAL_DRAWS} goals drawn for seed {seed}, context {index} all lie "
+                f"within {MIN_INIT_DISTANCE} m of the piece's start {start[:2]}, where the reward "
+                "1 - d/d_init is undefined; move the goal sampler's region away from the piece"
+            )
         goal_z = float(self.spec.object(self.spec.goal).z)
         latents = {lat.name: float(rng.uniform(lat.low, lat.high)) for lat in self.spec.latents}
-        start = self.piece_start
         return Context(
             index=index,
             goal=(float(goal_xy[0]), float(goal_xy[1]), goal_z),
             piece_start=start,
-            init_distance=float(math.hypot(goal_xy[0] - start[0], goal_xy[1] - start[1])),
+            init_distance=init_distance,
             latents=latents,
         )
 
@@ -90,9 +103,9 @@ class Task:
         """Each latent parameter's value in the task file: a planner's prior guess before it has observed any."""
         return {lat.name: float(getattr(self.spec.object(lat.object), lat.property)) for lat in self.spec.latents}
 
-    def check_actions(self, actions: Sequence[float] | np.ndarray) -> np.ndarray:
-        """Actions as a (B, n) array within bounds, or an ActionError naming the parameter."""
-        return self.action_space.check(actions, who=f"{self.id} action")
+    def check_actions(self, actions: Sequence[float] | np.ndarray, who: str | None = None) -> np.ndarray:
+        """Actions as a (B, n) array within bounds, or an ActionError naming the parameter (and ``who``)."""
+        return self.action_space.check(actions, who=f"{who}: {self.id} action" if who else f"{self.id} action")
 
 
 def regret_curve(rewards: Sequence[float]) -> list[float]:

@@ -26,7 +26,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from phyplan.core.errors import SimulationError, WeightsError
+from phyplan.core.errors import PhyPlanError, SimulationError, WeightsError
 from phyplan.core.skill import Skill
 
 if TYPE_CHECKING:
@@ -188,7 +188,11 @@ class NetworkSkill(Skill):
         lo, hi = self._lo.numpy(), self._hi.numpy()
         with torch.inference_mode():
             y = self._forward(torch.as_tensor(np.clip(x, lo, hi), dtype=torch.float32))
-        return y.numpy().astype(np.float64)
+        out = y.numpy().astype(np.float64)
+        if not np.isfinite(out).all():  # the chain's next step would carry it on silently
+            row = int(np.argwhere(~np.isfinite(out))[0, 0])
+            raise PhyPlanError(f"skill {self.id!r} predicted a non-finite value for input row {row}: {x[row].tolist()}")
+        return out
 
     def _outside(self, x: torch.Tensor) -> torch.Tensor:
         return (x < self._lo - 1e-6) | (x > self._hi + 1e-6)

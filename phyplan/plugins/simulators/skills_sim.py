@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from phyplan.core.compose import PieceBatch, World
-from phyplan.core.errors import SimulationError
+from phyplan.core.errors import SimulationError, plugin_call
 from phyplan.core.factory import make_skill
 from phyplan.core.registry import get_registry
 from phyplan.core.simulator import Simulator
@@ -57,7 +57,7 @@ class SkillsSimulator(Simulator):
             rows = np.nonzero(~batch.done)[0]
             if len(rows) == 0:
                 break
-            skill.compose(world, batch, rows)
+            plugin_call(f"skill {skill.id!r}", "compose", skill.compose, world, batch, rows)
         rest = np.nonzero(~batch.done)[0]
         if len(rest):  # the chain ended in mid-air or on a surface it had no skill for
             event = np.where(batch.contact[rest] != "", LandingEvent.CONTACT.value, LandingEvent.TIMEOUT.value)
