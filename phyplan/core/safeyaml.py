@@ -126,8 +126,9 @@ def parse_yaml(text: str | bytes, file: str, kind: str = "task file") -> Any:
             raise fail("", f"not UTF-8 text (byte {exc.start} is {text[exc.start]:#04x})") from None
     elif len(text) > MAX_BYTES:
         raise fail("", f"the text is {len(text)} characters; at most {MAX_BYTES} are read")
-    loader = _BoundedLoader(text)
+    loader = None
     try:
+        loader = _BoundedLoader(text)  # the reader refuses control characters here already
         return loader.get_single_data()
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
@@ -137,7 +138,8 @@ def parse_yaml(text: str | bytes, file: str, kind: str = "task file") -> Any:
     except (ValueError, RecursionError, MemoryError, OverflowError) as exc:
         raise fail("", f"not valid YAML: {type(exc).__name__}: {short_repr(str(exc), 200)}") from None
     finally:
-        loader.dispose()
+        if loader is not None:
+            loader.dispose()
 
 
 def load_yaml(path: str | Path, kind: str = "task file") -> Any:
