@@ -253,3 +253,33 @@ def test_report_on_a_run_folder_and_damaged_bench_lines(tmp_path, capsys):
             load_records(tmp_path / "sw")
         assert main(["report", str(tmp_path / "sw")]) == 2
         assert "Traceback" not in capsys.readouterr().err
+
+
+def test_a_run_that_failed_before_its_first_trial_does_not_block_a_retry(tmp_path, reg):
+    out = tmp_path / "r"
+    with pytest.raises(PluginError):
+        run(RunConfig("launch", "bad", out, contexts=1, trials=1, log=False), registry=reg)
+    assert (out / "run.json").exists()
+    assert len(run(RunConfig("launch", "random", out, contexts=1, trials=1, log=False), registry=reg)) == 1
+    with pytest.raises(ResultsError, match="already holds a run"):
+        run(RunConfig("launch", "random", out, contexts=1, trials=1, log=False), registry=reg)
+
+
+@pytest.mark.parametrize(
+    "field, value",
+    [("hidden", 5), ("input_ranges", "x"), ("input_ranges", {"a": 3}), ("training", 5), ("output_scale", "x")],
+)
+def test_weights_config_of_the_wrong_types_is_a_clear_error(tmp_path, field, value):
+    import shutil
+
+    from phyplan.core import WeightsError
+    from phyplan.core.registry import get_registry
+
+    cls = get_registry().load("skill", "throw")
+    source = cls.shipped_weights("pinn")
+    shutil.copy(source, tmp_path / source.name)
+    meta = json.loads(source.with_name(source.name + ".json").read_text())
+    meta["config"][field] = value
+    (tmp_path / (source.name + ".json")).write_text(json.dumps(meta))
+    with pytest.raises(WeightsError, match=str(tmp_path)):
+        cls("pinn", weights=tmp_path / source.name)

@@ -215,14 +215,15 @@ class ResultsStore:
         run_path = self.directory / RUN_FILE
         self.identity = identity
         self.records: list[TrialRecord] = []
-        if run_path.exists() or self.results_path.exists():
+        empty = not self.results_path.exists() or self.results_path.stat().st_size == 0
+        if (run_path.exists() or self.results_path.exists()) and (resume or not empty):
             if not resume:
                 raise ResultsError(
                     f"{self.directory} already holds a run; pass --resume to continue it, or choose another --out"
                 )
             self._check_identity(run_path, identity)
             self.records = self._read()
-        else:
+        else:  # a new run, or one that ended before its first trial (nothing to lose): describe it afresh
             self.directory.mkdir(parents=True, exist_ok=True)
             try:
                 atomic_write(run_path, lambda fh: fh.write(json.dumps(identity, indent=2, sort_keys=True).encode()))

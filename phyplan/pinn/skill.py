@@ -242,6 +242,12 @@ class NetworkSkill(Skill):
 
     def _restore(self, path: Path | None, config: dict[str, Any], state: dict[str, torch.Tensor]) -> None:
         where = str(path) if path is not None else f"skill {self.id!r}"
+        try:
+            self._restore_checked(where, config, state)
+        except (TypeError, AttributeError, ValueError, KeyError) as exc:  # a config field of the wrong type
+            raise WeightsError(f"{where}: corrupt weights config ({type(exc).__name__}: {exc})") from None
+
+    def _restore_checked(self, where: str, config: dict[str, Any], state: dict[str, torch.Tensor]) -> None:
         if list(config.get("hidden", [])) != list(self.hidden):
             raise WeightsError(
                 f"{where}: hidden layers {config.get('hidden')} do not match the code's {list(self.hidden)}"
