@@ -59,8 +59,34 @@ def test_small_alias_use_still_works():
         ("a: " + "9" * 5000, "not valid YAML"),
     ],
 )
-def test_hostile_yaml_gets_one_error(tmp_path, text, words):
+@pytest.mark.parametrize("libyaml", [True, False])
+def test_hostile_yaml_gets_one_error(tmp_path, monkeypatch, text, words, libyaml):
+    import yaml
+
+    monkeypatch.setattr(yaml, "__with_libyaml__", libyaml and yaml.__with_libyaml__)
     assert words in str(errors_of(tmp_path, text))
+
+
+@pytest.mark.parametrize(
+    "text",
+    [
+        "a: [" + ",".join(["1"] * 400_000) + "]",  # wide
+        "b: &b " + "x" * 9000 + "\nskills: [" + ", ".join(["*b"] * 99_000) + "]",  # long values, aliased
+        "[" * (MAX_BYTES - 10),  # deep
+        "a: " + "\n  ".join(f"- k{i}: v" for i in range(60_000)),  # many small mappings
+    ],
+    ids=["wide", "aliased", "deep", "mappings"],
+)
+def test_a_megabyte_of_hostile_yaml_is_refused_quickly_in_bounded_memory(tmp_path, text):
+    assert len(text) <= MAX_BYTES
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    start = time.perf_counter()
+    with pytest.raises(TaskFileError):
+        path = tmp_path / "big.yaml"
+        path.write_text(text)
+        load_task(path)
+    assert time.perf_counter() - start < 5.0
+    assert resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before < 1_000_000  # KiB: under 1 GB
 
 
 def test_size_limit(tmp_path):

@@ -155,7 +155,7 @@ def check_record(data: Any, where: str) -> TrialRecord:
             continue
         if not (isinstance(v, dict) and all(isinstance(k, str) and number(x) for k, x in v.items())):
             raise _bad(where, f"{name} is {v!r}; expected {{name: finite number}}")
-    if data["event"] not in {e.value for e in LandingEvent}:
+    if not isinstance(data["event"], str) or data["event"] not in {e.value for e in LandingEvent}:
         raise _bad(where, f"event is {data['event']!r}; expected one of {[e.value for e in LandingEvent]}")
     for name in ("task", "planner", "notes"):
         if name in data and not isinstance(data[name], str):

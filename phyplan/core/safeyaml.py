@@ -7,8 +7,8 @@ one :class:`TaskFileError` naming the file and, where known, the line:
 
 * the file is at most :data:`MAX_BYTES` and strict UTF-8;
 * nesting is at most :data:`MAX_DEPTH` levels;
-* the document, with every alias expanded, has at most :data:`MAX_NODES` nodes (aliases are counted as often as
-  they are used, so the bound holds for whatever reads the parsed data);
+* the document, with every alias expanded, has at most :data:`MAX_NODES` nodes and :data:`MAX_CHARS` characters of
+  values (aliases are counted as often as they are used, so the bound holds for whatever reads the parsed data);
 * a mapping names each key once;
 * a scalar is at most :data:`MAX_SCALAR` characters.
 """
@@ -26,6 +26,7 @@ MAX_BYTES = 1 << 20
 MAX_DEPTH = 64
 MAX_NODES = 100_000
 MAX_SCALAR = 10_000
+MAX_CHARS = 4 * MAX_BYTES
 
 
 class _Limit(yaml.YAMLError):
@@ -50,11 +51,6 @@ class _BoundedLoader(yaml.SafeLoader):
         finally:
             self._depth -= 1
 
-    def compose_document(self) -> Any:
-        node = super().compose_document()
-        _check_size(node)
-        return node
-
     def construct_mapping(self, node: Any, deep: bool = False) -> Any:
         if isinstance(node, yaml.MappingNode):
             seen: set[Any] = set()
@@ -72,10 +68,39 @@ class _BoundedLoader(yaml.SafeLoader):
         return super().construct_mapping(node, deep=deep)
 
 
+_TOO_MANY = (
+    f"the document expands to more than {MAX_NODES} values or {MAX_CHARS} characters (anchors and aliases count each "
+    "time they are used)"
+)
+_OPEN = (yaml.SequenceStartEvent, yaml.MappingStartEvent)
+_CLOSE = (yaml.SequenceEndEvent, yaml.MappingEndEvent)
+
+
+def _compose(text: str) -> Any:
+    """The document's node graph, by libyaml where it is installed (a hundred times faster than pure Python on a
+    large file), its depth checked on the event stream first (libyaml's composer recurses)."""
+    if not getattr(yaml, "__with_libyaml__", False):
+        return _BoundedLoader(text).get_single_node()
+    depth = nodes = 0
+    for event in yaml.parse(text, Loader=yaml.CSafeLoader):
+        if isinstance(event, _OPEN):
+            depth += 1
+            if depth > MAX_DEPTH:
+                raise _Limit(f"nesting deeper than {MAX_DEPTH} levels", event.start_mark)
+        elif isinstance(event, _CLOSE):
+            depth -= 1
+            continue
+        nodes += 1
+        if nodes > MAX_NODES:
+            raise _Limit(_TOO_MANY, event.start_mark)
+    return yaml.compose(text, Loader=yaml.CSafeLoader)
+
+
 def _check_size(root: Any) -> None:
-    """Count the nodes of the document with aliases expanded, without expanding them (each node's size once)."""
-    sizes: dict[int, int] = {}
-    open_: set[int] = set()  # nodes whose children are being counted: meeting one again is a recursive alias
+    """Count the nodes and characters of the document with aliases expanded, without expanding them (each node is
+    measured once, from its children's measures)."""
+    sizes: dict[int, tuple[int, int]] = {}  # id(node) -> (nodes, characters) with aliases expanded
+    open_: set[int] = set()  # nodes whose children are being measured: meeting one again is a recursive alias
     stack: list[tuple[Any, bool]] = [(root, False)]
     while stack:
         node, children_done = stack.pop()
@@ -86,18 +111,15 @@ def _check_size(root: Any) -> None:
         if isinstance(node, yaml.ScalarNode):
             if len(node.value) > MAX_SCALAR:
                 raise _Limit(f"a value longer than {MAX_SCALAR} characters", node.start_mark)
-            sizes[id(node)] = 1
+            sizes[id(node)] = (1, len(node.value))
             continue
         children = [c for pair in node.value for c in pair] if isinstance(node, yaml.MappingNode) else node.value
         if children_done:
-            total = 1 + sum(sizes[id(c)] for c in children)
-            if total > MAX_NODES:
-                raise _Limit(
-                    f"the document expands to more than {MAX_NODES} values (anchors and aliases count each time they "
-                    "are used)",
-                    node.start_mark,
-                )
-            sizes[id(node)] = total
+            nodes = 1 + sum(sizes[id(c)][0] for c in children)
+            chars = sum(sizes[id(c)][1] for c in children)
+            if nodes > MAX_NODES or chars > MAX_CHARS:
+                raise _Limit(_TOO_MANY, node.start_mark)
+            sizes[id(node)] = (nodes, chars)
             open_.discard(id(node))
         else:
             open_.add(id(node))
@@ -128,8 +150,12 @@ def parse_yaml(text: str | bytes, file: str, kind: str = "task file") -> Any:
         raise fail("", f"the text is {len(text)} characters; at most {MAX_BYTES} are read")
     loader = None
     try:
-        loader = _BoundedLoader(text)  # the reader refuses control characters here already
-        return loader.get_single_data()
+        loader = _BoundedLoader("")
+        node = _compose(text)
+        if node is None:
+            return None
+        _check_size(node)
+        return loader.construct_document(node)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else ""
