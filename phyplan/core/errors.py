@@ -53,11 +53,12 @@ class PluginError(PhyPlanError):
 def plugin_call(who: str, what: str, function: Any, *args: Any, **kwargs: Any) -> Any:
     """``function(*args, **kwargs)``, with any failure of it turned into one PluginError naming ``who`` and ``what``.
 
-    Only KeyboardInterrupt passes through: a plugin's sys.exit(), RecursionError or MemoryError is its failure, not
-    the program's."""
+    A plugin's sys.exit(), RecursionError or MemoryError is its failure, not the program's. What passes through
+    unchanged: KeyboardInterrupt, and the errors a plugin raises about the user's input (TaskFileError: a task the
+    plugin cannot run; ResultsError), which already say what to fix."""
     try:
         return function(*args, **kwargs)
-    except PluginError:
+    except (PluginError, TaskFileError, ResultsError):
         raise
     except (Exception, SystemExit) as exc:
         detail = str(exc) if isinstance(exc, PhyPlanError) else f"{type(exc).__name__}: {exc}"
