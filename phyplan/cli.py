@@ -15,6 +15,8 @@ import yaml
 from phyplan.core.errors import PhyPlanError
 
 DEMO_TASKS = ("launch", "slide", "bounce", "bridge")
+DEMO_CONTEXTS = 5
+VERBOSE_HELP = "log what PhyPlan does to stderr (-v: info, -vv: debug)"
 ROBOT_SIMULATOR = "pybullet-robot"
 
 
@@ -44,8 +46,8 @@ def cmd_plugins(args: argparse.Namespace) -> int:
     from phyplan.core.registry import get_registry
 
     reg = get_registry()
-    rows = [(i.kind, i.id, i.distribution, i.version, i.target) for i in reg.all()]
-    head = ("kind", "id", "distribution", "version", "source")
+    rows = [(i.kind, i.id, i.distribution, i.version, i.target, i.summary) for i in reg.all()]
+    head = ("kind", "id", "distribution", "version", "source", "summary")
     widths = [max(len(str(r[c])) for r in [head, *rows]) for c in range(len(head))]
     for row in [head, *rows]:
         print("  ".join(str(v).ljust(w) for v, w in zip(row, widths, strict=True)).rstrip())
@@ -310,11 +312,21 @@ def cmd_report(args: argparse.Namespace) -> int:
     return 0
 
 
-def _add_run_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--contexts", type=int, default=10, help="contexts (goal placements) to run (default 10)")
-    p.add_argument("--trials", type=int, default=5, help="real trials per context (default 5)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the contexts and the planner (default 0)")
-    p.add_argument("--simulator", default="pybullet", help="fine simulator plugin (default pybullet)")
+def cmd_export(args: argparse.Namespace) -> int:
+    from phyplan.bench.export import export
+
+    path = export(args.dir, args.format, args.out)
+    print(path)
+    return 0
+
+
+def _add_run_args(p: argparse.ArgumentParser, contexts: int = 10) -> None:
+    p.add_argument(
+        "--contexts", type=int, default=contexts, help="contexts (goal placements) to run (default %(default)s)"
+    )
+    p.add_argument("--trials", type=int, default=5, help="real trials per context (default %(default)s)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the contexts and the planner (default %(default)s)")
+    p.add_argument("--simulator", default="pybullet", help="fine simulator plugin (default %(default)s)")
     p.add_argument("--option", action="append", default=[], metavar="KEY=VALUE", help="planner option")
     p.add_argument("--sim-option", action="append", default=[], metavar="KEY=VALUE", help="simulator option")
     p.add_argument("--no-log", action="store_true", help="write no Rerun recordings")
@@ -325,8 +337,36 @@ def _add_run_args(p: argparse.ArgumentParser) -> None:
     )
 
 
+def _add_global_args(ap: argparse.ArgumentParser) -> None:
+    from phyplan.core.provenance import version
+
+    ap.add_argument("--version", action="version", version=f"phyplan {version()}")
+    ap.add_argument("-v", "--verbose", action="count", default=0, help=VERBOSE_HELP)
+
+
+def _verbose_everywhere(ap: argparse.ArgumentParser) -> None:
+    """``-v`` after any (sub)command as well as before it; a subcommand's own default must not reset the count."""
+    for action in ap._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for sub in action.choices.values():
+                sub.add_argument("-v", "--verbose", action="count", default=argparse.SUPPRESS, help=VERBOSE_HELP)
+                _verbose_everywhere(sub)
+
+
+def _configure_logging(verbose: int) -> None:
+    """``logging.getLogger("phyplan")`` to stderr at INFO (-v) or DEBUG (-vv); warnings always."""
+    import logging
+
+    logger = logging.getLogger("phyplan")
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(logging.Formatter("%(levelname)s %(name)s: %(message)s"))
+    logger.addHandler(handler)
+    logger.setLevel(logging.DEBUG if verbose > 1 else logging.INFO if verbose else logging.WARNING)
+
+
 def parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="phyplan", description="Physical task planning with skill networks.")
+    _add_global_args(ap)
     sub = ap.add_subparsers(dest="command", required=True)
     sub.add_parser("plugins", help="list installed plugins").set_defaults(func=cmd_plugins)
 
@@ -344,9 +384,8 @@ def parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("demo", help="run the four benchmark tasks (the README's main job)")
     p.add_argument("--out", default="phyplan-demo", help="results directory (its task folders are replaced)")
-    p.add_argument("--planner", default="phyplan", help="planner plugin id (default phyplan)")
-    _add_run_args(p)
-    p.set_defaults(contexts=5)
+    p.add_argument("--planner", default="phyplan", help="planner plugin id (default %(default)s)")
+    _add_run_args(p, contexts=DEMO_CONTEXTS)
     p.set_defaults(func=cmd_demo)
 
     skills = sub.add_parser("skills", help="train or evaluate the learned skills").add_subparsers(
@@ -361,8 +400,8 @@ def parser() -> argparse.ArgumentParser:
         help="variant (repeatable; default: pinn and nn, the shipped ones)",
     )
     p.add_argument("--rollouts", type=int, help="fine-simulator rollouts of training data (default: per skill)")
-    p.add_argument("--steps", type=int, default=2000, help="Adam steps (default 2000)")
-    p.add_argument("--lbfgs-steps", type=int, default=500, help="L-BFGS iterations after Adam (default 500)")
+    p.add_argument("--steps", type=int, default=2000, help="Adam steps (default %(default)s)")
+    p.add_argument("--lbfgs-steps", type=int, default=500, help="L-BFGS iterations after Adam (default %(default)s)")
     p.add_argument("--seed", type=int, default=0, help="seed of the data and the initialisation")
     p.add_argument("--out", help="write weights here (default: the package's shipped weights)")
     p.add_argument(
@@ -387,11 +426,11 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--task", action="append", help="task (repeatable; default: the four benchmark tasks)")
     p.add_argument("--seed", type=int, default=0, help="seed of the initialisation and the training order")
     p.add_argument("--out", help="write weights here (default: the package's shipped weights)")
-    p.add_argument("--contexts", type=int, default=800, help="dqn: training contexts (default 800)")
-    p.add_argument("--actions", type=int, default=20, help="dqn: random actions per context (default 20)")
-    p.add_argument("--epochs", type=int, default=60, help="dqn: epochs (default 60)")
+    p.add_argument("--contexts", type=int, default=800, help="dqn: training contexts (default %(default)s)")
+    p.add_argument("--actions", type=int, default=20, help="dqn: random actions per context (default %(default)s)")
+    p.add_argument("--epochs", type=int, default=60, help="dqn: epochs (default %(default)s)")
     p.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="dqn: data processes (default: cores)")
-    p.add_argument("--steps", type=int, default=20_000, help="ppo: environment steps (default 20000)")
+    p.add_argument("--steps", type=int, default=20_000, help="ppo: environment steps (default %(default)s)")
     p.set_defaults(func=cmd_baselines_train)
 
     p = sub.add_parser("bench", help="run an experiment file: tasks × planners × seeds × contexts")
@@ -403,9 +442,15 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--resume", action="store_true", help="skip the episodes already finished in --out")
     p.set_defaults(func=cmd_bench)
 
-    p = sub.add_parser("report", help="write DIR/report.md and plots from a sweep's results")
-    p.add_argument("dir", help="results directory of `phyplan bench`")
+    p = sub.add_parser("report", help="write DIR/report.md and plots (PNG, PDF) from a results folder")
+    p.add_argument("dir", help="results directory (of `phyplan run`, `phyplan bench` or `phyplan demo`)")
     p.set_defaults(func=cmd_report)
+
+    p = sub.add_parser("export", help="write one row per trial, every field, as CSV or Parquet")
+    p.add_argument("dir", help="results directory (of `phyplan run`, `phyplan bench` or `phyplan demo`)")
+    p.add_argument("--format", choices=["csv", "parquet"], default="csv", help="file format (default: %(default)s)")
+    p.add_argument("--out", help="output file (default: DIR/trials.FORMAT)")
+    p.set_defaults(func=cmd_export)
 
     p = sub.add_parser("replay", help="open a run's recordings in the Rerun viewer")
     p.add_argument("dir", help="results directory")
@@ -413,11 +458,13 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--trial", type=int, help="only this trial")
     p.add_argument("--print", action="store_true", help="print the viewer command instead of running it")
     p.set_defaults(func=cmd_replay)
+    _verbose_everywhere(ap)
     return ap
 
 
 def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
+    _configure_logging(args.verbose)
     try:
         return int(args.func(args))
     except PhyPlanError as exc:

@@ -7,10 +7,10 @@ import pytest
 from phyplan.cli import main
 
 
-def test_plugins_lists_kind_id_distribution_version_source(capsys):
+def test_plugins_lists_kind_id_distribution_version_source_summary(capsys):
     assert main(["plugins"]) == 0
     out = capsys.readouterr().out
-    assert out.splitlines()[0].split() == ["kind", "id", "distribution", "version", "source"]
+    assert out.splitlines()[0].split() == ["kind", "id", "distribution", "version", "source", "summary"]
     assert any(line.split()[:3] == ["simulator", "pybullet", "phyplan"] for line in out.splitlines())
 
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import logging
 import os
 import time
 import traceback
@@ -151,6 +152,7 @@ def sweep(
     done = log.finished()
     todo = [e for e in every if e.key not in done]
     runner = make_executor(executor, workers, **executor_options) if isinstance(executor, str) else executor
+    started = time.time()
     start = time.perf_counter()
     failed: list[str] = []
     finished = len(every) - len(todo)
@@ -163,6 +165,7 @@ def sweep(
                 finished += 1
                 if result["status"] != "ok":
                     failed.append(episode.key)
+                    logging.getLogger(__name__).warning("episode %s failed: %s", episode.key, result.get("error"))
                 if progress is not None:
                     progress(finished, len(every))
     finally:
@@ -176,10 +179,26 @@ def sweep(
         "failed": failed,
         "wall_seconds": time.perf_counter() - start,
         "finished_at": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+        "provenance": _provenance(experiment, started),
     }
     with (out / SWEEPS_FILE).open("a") as fh:
         fh.write(json.dumps(summary, sort_keys=True) + "\n")
     return summary
+
+
+def _provenance(experiment: Experiment, started: float) -> dict[str, Any]:
+    """The sweep's provenance; its weights are every shipped weight file (episodes read theirs in workers)."""
+    from phyplan.core.provenance import provenance, resolved_options, shipped_weights
+
+    return provenance(
+        planners={p.label: resolved_options("planner", p.id, p.options) for p in experiment.planners},
+        simulator={
+            "id": experiment.simulator,
+            "options": resolved_options("simulator", experiment.simulator, experiment.simulator_options),
+        },
+        weights=shipped_weights(),
+        started=started,
+    )
 
 
 def _with_retries(runner: Executor, todo: list[Episode]) -> Iterator[tuple[Episode, dict[str, Any], int]]:

@@ -26,10 +26,14 @@ _REQUIRED = {n for n, f in TrialRecord.__dataclass_fields__.items() if f.default
 class ResultsStore:
     """Reads, checks and appends the results of one run.
 
-    ``identity`` holds what must not change between a run and its resumption (task, planner, seed, ...).
+    ``identity`` holds what must not change between a run and its resumption (task, planner, seed, ...);
+    ``provenance`` (versions, commit, start time, ...) is written beside it, and a resumption's is appended to
+    ``resumed``.
     """
 
-    def __init__(self, directory: str | Path, identity: dict[str, Any], *, resume: bool):
+    def __init__(
+        self, directory: str | Path, identity: dict[str, Any], *, resume: bool, provenance: dict[str, Any] | None = None
+    ):
         self.directory = Path(directory)
         self.results_path = self.directory / RESULTS_FILE
         run_path = self.directory / RUN_FILE
@@ -39,13 +43,26 @@ class ResultsStore:
                 raise ResultsError(
                     f"{self.directory} already holds a run; pass --resume to continue it, or choose another --out"
                 )
-            self._check_identity(run_path, identity)
+            saved = self._check_identity(run_path, identity)
             self.records = self._read()
+            if provenance is not None:
+                saved["resumed"] = [*saved.get("resumed", []), provenance]
+                _write_json(run_path, saved)
         else:
             self.directory.mkdir(parents=True, exist_ok=True)
-            atomic_write(run_path, lambda fh: fh.write(json.dumps(identity, indent=2, sort_keys=True).encode()))
+            _write_json(run_path, {**identity, **({"provenance": provenance} if provenance is not None else {})})
 
-    def _check_identity(self, run_path: Path, identity: dict[str, Any]) -> None:
+    def amend_provenance(self, **fields: Any) -> None:
+        """Update this session's provenance in ``run.json`` (e.g. weight files read after the run began)."""
+        run_path = self.directory / RUN_FILE
+        saved = json.loads(run_path.read_text())
+        entry = saved["resumed"][-1] if saved.get("resumed") else saved.get("provenance")
+        if entry is None:
+            return
+        entry.update(fields)
+        _write_json(run_path, saved)
+
+    def _check_identity(self, run_path: Path, identity: dict[str, Any]) -> dict[str, Any]:
         try:
             saved = json.loads(run_path.read_text())
         except (OSError, json.JSONDecodeError) as exc:
@@ -54,6 +71,7 @@ class ResultsStore:
         if changed:
             detail = "; ".join(f"{k}: was {old!r}, now {new!r}" for k, (old, new) in changed.items())
             raise ResultsError(f"{self.directory}: cannot resume a different run ({detail})")
+        return saved
 
     def _read(self) -> list[TrialRecord]:
         if not self.results_path.exists():
@@ -100,6 +118,10 @@ class ResultsStore:
         for recs in out.values():
             recs.sort(key=lambda r: r.trial)
         return out
+
+
+def _write_json(path: Path, data: dict[str, Any]) -> None:
+    atomic_write(path, lambda fh: fh.write(json.dumps(data, indent=2, sort_keys=True).encode()))
 
 
 def read_results(directory: str | Path) -> list[TrialRecord]:

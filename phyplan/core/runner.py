@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
+import logging
 import math
 import time
 from collections.abc import Callable, Iterator, Sequence
@@ -16,6 +17,7 @@ import numpy as np
 from phyplan.core.errors import PhyPlanError, ResultsError
 from phyplan.core.factory import load_task, make_planner, make_simulator
 from phyplan.core.planner import Planner
+from phyplan.core.provenance import loaded_weights
 from phyplan.core.recording import TrialRecorder, recording_path
 from phyplan.core.registry import Registry
 from phyplan.core.results import ResultsStore
@@ -23,6 +25,7 @@ from phyplan.core.simulator import Simulator
 from phyplan.core.task import Task
 from phyplan.core.types import Context, Observation, Outcome, PlanReport, Score, TrialRecord
 
+log = logging.getLogger(__name__)
 _PLANNER_STREAM = 0x9E37  # planner randomness is independent of the context draws
 
 
@@ -161,6 +164,10 @@ def play(
             notes=planner.report.notes if planner.report is not None else "",
             realised_action=task.action_space.to_dict(outcome.realised) if outcome.realised is not None else None,
         )
+        log.debug(
+            "context %d trial %d: reward %.4f regret %.4f %s, plan %.3f s, sim %.3f s",
+            context.index, k, score.reward, record.regret, outcome.event.value, t1 - t0, t2 - t1,
+        )  # fmt: skip
         history.append((score.reward, record.regret))
         records.append(record)
         if on_trial is not None:
@@ -177,6 +184,18 @@ def run(
     """
     with single_threaded():
         return _run(config, registry, progress)
+
+
+def _provenance(config: RunConfig, registry: Registry | None) -> dict[str, Any]:
+    from phyplan.core.provenance import provenance, resolved_options
+
+    return provenance(
+        planners={config.planner: resolved_options("planner", config.planner, config.planner_options, registry)},
+        simulator={
+            "id": config.simulator,
+            "options": resolved_options("simulator", config.simulator, config.simulator_options, registry),
+        },
+    )
 
 
 def _run(
@@ -200,17 +219,27 @@ def _run(
         raise
     try:
         simulator.prepare(task)
-        store = ResultsStore(config.out, identity, resume=config.resume)
+        store = ResultsStore(config.out, identity, resume=config.resume, provenance=_provenance(config, registry))
         done = store.by_context()
         total = config.contexts * config.trials
         finished = sum(min(len(v), config.trials) for c, v in done.items() if c < config.contexts)
         run_id = f"{task.id}-{config.planner}-seed{config.seed}"
         recorder = TrialRecorder(config.out, run_id, task) if config.log else None
+        log.info(
+            "%s %s: task %s, planner %s, simulator %s, seed %d, %d contexts × %d trials (%d done) in %s",
+            "resuming" if config.resume else "starting", run_id, task.id, config.planner, config.simulator,
+            config.seed, config.contexts, config.trials, finished, config.out,
+        )  # fmt: skip
         if progress is not None:
             progress(finished, total)
 
+        weights: dict[str, str] = {}
+
         def finished_trial(record: TrialRecord, trial: Trial, replayed: bool) -> None:
             nonlocal finished
+            if loaded_weights != weights:  # skills read their weights lazily, on first use
+                weights.update(loaded_weights)
+                store.amend_provenance(weights=dict(weights))
             if not replayed:
                 store.append(record)
                 finished += 1

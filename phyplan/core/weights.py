@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from phyplan.core.errors import WeightsError
+from phyplan.core.provenance import note_weights
 
 if TYPE_CHECKING:
     import torch
@@ -75,6 +76,7 @@ def load_weights(
         raise WeightsError(f"{path}: corrupt weights file ({type(exc).__name__}: {exc})") from None
     if not isinstance(state, dict):
         raise WeightsError(f"{path}: corrupt weights file (expected a state_dict, found {type(state).__name__})")
+    note_weights(path)
     return meta, state
 
 
