@@ -320,6 +320,15 @@ def cmd_export(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_schema(args: argparse.Namespace) -> int:
+    import json
+
+    from phyplan.docgen import schemas
+
+    print(json.dumps(schemas()[args.kind], indent=2))
+    return 0
+
+
 def _add_run_args(p: argparse.ArgumentParser, contexts: int = 10) -> None:
     p.add_argument(
         "--contexts", type=int, default=contexts, help="contexts (goal placements) to run (default %(default)s)"
@@ -451,6 +460,10 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--format", choices=["csv", "parquet"], default="csv", help="file format (default: %(default)s)")
     p.add_argument("--out", help="output file (default: DIR/trials.FORMAT)")
     p.set_defaults(func=cmd_export)
+
+    p = sub.add_parser("schema", help="print the JSON schema of task or experiment files (for editors)")
+    p.add_argument("kind", choices=["task", "experiment"], help="which file format")
+    p.set_defaults(func=cmd_schema)
 
     p = sub.add_parser("replay", help="open a run's recordings in the Rerun viewer")
     p.add_argument("dir", help="results directory")

@@ -171,3 +171,22 @@ def test_the_example_script_runs():
     assert result.returncode == 0, result.stderr
     lines = result.stdout.splitlines()
     assert [line.split()[0] for line in lines] == ["phyplan", "random"] and "mean regret" in lines[0]
+
+
+def test_the_first_screen_needs_only_the_core_dependencies(tmp_path):
+    """``pip install -e .`` (no extras) runs, reports and exports: the extras' packages are blocked here."""
+    out = tmp_path / "core"
+    script = (
+        "import sys\n"
+        "for name in ('gymnasium', 'stable_baselines3', 'ray', 'pandas', 'jsonschema', 'mkdocs'):\n"
+        "    sys.modules[name] = None  # importing it raises ImportError\n"
+        "from phyplan.cli import main\n"
+        f"argv = ['run', 'launch', '--planner', 'phyplan', '--contexts', '1', '--trials', '2', '--out', {str(out)!r}]\n"
+        "assert main(argv) == 0\n"
+        f"assert main(['report', {str(out)!r}]) == 0 and main(['export', {str(out)!r}]) == 0\n"
+    )
+    result = subprocess.run(
+        [sys.executable, "-c", script], capture_output=True, text=True, env={**os.environ, "PYTHONPATH": str(ROOT)}
+    )
+    assert result.returncode == 0, result.stderr
+    assert (out / "report.md").exists() and (out / "trials.csv").exists() and (out / "recordings").is_dir()
