@@ -147,22 +147,38 @@ def _has_display() -> bool:
 
 
 def cmd_replay(args: argparse.Namespace) -> int:
-    from phyplan.core.recording import RECORDINGS
+    from phyplan.core.recording import RECORDINGS, recording_files
 
     root = Path(args.dir) / RECORDINGS
     if not root.is_dir():
         raise PhyPlanError(f"{args.dir}: no recordings here (expected {root}/); was the run made with --no-log?")
-    pattern = f"context-{args.context:03d}" if args.context is not None else "context-*"
-    trial = f"trial-{args.trial:02d}.rrd" if args.trial is not None else "trial-*.rrd"
-    files = sorted(root.glob(f"{pattern}/{trial}"))
+    files = recording_files(args.dir, args.context, args.trial)
     if not files:
         raise PhyPlanError(f"{root}: no recording matches context {args.context}, trial {args.trial}")
+    if args.web:
+        return _replay_web(files, args.port)
     command = ["rerun", *map(str, files)]
     if args.print or not _has_display() or shutil.which("rerun") is None:
         print("No display here; open the recordings on a machine with one:" if not args.print else "", file=sys.stderr)
         print(" ".join(command))
         return 0
     return subprocess.call(command)
+
+
+def _replay_web(files: list[Path], port: int) -> int:
+    """Serve ``files`` with Rerun's web viewer on the loopback interface until Ctrl-C."""
+    from phyplan import viewer
+
+    process = viewer.serve(files, port)
+    print(f"Rerun web viewer for {len(files)} file(s), on this machine only: {viewer.url(port)}")
+    print(f"from another machine, tunnel both ports first: {viewer.tunnel_hint(port)}")
+    print("then open the address above there; Ctrl-C stops the viewer", flush=True)
+    try:
+        return process.wait()
+    except KeyboardInterrupt:
+        return 0
+    finally:
+        viewer.stop(process)
 
 
 def _network_skills(ids: list[str] | None) -> list[type]:
@@ -470,6 +486,10 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--context", type=int, help="only this context")
     p.add_argument("--trial", type=int, help="only this trial")
     p.add_argument("--print", action="store_true", help="print the viewer command instead of running it")
+    p.add_argument("--web", action="store_true", help="serve Rerun's web viewer on 127.0.0.1 (headless machines)")
+    p.add_argument(
+        "--port", type=int, default=9090, help="--web: the viewer's port; gRPC uses the next (default %(default)s)"
+    )
     p.set_defaults(func=cmd_replay)
     _verbose_everywhere(ap)
     return ap

@@ -58,9 +58,11 @@ def test_replay_prints_the_viewer_command_without_a_display(tmp_path, capsys, mo
     capsys.readouterr()
     assert main(["replay", str(out), "--context", "1", "--trial", "0"]) == 0
     command = capsys.readouterr().out.strip()
-    assert command == f"rerun {out}/recordings/context-001/trial-00.rrd"
+    layout = f"{out}/recordings/blueprint.rbl"  # the run's viewer layout, shared by its trial files
+    assert command == f"rerun {out}/recordings/context-001/trial-00.rrd {layout}"
     assert main(["replay", str(out), "--context", "1"]) == 0
-    assert capsys.readouterr().out.split()[1:] == [f"{out}/recordings/context-001/trial-0{k}.rrd" for k in (0, 1)]
+    trials = [f"{out}/recordings/context-001/trial-0{k}.rrd" for k in (0, 1)]
+    assert capsys.readouterr().out.split()[1:] == [*trials, layout]
     assert main(["replay", str(out), "--trial", "7"]) == 2
     assert "no recording matches" in capsys.readouterr().err
     assert main(["replay", str(tmp_path / "nothing")]) == 2

@@ -2,14 +2,18 @@
 
 Layout: ``DIR/recordings/context-CCC/trial-KK.rrd``. Every file holds the scene, the piece's trajectory on
 the ``sim_time`` timeline, the goal, the action, and the reward and regret of the context's trials so far on
-the ``trial`` timeline, under the blueprint below. All trials of a context share one recording id, so the
-viewer shows a whole context as one recording when given its files together.
+the ``trial`` timeline. All trials of a context share one recording id, so the viewer shows a whole context as
+one recording when given its files together. What every trial would repeat is written once and shared:
+the viewer layout in ``DIR/recordings/blueprint.rbl`` (one per run; Rerun applies a blueprint file to every
+recording of its application id), and a robot's meshes in ``context-CCC/assets.rrd`` (static data of the
+context's recording id). :func:`recording_files` lists what to open together.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+import os
+from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -36,10 +40,38 @@ CAMERA = "camera"  # the planner's camera frames: rgb, depth, detected boxes
 PLANNER = "planner"  # what a planner considered that has no place in the 3D world
 METRICS = "metrics"
 LOG = "log"
+BLUEPRINT_FILE = "blueprint.rbl"
+ASSETS_FILE = "assets.rrd"
+
+# The viewer's time-series panels: metrics of like scales share one, so that a count of model evaluations (~10²)
+# does not flatten rewards (0-1). A metric goes to the first panel whose test accepts its name under /metrics.
+METRIC_PANELS: tuple[tuple[str, Any], ...] = (
+    ("reward and regret", lambda n: n in ("reward", "regret", "predicted_reward", "gp_mean", "gp_std")),
+    ("latent estimates", lambda n: n.startswith("latents/")),
+    ("perception error (m)", lambda n: n.startswith("perception_error/")),
+    ("seconds", lambda n: n.endswith("_seconds")),
+    ("planner", lambda n: True),
+)
 
 
 def recording_path(directory: str | Path, context: int, trial: int) -> Path:
     return Path(directory) / RECORDINGS / f"context-{context:03d}" / f"trial-{trial:02d}.rrd"
+
+
+def recording_files(directory: str | Path, context: int | None = None, trial: int | None = None) -> list[Path]:
+    """The files to open together for a run's recordings (all, one context's, or one trial's): the trials, their
+    contexts' shared assets, and the run's blueprint."""
+    root = Path(directory) / RECORDINGS
+    contexts = f"context-{context:03d}" if context is not None else "context-*"
+    trials = sorted(root.glob(f"{contexts}/" + (f"trial-{trial:02d}.rrd" if trial is not None else "trial-*.rrd")))
+    assets = [p / ASSETS_FILE for p in dict.fromkeys(t.parent for t in trials) if (p / ASSETS_FILE).exists()]
+    layout = [root / BLUEPRINT_FILE] if trials and (root / BLUEPRINT_FILE).exists() else []
+    return [*assets, *trials, *layout]
+
+
+def metric_panel(name: str) -> str:
+    """The :data:`METRIC_PANELS` panel of the metric ``/metrics/<name>``."""
+    return next(title for title, accepts in METRIC_PANELS if accepts(name))
 
 
 def _rot(yaw: float, v: np.ndarray) -> np.ndarray:
@@ -47,16 +79,22 @@ def _rot(yaw: float, v: np.ndarray) -> np.ndarray:
     return v @ np.array([[c, s, 0], [-s, c, 0], [0, 0, 1]])
 
 
-def blueprint() -> Any:
+def blueprint(metrics: Iterable[str] = ("reward", "regret")) -> Any:
+    """The viewer layout: the 3D scene; one time-series panel per :data:`METRIC_PANELS` group that ``metrics``
+    (names under ``/metrics``) fill; the trial log."""
     import rerun.blueprint as rrb
 
+    names = sorted(set(metrics))
+    panels = []
+    for title, _ in METRIC_PANELS:
+        mine = [n for n in names if metric_panel(n) == title]
+        if mine:
+            contents = [f"+ /{METRICS}/{n}" for n in mine]
+            panels.append(rrb.TimeSeriesView(origin=f"/{METRICS}", contents=contents, name=title))
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Spatial3DView(origin=f"/{WORLD}", name="scene"),
-            rrb.Vertical(
-                rrb.TimeSeriesView(origin=f"/{METRICS}", name="reward and regret"),
-                rrb.TextLogView(origin=f"/{LOG}", name="trials"),
-            ),
+            rrb.Vertical(*panels, rrb.TextLogView(origin=f"/{LOG}", name="trials")),
             column_shares=[3, 2],
         ),
         collapse_panels=True,
@@ -70,6 +108,36 @@ class TrialRecorder:
         self.directory = Path(directory)
         self.run_id = run_id
         self.task = task
+        self._metrics: set[str] = set()  # every /metrics name logged, for the blueprint's panels
+        self._laid_out: set[str] | None = None  # the metrics the blueprint file was written for
+
+    def _scalar(self, rec: Any, name: str, value: float) -> None:
+        import rerun as rr
+
+        rec.log(f"{METRICS}/{name}", rr.Scalars(value))
+        self._metrics.add(name)
+
+    def _write_blueprint(self) -> None:
+        """(Re)write the run's blueprint file when the logged metrics changed (once per run in practice)."""
+        if self._laid_out == self._metrics:
+            return
+        path = self.directory / RECORDINGS / BLUEPRINT_FILE
+        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+        blueprint(self._metrics).save(APPLICATION_ID, tmp)
+        os.replace(tmp, path)
+        self._laid_out = set(self._metrics)
+
+    def _write_assets(self, path: Path, recording_id: str, execution: Any) -> None:
+        """A context's shared static data (a robot's meshes), written once beside its trials."""
+        import rerun as rr
+
+        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+        rec = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id)
+        rec.save(tmp)
+        execution.log_assets(rec)
+        rec.flush()
+        rec.disconnect()
+        os.replace(tmp, path)
 
     def record(
         self,
@@ -87,8 +155,9 @@ class TrialRecorder:
 
         path = recording_path(self.directory, context.index, trial)
         path.parent.mkdir(parents=True, exist_ok=True)
-        rec = rr.RecordingStream(APPLICATION_ID, recording_id=f"{self.run_id}-context{context.index}")
-        rec.save(path, default_blueprint=blueprint())
+        recording_id = f"{self.run_id}-context{context.index}"
+        rec = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id)
+        rec.save(path)  # the layout is the run's blueprint file
         rec.send_recording_name(f"{self.task.id} · context {context.index} · trial {trial}")
         rec.log(WORLD, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         # with robot execution, the scene is where the arms left it and its rollout starts at their release
@@ -99,7 +168,11 @@ class TrialRecorder:
             if name != self.task.spec.piece:
                 self._log_object(rec, name, obj, outcome, start)
         self._log_piece(rec, placed[self.task.spec.piece], outcome, start)
-        if execution is not None:
+        if execution is not None and hasattr(execution, "log_assets"):  # static meshes: the context's assets file
+            if not (path.parent / ASSETS_FILE).exists():
+                self._write_assets(path.parent / ASSETS_FILE, recording_id, execution)
+            execution.log_to(rec, meshes=False)
+        elif execution is not None:
             execution.log_to(rec)
         gx, gy, gz = context.goal
         rec.log(GOAL, rr.Points3D([[gx, gy, gz]], radii=0.01, colors=[[220, 40, 40]], labels=["goal"]), static=True)
@@ -112,11 +185,11 @@ class TrialRecorder:
         )
         for k, (reward, regret) in enumerate(history):
             rec.set_time("trial", sequence=k)
-            rec.log(f"{METRICS}/reward", rr.Scalars(reward))
-            rec.log(f"{METRICS}/regret", rr.Scalars(regret))
+            self._scalar(rec, "reward", reward)
+            self._scalar(rec, "regret", regret)
         rec.set_time("trial", sequence=trial)
         if plan_seconds is not None:
-            rec.log(f"{METRICS}/plan_seconds", rr.Scalars(plan_seconds))
+            self._scalar(rec, "plan_seconds", plan_seconds)
         if report is not None:
             self._log_report(rec, report, context)
             if report.perception:
@@ -140,6 +213,7 @@ class TrialRecorder:
         )
         rec.flush()
         rec.disconnect()
+        self._write_blueprint()
         return path
 
     def _log_perception(self, rec: Any, perception: Any, context: Context, outcome: Outcome) -> None:
@@ -166,7 +240,7 @@ class TrialRecorder:
                     rec.log(f"{PERCEIVED}/{name}", rr.Points3D([found], radii=0.008, colors=[[250, 0, 250]]))
                     if name in truth:
                         error = float(np.hypot(*(found[:2] - truth[name][:2])))
-                        rec.log(f"{METRICS}/perception_error/{name}", rr.Scalars(error))
+                        self._scalar(rec, f"perception_error/{name}", error)
             elif seen.track is not None:
                 rec.log(
                     f"{PERCEIVED}/trajectory",
@@ -174,7 +248,7 @@ class TrialRecorder:
                 )
                 landing = seen.track.positions[-1]
                 error = float(np.hypot(*(landing[:2] - np.array(outcome.landing[:2]))))
-                rec.log(f"{METRICS}/perception_error/landing", rr.Scalars(error))
+                self._scalar(rec, "perception_error/landing", error)
 
     def _log_report(self, rec: Any, report: PlanReport, context: Context) -> None:
         """What the planner considered: its candidates' predicted landings by value, its prediction, its GP."""
@@ -197,13 +271,13 @@ class TrialRecorder:
         if report.predicted is not None:
             rec.log(PREDICTED, rr.LineStrips3D([report.predicted.piece.positions], radii=0.003, colors=[[240, 140, 0]]))
         if math.isfinite(report.predicted_reward):
-            rec.log(f"{METRICS}/predicted_reward", rr.Scalars(report.predicted_reward))
+            self._scalar(rec, "predicted_reward", report.predicted_reward)
         for name, value in report.scalars.items():
-            rec.log(f"{METRICS}/{name}", rr.Scalars(value))
+            self._scalar(rec, name, value)
         for name, value in report.latents.items():
-            rec.log(f"{METRICS}/latents/{name}/estimate", rr.Scalars(value))
+            self._scalar(rec, f"latents/{name}/estimate", value)
             if name in context.latents:
-                rec.log(f"{METRICS}/latents/{name}/truth", rr.Scalars(context.latents[name]))
+                self._scalar(rec, f"latents/{name}/truth", context.latents[name])
 
     def _log_piece(self, rec: Any, piece: Placed, outcome: Outcome, start: float = 0.0) -> None:
         import rerun as rr

@@ -117,11 +117,18 @@ class Execution:
     kinds: dict[str, str]  # per moved object: "tool", "free" or "pendulum"
     piece: str
 
-    def log_to(self, rec: Any) -> None:
-        """Log the arms (meshes from the URDF, animated link poses) and the carried objects to ``rec``."""
+    def log_to(self, rec: Any, meshes: bool = True) -> None:
+        """Log the arms (meshes from the URDF unless ``meshes`` is False, animated link poses) and the carried
+        objects to ``rec``."""
         from phyplan.robot.rerun_log import log_execution
 
-        log_execution(rec, self)
+        log_execution(rec, self, meshes=meshes)
+
+    def log_assets(self, rec: Any) -> None:
+        """Log the arms' static meshes alone (shared by every trial of a context's recording)."""
+        from phyplan.robot.rerun_log import log_meshes
+
+        log_meshes(rec, [track.name for track in self.arms])
 
 
 class _Builder(Engine):

@@ -36,15 +36,13 @@ def _relative(poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.array([t for t, _ in out]), np.array([q for _, q in out])
 
 
-def log_execution(rec: Any, execution: Execution) -> None:
-    """Log the arms and the objects they moved, on the ``sim_time`` timeline of the trial's recording."""
+def log_meshes(rec: Any, arms: list[str]) -> None:
+    """The static meshes of each arm's links (the same in every trial)."""
     import rerun as rr
 
-    times = rr.TimeColumn("sim_time", duration=execution.times)
-    for track in execution.arms:
-        root = f"{ROBOTS}/{track.name}"
+    for arm in arms:
         for mesh in _meshes():
-            path = f"{root}/{mesh.name}"
+            path = f"{ROBOTS}/{arm}/{mesh.name}"
             color = _GREY if "finger" in mesh.name or mesh.name == "panda_hand" else _WHITE
             target = path
             if any(mesh.xyz) or any(mesh.rpy):
@@ -55,6 +53,20 @@ def log_execution(rec: Any, execution: Execution) -> None:
                     static=True,
                 )
             rec.log(target, rr.Asset3D(path=mesh.path, albedo_factor=color), static=True)
+
+
+def log_execution(rec: Any, execution: Execution, *, meshes: bool = True) -> None:
+    """Log the arms (with their meshes unless ``meshes`` is False) and the objects they moved, on the
+    ``sim_time`` timeline of the trial's recording."""
+    import rerun as rr
+
+    times = rr.TimeColumn("sim_time", duration=execution.times)
+    if meshes:
+        log_meshes(rec, [track.name for track in execution.arms])
+    for track in execution.arms:
+        root = f"{ROBOTS}/{track.name}"
+        for mesh in _meshes():
+            path = f"{root}/{mesh.name}"
             i = LINKS.index(mesh.link)
             rec.send_columns(
                 path,
