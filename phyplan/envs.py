@@ -69,8 +69,15 @@ class TaskEnv(gym.Env):
         self._shown: Context | None = None  # the context render() draws: the current or the last one
         self._landing: np.ndarray | None = None
 
+    @property
+    def _played(self) -> Context:
+        """The context of the current (or just finished) episode."""
+        if self._shown is None:
+            raise RuntimeError("call reset() first: there is no context yet")
+        return self._shown
+
     def _observe(self) -> np.ndarray:
-        return observation(self.context)
+        return observation(self._played)
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
         super().reset(seed=seed)
@@ -113,9 +120,7 @@ class TaskEnv(gym.Env):
         """The scene from above as (render_size, render_size, 3) uint8, the last landing point in magenta."""
         if self.render_mode is None:
             return None
-        if self._shown is None:
-            raise RuntimeError("call reset() before render(): there is no scene yet")
-        image = self.simulator.render(self.task, self._shown, self.render_size)
+        image = self.simulator.render(self.task, self._played, self.render_size)
         if self._landing is not None:
             _mark(image, self.task, self._landing)
         return image
@@ -148,7 +153,7 @@ class AdaptiveTaskEnv(TaskEnv):
     def _observe(self) -> np.ndarray:
         best = np.float32(0.0) if not np.isfinite(self._best) else np.float32(np.clip(self._best, -_BOUND, 1.0))
         return np.concatenate(
-            [observation(self._shown), np.array([self._k / self.trials], np.float32), self._last, [best]]
+            [observation(self._played), np.array([self._k / self.trials], np.float32), self._last, [best]]
         ).astype(np.float32)
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
@@ -158,7 +163,7 @@ class AdaptiveTaskEnv(TaskEnv):
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
         outcome, score, info = self._trial(action)
-        goal = self.context.goal
+        goal = self._played.goal
         self._last = np.clip(
             np.array([1.0, score.reward, outcome.landing[0] - goal[0], outcome.landing[1] - goal[1]]),
             [0.0, -_BOUND, -_BOUND, -_BOUND], [1.0, 1.0, _BOUND, _BOUND],
