@@ -383,7 +383,10 @@ def _configure_logging(verbose: int) -> None:
     import logging
 
     logger = logging.getLogger("phyplan")
+    for old in [h for h in logger.handlers if h.get_name() == "phyplan-cli"]:  # main() called again in-process
+        logger.removeHandler(old)
     handler = logging.StreamHandler(sys.stderr)
+    handler.set_name("phyplan-cli")
     handler.setFormatter(logging.Formatter("%(levelname)s %(name)s: %(message)s"))
     logger.addHandler(handler)
     logger.setLevel(logging.DEBUG if verbose > 1 else logging.INFO if verbose else logging.WARNING)

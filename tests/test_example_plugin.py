@@ -47,7 +47,7 @@ def _phyplan(site: Path, *args: str, cwd: Path | None = None) -> subprocess.Comp
 def test_the_example_plugins_are_listed(site):
     result = _phyplan(site, "plugins")
     assert result.returncode == 0, result.stderr
-    rows = [line.split() for line in result.stdout.splitlines()]
+    rows = [line.split()[:5] for line in result.stdout.splitlines()]  # the summary follows
     assert ["skill", "ramp-roll", "phyplan-ramp", "0.1.0", "phyplan_ramp.skill:RampRoll"] in rows
     assert ["planner", "hill-climb", "phyplan-ramp", "0.1.0", "phyplan_ramp.planner:HillClimb"] in rows
     assert ["task", "ramp_throw", "phyplan-ramp", "0.1.0", "phyplan_ramp:tasks/ramp_throw.yaml"] in rows

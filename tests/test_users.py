@@ -190,3 +190,14 @@ def test_the_first_screen_needs_only_the_core_dependencies(tmp_path):
     )
     assert result.returncode == 0, result.stderr
     assert (out / "report.md").exists() and (out / "trials.csv").exists() and (out / "recordings").is_dir()
+
+
+def test_logging_is_configured_once_however_often_main_runs():
+    import logging
+
+    from phyplan.cli import _configure_logging
+
+    for verbose in (2, 1, 0):
+        _configure_logging(verbose)
+    logger = logging.getLogger("phyplan")
+    assert [h.get_name() for h in logger.handlers].count("phyplan-cli") == 1 and logger.level == logging.WARNING
