@@ -201,3 +201,15 @@ def test_logging_is_configured_once_however_often_main_runs():
         _configure_logging(verbose)
     logger = logging.getLogger("phyplan")
     assert [h.get_name() for h in logger.handlers].count("phyplan-cli") == 1 and logger.level == logging.WARNING
+
+
+def test_a_runs_provenance_lists_only_the_weights_it_read(tmp_path):
+    from phyplan.core.provenance import collect_weights, note_weights
+
+    stray = tmp_path / "stray.pt"
+    stray.write_bytes(b"not read by the run")
+    note_weights(stray)  # read by this process before the run, by something else
+    with collect_weights() as outer:
+        _run(tmp_path / "random", planner="random", contexts=1, trials=1)
+    run = json.loads((tmp_path / "random" / "run.json").read_text())
+    assert run["provenance"]["weights"] == {} and outer == {}  # random reads no weights; the stray one is not listed

@@ -6,6 +6,7 @@ the environment its results were made in, not the one it is read in.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import inspect
 import json
@@ -14,7 +15,7 @@ import os
 import platform
 import subprocess
 import time
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Iterator, Mapping
 from importlib import metadata
 from pathlib import Path
 from typing import Any
@@ -25,16 +26,29 @@ PACKAGES = (
 )  # fmt: skip
 _PACKAGE_DIR = Path(__file__).resolve().parents[1]
 
-# weight files read in this process (path -> sha256), filled by phyplan.core.weights.load_weights
-loaded_weights: dict[str, str] = {}
+# open collections of the weight files read (path -> sha256), filled by phyplan.core.weights.load_weights
+_collectors: list[dict[str, str]] = []
+
+
+@contextlib.contextmanager
+def collect_weights() -> Iterator[dict[str, str]]:
+    """Within the block, the returned dict fills with every weight file read (path -> sha256 of what was read)."""
+    found: dict[str, str] = {}
+    _collectors.append(found)
+    try:
+        yield found
+    finally:
+        _collectors.remove(found)
 
 
 def note_weights(path: str | Path) -> None:
-    """Remember the sha256 of a weight file this process read (by its path inside the package where it is one)."""
+    """Record the sha256 of a weight file just read (by its path inside the package where it is one)."""
     path = Path(path).resolve()
     key = str(path.relative_to(_PACKAGE_DIR)) if path.is_relative_to(_PACKAGE_DIR) else str(path)
-    loaded_weights[key] = sha256(path)
-    logging.getLogger(__name__).debug("read weights %s (sha256 %s)", key, loaded_weights[key][:12])
+    digest = sha256(path)
+    for found in _collectors:
+        found[key] = digest
+    logging.getLogger(__name__).debug("read weights %s (sha256 %s)", key, digest[:12])
 
 
 def version() -> str:
@@ -130,7 +144,7 @@ def provenance(
     """The provenance object written with results.
 
     ``planners``: label -> resolved options; ``simulator``: ``{"id": ..., "options": ...}``; ``weights``: weight
-    file -> sha256 (default: the files this process has read).
+    file -> sha256 (from :func:`collect_weights` or :func:`shipped_weights`).
     """
     return {
         "phyplan": version(),
@@ -138,7 +152,7 @@ def provenance(
         "packages": package_versions(),
         "planners": dict(planners or {}),
         "simulator": simulator or {},
-        "weights": dict(loaded_weights if weights is None else weights),
+        "weights": dict(weights or {}),
         "started_at": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime(started)),
         "machine": machine(),
     }

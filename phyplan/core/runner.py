@@ -17,7 +17,7 @@ import numpy as np
 from phyplan.core.errors import PhyPlanError, ResultsError
 from phyplan.core.factory import load_task, make_planner, make_simulator
 from phyplan.core.planner import Planner
-from phyplan.core.provenance import loaded_weights
+from phyplan.core.provenance import collect_weights
 from phyplan.core.recording import TrialRecorder, recording_path
 from phyplan.core.registry import Registry
 from phyplan.core.results import ResultsStore
@@ -182,8 +182,8 @@ def run(
 
     ``progress(done, total)`` is called after each trial.
     """
-    with single_threaded():
-        return _run(config, registry, progress)
+    with single_threaded(), collect_weights() as weights:
+        return _run(config, registry, progress, weights)
 
 
 def _provenance(config: RunConfig, registry: Registry | None) -> dict[str, Any]:
@@ -199,8 +199,12 @@ def _provenance(config: RunConfig, registry: Registry | None) -> dict[str, Any]:
 
 
 def _run(
-    config: RunConfig, registry: Registry | None, progress: Callable[[int, int], None] | None
+    config: RunConfig,
+    registry: Registry | None,
+    progress: Callable[[int, int], None] | None,
+    weights: dict[str, str],
 ) -> list[TrialRecord]:
+    """``weights`` fills with the weight files this run reads (for its provenance)."""
     task = load_task(config.task, registry)
     identity = {
         "task": task.id,
@@ -233,13 +237,13 @@ def _run(
         if progress is not None:
             progress(finished, total)
 
-        weights: dict[str, str] = {}
+        written: dict[str, str] = {}
 
         def finished_trial(record: TrialRecord, trial: Trial, replayed: bool) -> None:
             nonlocal finished
-            if loaded_weights != weights:  # skills read their weights lazily, on first use
-                weights.update(loaded_weights)
-                store.amend_provenance(weights=dict(weights))
+            if weights != written:  # skills read their weights lazily, on first use
+                written.update(weights)
+                store.amend_provenance(weights=dict(written))
             if not replayed:
                 store.append(record)
                 finished += 1
