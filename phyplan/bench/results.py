@@ -68,6 +68,7 @@ def load_results(directory: str | Path) -> Results:
     if found is not None:
         return found
     parts = [r for sub in sorted(p for p in directory.iterdir() if p.is_dir()) if (r := _one(sub, f"{sub.name}: "))]
+    parts.sort(key=lambda r: r.provenance[0][1].get("started_at", "") if r.provenance else "")  # in the order run
     if not parts:
         raise ResultsError(
             f"{directory}: no results here (expected run.json from `phyplan run`, experiment.json from "
