@@ -213,3 +213,19 @@ def test_a_runs_provenance_lists_only_the_weights_it_read(tmp_path):
         _run(tmp_path / "random", planner="random", contexts=1, trials=1)
     run = json.loads((tmp_path / "random" / "run.json").read_text())
     assert run["provenance"]["weights"] == {} and outer == {}  # random reads no weights; the stray one is not listed
+
+
+def test_each_sweep_records_its_provenance_and_the_report_prints_it(tmp_path):
+    from phyplan.bench import sweep
+    from phyplan.bench.experiment import Experiment
+
+    experiment = Experiment(name="tiny", tasks=["launch"], planners=["random", "phyplan"], contexts=1, trials=1)
+    out = tmp_path / "sweep"
+    sweep(experiment, out, executor="inline")
+    (line,) = [json.loads(x) for x in (out / "sweeps.jsonl").read_text().splitlines()]
+    prov = line["provenance"]
+    assert set(prov["planners"]) == {"random", "phyplan"} and prov["planners"]["phyplan"]["iterations"] > 0
+    shipped = Path(phyplan.__file__).parent / "plugins" / "skills" / "weights" / "throw-pinn.pt"
+    assert prov["weights"]["plugins/skills/weights/throw-pinn.pt"] == hashlib.sha256(shipped.read_bytes()).hexdigest()
+    text = build(out).read_text()
+    assert f"**sweep {line['finished_at']}**" in text and f"started {prov['started_at']}" in text
