@@ -229,3 +229,16 @@ def test_each_sweep_records_its_provenance_and_the_report_prints_it(tmp_path):
     assert prov["weights"]["plugins/skills/weights/throw-pinn.pt"] == hashlib.sha256(shipped.read_bytes()).hexdigest()
     text = build(out).read_text()
     assert f"**sweep {line['finished_at']}**" in text and f"started {prov['started_at']}" in text
+
+
+def test_a_missing_optional_dependency_names_its_extra(tmp_path):
+    script = (
+        "import sys\n"
+        "sys.modules['stable_baselines3'] = None\n"
+        "from phyplan.cli import main\n"
+        f"sys.exit(main(['run', 'launch', '--planner', 'ppo', '--no-log', '--out', {str(tmp_path / 'p')!r}]))\n"
+    )
+    result = subprocess.run(
+        [sys.executable, "-c", script], capture_output=True, text=True, env={**os.environ, "PYTHONPATH": str(ROOT)}
+    )
+    assert result.returncode == 2 and "pip install 'phyplan[rl]'" in result.stderr, result.stderr

@@ -33,7 +33,19 @@ def _build(kind: str, base: type, id: str, registry: Registry | None, *args: Any
     except Exception as exc:
         raise PluginLoadError(
             f"{kind} {id!r} could not be created with options {options}: {type(exc).__name__}: {exc}"
+            + _extra_hint(exc)
         ) from exc
+
+
+# optional dependencies and the pyproject extra that installs each
+EXTRAS = {"gymnasium": "rl", "stable_baselines3": "rl", "ray": "ray", "pandas": "report"}
+
+
+def _extra_hint(exc: Exception) -> str:
+    if isinstance(exc, ModuleNotFoundError) and (exc.name or "").split(".")[0] in EXTRAS:
+        extra = EXTRAS[(exc.name or "").split(".")[0]]
+        return f" (an optional dependency: pip install 'phyplan[{extra}]', or -e '.[{extra}]' in a checkout)"
+    return ""
 
 
 def make_simulator(id: str, registry: Registry | None = None, **options: Any) -> Simulator:
