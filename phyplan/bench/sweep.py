@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import logging
 import os
 import time
 import traceback
@@ -199,6 +200,7 @@ def _sweep(
     done = log.finished()
     todo = [e for e in every if e.key not in done]
     runner = make_executor(executor, workers, **executor_options) if isinstance(executor, str) else executor
+    started = time.time()
     start = time.perf_counter()
     failed: list[str] = []
     finished = len(every) - len(todo)
@@ -211,6 +213,7 @@ def _sweep(
                 finished += 1
                 if result["status"] != "ok":
                     failed.append(episode.key)
+                    logging.getLogger(__name__).warning("episode %s failed: %s", episode.key, result.get("error"))
                 if progress is not None:
                     progress(finished, len(every))
     finally:
@@ -224,9 +227,25 @@ def _sweep(
         "failed": failed,
         "wall_seconds": time.perf_counter() - start,
         "finished_at": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+        "provenance": _provenance(experiment, started),
     }
     append_line(out / SWEEPS_FILE, summary, "the sweep's summary")
     return summary
+
+
+def _provenance(experiment: Experiment, started: float) -> dict[str, Any]:
+    """The sweep's provenance; its weights are every shipped weight file (episodes read theirs in workers)."""
+    from phyplan.core.provenance import provenance, resolved_options, shipped_weights
+
+    return provenance(
+        planners={p.label: resolved_options("planner", p.id, p.options) for p in experiment.planners},
+        simulator={
+            "id": experiment.simulator,
+            "options": resolved_options("simulator", experiment.simulator, experiment.simulator_options),
+        },
+        weights=shipped_weights(),
+        started=started,
+    )
 
 
 def _with_retries(runner: Executor, todo: list[Episode]) -> Iterator[tuple[Episode, dict[str, Any], int]]:

@@ -206,10 +206,14 @@ def check_replay(record: TrialRecord, context: Context, outcome: Outcome, score:
 class ResultsStore:
     """Reads, checks and appends the results of one run.
 
-    ``identity`` holds what must not change between a run and its resumption (task, planner, seed, ...).
+    ``identity`` holds what must not change between a run and its resumption (task, planner, seed, ...);
+    ``provenance`` (versions, commit, start time, ...) is written beside it, and a resumption's is appended to
+    ``resumed``.
     """
 
-    def __init__(self, directory: str | Path, identity: dict[str, Any], *, resume: bool):
+    def __init__(
+        self, directory: str | Path, identity: dict[str, Any], *, resume: bool, provenance: dict[str, Any] | None = None
+    ):
         self.directory = Path(directory)
         self.results_path = self.directory / RESULTS_FILE
         run_path = self.directory / RUN_FILE
@@ -221,16 +225,26 @@ class ResultsStore:
                 raise ResultsError(
                     f"{self.directory} already holds a run; pass --resume to continue it, or choose another --out"
                 )
-            self._check_identity(run_path, identity)
+            saved = self._check_identity(run_path, identity)
             self.records = self._read()
+            if provenance is not None:
+                saved["resumed"] = [*saved.get("resumed", []), provenance]
+                _write_json(run_path, saved)
         else:  # a new run, or one that ended before its first trial (nothing to lose): describe it afresh
             self.directory.mkdir(parents=True, exist_ok=True)
-            try:
-                atomic_write(run_path, lambda fh: fh.write(json.dumps(identity, indent=2, sort_keys=True).encode()))
-            except OSError as exc:
-                raise ResultsError(f"{run_path}: cannot write the run description ({exc.strerror or exc})") from None
+            _write_json(run_path, {**identity, **({"provenance": provenance} if provenance is not None else {})})
 
-    def _check_identity(self, run_path: Path, identity: dict[str, Any]) -> None:
+    def amend_provenance(self, **fields: Any) -> None:
+        """Update this session's provenance in ``run.json`` (e.g. weight files read after the run began)."""
+        run_path = self.directory / RUN_FILE
+        saved = json.loads(run_path.read_text())
+        entry = saved["resumed"][-1] if saved.get("resumed") else saved.get("provenance")
+        if entry is None:
+            return
+        entry.update(fields)
+        _write_json(run_path, saved)
+
+    def _check_identity(self, run_path: Path, identity: dict[str, Any]) -> dict[str, Any]:
         try:
             saved = json.loads(run_path.read_text(encoding="utf-8"))
         except (OSError, ValueError) as exc:
@@ -241,6 +255,7 @@ class ResultsStore:
         if changed:
             detail = "; ".join(f"{k}: was {old!r}, now {new!r}" for k, (old, new) in changed.items())
             raise ResultsError(f"{self.directory}: cannot resume a different run ({detail})")
+        return saved
 
     def _read(self) -> list[TrialRecord]:
         if not self.results_path.exists():
@@ -290,6 +305,13 @@ class ResultsStore:
         for recs in out.values():
             recs.sort(key=lambda r: r.trial)
         return out
+
+
+def _write_json(path: Path, data: dict[str, Any]) -> None:
+    try:
+        atomic_write(path, lambda fh: fh.write(json.dumps(data, indent=2, sort_keys=True).encode()))
+    except OSError as exc:
+        raise ResultsError(f"{path}: cannot write the run description ({exc.strerror or exc})") from None
 
 
 def read_results(directory: str | Path) -> list[TrialRecord]:
