@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import inspect
 
+import numpy as np
 import pytest
 
-from phyplan.core import get_registry, load_task, make_planner, make_simulator, make_skill
+from phyplan.core import Planner, get_registry, load_task, make_planner, make_simulator, make_skill
 from phyplan.core.conformance import check_planner, check_simulator, check_skill, check_task
 
 REG = get_registry()
@@ -35,10 +36,33 @@ def _small(planner_id):
     return {"iterations": 2, "samples": 4} if "iterations" in params else {}
 
 
-@pytest.mark.parametrize("planner_id", REG.ids("planner"))
-@pytest.mark.parametrize("task_id", REG.ids("task"))
+def _planner_cases() -> list[tuple[str, str]]:
+    """Each planner class on every task once (through its first preset), each other preset once, on one task.
+
+    Presets of one class differ only in default options, so re-running every preset on every task re-tests the
+    same code; the rotation still puts every task under several presets.
+    """
+    tasks, cases, first = REG.ids("task"), [], {}
+    infos = [REG.get("planner", planner_id) for planner_id in REG.ids("planner")]
+    for info in sorted(infos, key=lambda info: bool(info.options)):  # a class's plain id before its presets
+        first.setdefault(info.target, info.id)
+    for i, info in enumerate(infos):
+        if first[info.target] == info.id:
+            cases.extend((info.id, task_id) for task_id in tasks)
+        else:
+            cases.append((info.id, tasks[i % len(tasks)]))
+    return cases
+
+
+@pytest.mark.parametrize(("planner_id", "task_id"), _planner_cases())
 def test_planner(planner_id, task_id, sim):
     check_planner(lambda task: make_planner(planner_id, task, **_small(planner_id)), load_task(task_id), sim)
+
+
+def test_the_cases_cover_every_planner_and_every_task():
+    cases = _planner_cases()
+    assert {p for p, _ in cases} == set(REG.ids("planner"))
+    assert {t for p, t in cases if p == "phyplan"} == set(REG.ids("task"))
 
 
 def test_the_checks_catch_a_broken_plugin(tasks, sim):
@@ -54,3 +78,49 @@ def test_the_checks_catch_a_broken_plugin(tasks, sim):
 
     with pytest.raises(ConformanceError, match="not deterministic"):
         check_planner(Sloppy, tasks["launch"], sim)
+
+
+class CopiesLatents(Planner):
+    """A cheat: keeps the latents of the context it is given before the base class strips them, and acts on them."""
+
+    id = "copies-latents"
+
+    def start(self, context):
+        self.secret = dict(context.latents)
+        super().start(context)
+
+    def _propose(self, rng):
+        space = self.task.action_space
+        unit = np.full(space.dim, 0.5)
+        unit[0] = sum(self.secret.values()) % 1.0
+        return space.denormalise(unit)
+
+
+@pytest.mark.parametrize("task_id", ["slide", "bridge"])
+def test_a_planner_that_reads_latents_is_rejected_by_name(task_id, tasks, sim):
+    from phyplan.core import ConformanceError
+
+    with pytest.raises(ConformanceError, match=r"planner 'copies-latents' .*reads hidden latent parameters"):
+        check_planner(CopiesLatents, tasks[task_id], sim)
+
+
+def test_the_runner_gives_planners_the_public_context_only(tasks, sim, tmp_path):
+    from phyplan.core.runner import play
+
+    given = []
+
+    class Spy(Planner):
+        id = "spy"
+
+        def start(self, context):
+            given.append(context)
+            super().start(context)
+
+        def _propose(self, rng):
+            return self.task.action_space.sample(rng)
+
+    task = tasks["slide"]
+    context = task.context(0, 3)
+    assert context.latents  # the check below means something only if there is something to hide
+    play(task, Spy(task), sim, context, seed=0, trials=1, label="spy")
+    assert given == [context.public()] and not given[0].latents

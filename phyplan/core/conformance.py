@@ -18,7 +18,7 @@ from phyplan.core.planner import Planner
 from phyplan.core.simulator import Simulator
 from phyplan.core.skill import Skill
 from phyplan.core.task import Task
-from phyplan.core.types import LandingEvent, Observation, Outcome
+from phyplan.core.types import Context, LandingEvent, Observation, Outcome
 
 
 def _require(ok: bool, who: str, message: str) -> None:
@@ -98,34 +98,68 @@ def check_simulator(simulator: Simulator, task: Task, seed: int = 0, batch: int 
     simulator.close()
 
 
+def _other_latents(task: Task, context: Context) -> Context:
+    """The context with every latent moved to the far quarter of its range: another draw, the same observables."""
+    moved = {}
+    for lat in task.spec.latents:
+        value = context.latents.get(lat.name, lat.low)
+        quarter = 0.25 if value > 0.5 * (lat.low + lat.high) else 0.75
+        moved[lat.name] = lat.low + quarter * (lat.high - lat.low)
+    return context.with_latents(moved)
+
+
+def _episode(
+    factory: Callable[[Task], Planner],
+    task: Task,
+    simulator: Simulator,
+    given: Context,
+    truth: Context,
+    seed: int,
+    trials: int,
+) -> tuple[str, np.ndarray]:
+    """A planner's proposals when it is started on ``given`` and every trial is simulated (observed) in ``truth``."""
+    planner = factory(task)
+    who = f"planner {getattr(planner, 'id', '?')!r} on task {task.id!r}"
+    _require(isinstance(planner, Planner) and bool(planner.id), who, "is not a Planner with an id")
+    planner.start(given)
+    _require(planner.context is not None and not planner.context.latents, who, "sees latent parameters")
+    actions = []
+    for k in range(trials):
+        action = planner.propose(np.random.default_rng([seed, k]))
+        _require(action.shape == (task.action_space.dim,), who, f"proposed shape {action.shape}")
+        task.check_actions(action)
+        outcome = simulator.rollout(task, truth, action)[0]
+        planner.observe(Observation(action, outcome, task.score(truth, outcome)))
+        actions.append(action)
+    planner.close()
+    planner.close()
+    return who, np.array(actions)
+
+
 def check_planner(
     factory: Callable[[Task], Planner], task: Task, simulator: Simulator, seed: int = 0, trials: int = 3
 ) -> None:
-    """Actions in bounds, determinism under the runner's generators, no latent leak, a clean close.
+    """Actions in bounds, determinism under the runner's generators, no use of latents, a clean close.
 
     ``factory(task)`` builds a fresh planner: a Planner subclass, or e.g. ``lambda t: make_planner(id, t)``.
+    The planner is run twice on one context, then (for tasks with latents) once more on the same context with
+    other latent values but the same observations: a planner that reads the latents in any way (even one that
+    copies them in ``start``) proposes differently there and is rejected.
     """
     context = task.context(seed, 0)
-    runs = []
-    who = f"planner on task {task.id!r}"
-    for _ in range(2):
-        planner = factory(task)
-        who = f"planner {getattr(planner, 'id', '?')!r} on task {task.id!r}"
-        _require(isinstance(planner, Planner) and bool(planner.id), who, "is not a Planner with an id")
-        planner.start(context)
-        _require(planner.context is not None and not planner.context.latents, who, "sees latent parameters")
-        actions = []
-        for k in range(trials):
-            action = planner.propose(np.random.default_rng([seed, k]))
-            _require(action.shape == (task.action_space.dim,), who, f"proposed shape {action.shape}")
-            task.check_actions(action)
-            outcome = simulator.rollout(task, context, action)[0]
-            planner.observe(Observation(action, outcome, task.score(context, outcome)))
-            actions.append(action)
-        planner.close()
-        planner.close()
-        runs.append(np.array(actions))
-    _require(np.array_equal(runs[0], runs[1]), who, "is not deterministic under the same generators")
+    who, first = _episode(factory, task, simulator, context, context, seed, trials)
+    _, again = _episode(factory, task, simulator, context, context, seed, trials)
+    _require(np.array_equal(first, again), who, "is not deterministic under the same generators")
+    if task.spec.latents:
+        other = _other_latents(task, context)
+        _, moved = _episode(factory, task, simulator, other, context, seed, trials)
+        _require(
+            np.array_equal(first, moved),
+            who,
+            f"reads hidden latent parameters: with the latents {dict(context.latents)} replaced by "
+            f"{dict(other.latents)} and the same observations it proposed different actions; "
+            "a planner may use the public context and the outcomes only",
+        )
 
 
 def check_skill(skill: Skill, seed: int = 0) -> None:

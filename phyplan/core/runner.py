@@ -109,8 +109,9 @@ def play(
 
     ``previous`` records (from a resumed run) are replayed through the deterministic simulator, checked, and
     observed by the planner before the new trials. ``on_trial(record, trial, replayed)`` runs after each.
+    The planner is given ``context.public()``: the hidden latents reach only the simulator and the score.
     """
-    planner.start(context)
+    planner.start(context.public())
     history: list[tuple[float, float]] = []
     records: list[TrialRecord] = []
     solved = False
