@@ -161,6 +161,7 @@ def play(
             adapt_seconds=t3 - t2,
             notes=planner.report.notes if planner.report is not None else "",
             realised_action=task.action_space.to_dict(outcome.realised) if outcome.realised is not None else None,
+            estimates=dict(planner.report.latents) if planner.report is not None else {},
         )
         history.append((score.reward, record.regret))
         records.append(record)

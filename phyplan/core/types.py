@@ -124,6 +124,7 @@ class TrialRecord:
     adapt_seconds: float = 0.0  # observe(): learning from the outcome (GP refit, latent inference)
     notes: str = ""  # what the planner reported while planning (e.g. a fallback), empty if nothing
     realised_action: dict[str, float] | None = None  # the action as the robot carried it out (``--robot``)
+    estimates: dict[str, float] = field(default_factory=dict)  # the planner's latent estimates it planned with
 
     def to_json(self) -> dict[str, Any]:
         return asdict(self)

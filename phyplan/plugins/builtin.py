@@ -47,13 +47,20 @@ def phyplan_simulators() -> list[PluginSpec]:
 _PHYPLAN = "phyplan.plugins.planners.phyplan_planner:PhyPlanPlanner"
 _DQN = "phyplan.plugins.planners.dqn:DQNPlanner"
 _PPO = "phyplan.plugins.planners.ppo:PPOPlanner"
+_HIFI = "phyplan.plugins.planners.hifi_mcts:HifiMCTSPlanner"
 _PLANNERS = {
     "random": ("phyplan.plugins.planners.random_planner:RandomPlanner", "uniform random actions within the bounds", {}),
     "llm": ("phyplan.plugins.planners.llm:LLMPlanner", "a language model asked in words (offline stub by default)", {}),
     "dqn": (_DQN, "a CNN scores (top-down image, action); GP discrepancy correction (PHYRE-style DQN)", {}),
     "dqn-noadapt": (_DQN, "dqn without the GP correction", {"adapt": False}),
+    "dqn-landing": (_DQN, "dqn adapting on PhyPlan's signal: a GP of the real landing points", {"feedback": "landing"}),
     "ppo": (_PPO, "stable-baselines3 PPO policy; GP ranking of its samples after the first trial", {}),
     "ppo-noadapt": (_PPO, "ppo: the policy's mean action at every trial", {"adapt": False}),
+    "ppo-landing": (
+        _PPO,
+        "ppo ranking its samples on PhyPlan's signal: a GP of the real landing points",
+        {"feedback": "landing"},
+    ),
     "phyplan": (_PHYPLAN, "MCTS over composed skill networks, GP adaptation, latent inference", {}),
     "phyplan-noadapt": (_PHYPLAN, "phyplan without the GP correction", {"adapt": False}),
     "phyplan-perception": (
@@ -69,11 +76,17 @@ _PLANNERS = {
         "phyplan as the paper has it: GP over the reward discrepancy, no local refinement",
         {"correct": "reward", "refine": 0.0},
     ),
-    "hifi-mcts": (
+    "phyplan-reward": (
         _PHYPLAN,
-        "the same search with every rollout in the pybullet fine simulator",
-        {"simulator": "pybullet", "infer_latents": False},
+        "phyplan on the baselines' signal: the reward only (GP over the reward discrepancy, no latent inference)",
+        {"correct": "reward", "infer_latents": False},
     ),
+    "hifi-mcts": (
+        _HIFI,
+        "phyplan's search with every rollout in pybullet, conditioned on phyplan's latent estimates",
+        {},
+    ),
+    "hifi-mcts-nominal": (_HIFI, "hifi-mcts with nominal latents (no inference)", {"infer_latents": False}),
 }
 
 

@@ -5,7 +5,10 @@ the goal's placement as the paper's baseline did (it cannot see hidden frictions
 contexts × random actions, each labelled by a fine-simulator rollout; the contexts come from a training seed
 that no evaluation uses. At each trial the planner scores ``samples`` uniform actions and executes the best.
 ``dqn`` adds the same GP discrepancy correction as PhyPlan (η = r_real − r_dqn, over normalised actions) with a
-sqrt(β)·σ exploration bonus; ``dqn-noadapt`` does not adapt.
+sqrt(β)·σ exploration bonus; ``dqn-noadapt`` does not adapt. With ``feedback="landing"`` (``dqn-landing``) it
+adapts on the signal PhyPlan adapts on instead: a GP of the real landing points (:class:`LandingGP`) gives each
+candidate a reward with a spread, fused with the network's by precision (the network's variance being its validation
+MSE); value = fused mean + sqrt(β)·fused std.
 """
 
 from __future__ import annotations
@@ -29,6 +32,7 @@ from phyplan.core.task import Task
 from phyplan.core.types import Context, Observation, PlanReport
 from phyplan.core.weights import load_weights, restore, save_weights
 from phyplan.gp import DiscrepancyGP
+from phyplan.plugins.planners.feedback import LandingGP, check_feedback
 
 IMAGE = 64
 TRAIN_SEED = 7919  # contexts for training data; evaluations use other seeds
@@ -241,15 +245,25 @@ class DQNPlanner(Planner):
     id = "dqn"
 
     def __init__(
-        self, task: Task, *, samples: int = 1000, adapt: bool = True, beta: float = 0.25, weights: str | None = None
+        self,
+        task: Task,
+        *,
+        samples: int = 1000,
+        adapt: bool = True,
+        beta: float = 0.25,
+        feedback: str = "reward",
+        weights: str | None = None,
     ):
         super().__init__(task)
         if int(samples) < 1:
             raise ValueError(f"samples must be >= 1, got {samples}")
         self.samples, self.adapt, self.beta = int(samples), bool(adapt), float(beta)
+        self.feedback = check_feedback(self.id, feedback)
         self.weights = Path(weights) if weights else weights_path(task.id)
         self.net, self.meta = load(self.weights, task)
         self.gp = DiscrepancyGP(task.action_space.dim)
+        self.landing = LandingGP(task.action_space.dim)
+        self._variance = float(self.meta.get("val_loss", 0.05))  # the network's error on held-out contexts
         self._features: torch.Tensor | None = None
         self._image = np.zeros((self.net.image, self.net.image, 3), dtype=np.uint8)
         self._renderer: Any = None  # the fine simulator draws the scene the network looks at
@@ -261,6 +275,7 @@ class DQNPlanner(Planner):
         with torch.no_grad():
             self._features = self.net.encode(torch.from_numpy(self._image)[None])
         self.gp.reset()
+        self.landing.reset()
 
     def _predict(self, unit: np.ndarray) -> np.ndarray:
         assert self._features is not None
@@ -278,7 +293,12 @@ class DQNPlanner(Planner):
         space = self.task.action_space
         unit = rng.random((self.samples, space.dim))
         predicted = self._predict(unit)
-        mean, std = self.gp.predict(unit) if self.adapt else (np.zeros(len(unit)), np.zeros(len(unit)))
+        if self.adapt and self.feedback == "landing" and len(self.landing):
+            assert self.context is not None
+            fused, std = self.landing.fuse(unit, self.context, predicted, self._variance)
+            mean = fused - predicted
+        else:
+            mean, std = self.gp.predict(unit) if self.adapt else (np.zeros(len(unit)), np.zeros(len(unit)))
         values = predicted + mean + math.sqrt(self.beta) * std
         best = int(np.argmax(values))
         self.report = PlanReport(
@@ -295,6 +315,9 @@ class DQNPlanner(Planner):
         if not self.adapt:
             return
         unit = self.task.action_space.normalise(np.array([o.action for o in self.history]))
+        if self.feedback == "landing":
+            self.landing.set_data(unit, self.history)
+            return
         real = np.array([o.score.reward for o in self.history])
         self.gp.set_data(unit, real - self._predict(unit))
 

@@ -4,7 +4,10 @@ Training runs PPO on one-step episodes (a contextual bandit) whose contexts come
 evaluation uses; actions are rescaled to [-1, 1]. Only the policy's tensors are shipped (read back with
 ``weights_only=True``, never unpickled). ``ppo-noadapt`` executes the policy's mean action at every trial;
 ``ppo`` executes the mean first, then ranks ``samples`` actions drawn from the policy with a GP of the rewards
-observed so far in the context (prior mean: their mean; value μ + sqrt(β)·σ) and executes the best.
+observed so far in the context (prior mean: their mean; value μ + sqrt(β)·σ) and executes the best. With
+``feedback="landing"`` (``ppo-landing``) the samples are ranked on the signal PhyPlan adapts on instead: the reward
+of each sample's landing point predicted by a GP of the real landing points (:class:`LandingGP`), fused by precision
+with the mean reward so far (variance: the rewards' variance), plus sqrt(β)·σ.
 """
 
 from __future__ import annotations
@@ -24,11 +27,13 @@ from phyplan.core.task import Task
 from phyplan.core.types import Context, Observation, PlanReport
 from phyplan.core.weights import load_weights, restore, save_weights
 from phyplan.gp import DiscrepancyGP
+from phyplan.plugins.planners.feedback import LandingGP, check_feedback
 
 TRAIN_SEED = 7919  # contexts for training; evaluations use other seeds
 NET_ARCH = [64, 64]
 VERSION = 1
 WEIGHTS = Path(__file__).parent / "weights"
+_PRIOR_VAR = 0.01  # the least variance of the mean-reward prior that landing feedback is weighed against
 HYPERPARAMETERS = {"n_steps": 512, "batch_size": 128, "n_epochs": 10, "learning_rate": 1e-3, "gamma": 0.0}
 
 
@@ -112,15 +117,24 @@ class PPOPlanner(Planner):
     id = "ppo"
 
     def __init__(
-        self, task: Task, *, samples: int = 200, adapt: bool = True, beta: float = 0.25, weights: str | None = None
+        self,
+        task: Task,
+        *,
+        samples: int = 200,
+        adapt: bool = True,
+        beta: float = 0.25,
+        feedback: str = "reward",
+        weights: str | None = None,
     ):
         super().__init__(task)
         if int(samples) < 1:
             raise ValueError(f"samples must be >= 1, got {samples}")
         self.samples, self.adapt, self.beta = int(samples), bool(adapt), float(beta)
+        self.feedback = check_feedback(self.id, feedback)
         self.weights = Path(weights) if weights else weights_path(task.id)
         self.policy, self.meta = load(self.weights, task)
         self.gp = DiscrepancyGP(task.action_space.dim)
+        self.landing = LandingGP(task.action_space.dim)
         self._mean = self._std = np.zeros(task.action_space.dim)
 
     def _start(self, context: Context) -> None:
@@ -140,6 +154,7 @@ class PPOPlanner(Planner):
         if not (np.isfinite(self._mean).all() and np.isfinite(self._std).all()):
             raise SimulationError(problem)
         self.gp.reset()
+        self.landing.reset()
 
     def _propose(self, rng: np.random.Generator) -> np.ndarray:
         space = self.task.action_space
@@ -155,7 +170,13 @@ class PPOPlanner(Planner):
         samples = np.clip((rng.normal(self._mean, self._std, (self.samples, space.dim)) + 1.0) / 2.0, 0.0, 1.0)
         unit = np.vstack([mean, samples])
         rewards = np.array([o.score.reward for o in self.history])
-        mu, sigma = self.gp.predict(unit)
+        if self.feedback == "landing":
+            assert self.context is not None
+            prior = np.full(len(unit), rewards.mean())
+            fused, sigma = self.landing.fuse(unit, self.context, prior, max(float(rewards.var()), _PRIOR_VAR))
+            mu = fused - prior
+        else:
+            mu, sigma = self.gp.predict(unit)
         values = rewards.mean() + mu + math.sqrt(self.beta) * sigma
         best = int(np.argmax(values))
         self.report = PlanReport(
@@ -171,5 +192,8 @@ class PPOPlanner(Planner):
         if not self.adapt:
             return
         unit = self.task.action_space.normalise(np.array([o.action for o in self.history]))
+        if self.feedback == "landing":
+            self.landing.set_data(unit, self.history)
+            return
         rewards = np.array([o.score.reward for o in self.history])
         self.gp.set_data(unit, rewards - rewards.mean())

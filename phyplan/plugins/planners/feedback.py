@@ -1,0 +1,64 @@
+"""Landing-point feedback for model-free baselines: the signal PhyPlan adapts on (``correct="landing"``), for planners
+that have no model of where an action lands.
+
+Two GPs over normalised actions learn where the real trials of a context landed (x and y, around their mean). A
+candidate's reward under this model is the reward of its predicted landing point, with a standard deviation of
+σ_landing / d_init, so the baselines can compare on the same feedback as PhyPlan rather than the scalar reward only.
+Far from the trials the GP knows only the mean landing point, so :meth:`LandingGP.fuse` weighs its reward against the
+planner's own prior reward by precision: near a trial the landing model decides, far from them the prior does.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from phyplan.core.types import Context, Observation
+from phyplan.gp import DiscrepancyGP
+
+FEEDBACK = ("reward", "landing")
+
+
+def check_feedback(planner: str, feedback: str) -> str:
+    """``feedback`` if it is one of :data:`FEEDBACK`; otherwise an error naming the planner and the choices."""
+    if feedback not in FEEDBACK:
+        raise ValueError(f"planner {planner!r}: feedback must be one of {list(FEEDBACK)}, got {feedback!r}")
+    return feedback
+
+
+class LandingGP:
+    """Where the real trials landed, as a function of the normalised action; ``reward`` scores candidates by it."""
+
+    def __init__(self, dim: int):
+        self.gps = [DiscrepancyGP(dim), DiscrepancyGP(dim)]
+        self.centre = np.zeros(2)
+
+    def __len__(self) -> int:
+        return len(self.gps[0])
+
+    def reset(self) -> None:
+        for gp in self.gps:
+            gp.reset()
+        self.centre = np.zeros(2)
+
+    def set_data(self, unit: np.ndarray, history: list[Observation]) -> None:
+        """Refit on the normalised actions ``unit`` and the landing points of the observations ``history``."""
+        landing = np.array([o.outcome.landing[:2] for o in history], dtype=np.float64)
+        self.centre = landing.mean(axis=0)
+        for axis, gp in enumerate(self.gps):
+            gp.set_data(unit, landing[:, axis] - self.centre[axis])
+
+    def reward(self, unit: np.ndarray, context: Context) -> tuple[np.ndarray, np.ndarray]:
+        """(reward, std) of each candidate: the reward of its predicted landing point and the spread in reward units."""
+        (mx, sx), (my, sy) = (gp.predict(unit) for gp in self.gps)
+        x, y = self.centre[0] + mx, self.centre[1] + my
+        d0 = context.init_distance
+        return 1.0 - np.hypot(x - context.goal[0], y - context.goal[1]) / d0, np.hypot(sx, sy) / d0
+
+    def fuse(
+        self, unit: np.ndarray, context: Context, prior: np.ndarray, prior_var: float
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(mean, std) of each candidate's reward: ``prior`` (of variance ``prior_var``) and :meth:`reward` fused."""
+        reward, spread = self.reward(unit, context)
+        var = spread**2 + 1e-12
+        weight = prior_var / (prior_var + var)
+        return prior + weight * (reward - prior), np.sqrt(prior_var * var / (prior_var + var))

@@ -1,0 +1,48 @@
+"""The high-fidelity planner: PhyPlan's search, with every rollout in the fine simulator (pybullet) instead of the
+composed skills, so it shows what the skills cost in accuracy and save in time.
+
+The fine simulator is conditioned on latent parameters like the skills are: nominal ones (``hifi-mcts-nominal``)
+or, with ``infer_latents`` (``hifi-mcts``), PhyPlan's own estimates from each observed track (the skill chain's
+:meth:`~phyplan.core.Simulator.infer_latents`), so the two planners differ in the model of the search alone.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from phyplan.core.factory import make_simulator
+from phyplan.core.simulator import Simulator
+from phyplan.core.task import Task
+from phyplan.core.types import Context, Outcome
+from phyplan.plugins.planners.phyplan_planner import PhyPlanPlanner
+
+
+class _EstimatedBy:
+    """A simulator whose latent estimates come from another one; everything else is the first one's."""
+
+    def __init__(self, model: Simulator, estimator: Simulator):
+        self._model, self._estimator = model, estimator
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._model, name)
+
+    def infer_latents(self, task: Task, context: Context, action: np.ndarray, outcome: Outcome) -> dict[str, float]:
+        return self._estimator.infer_latents(task, context, action, outcome)
+
+    def close(self) -> None:
+        self._model.close()
+        self._estimator.close()
+
+
+class HifiMCTSPlanner(PhyPlanPlanner):
+    """PhyPlan's tree search, GP correction and latent estimates over the fine simulator."""
+
+    id = "hifi-mcts"
+
+    def __init__(self, task: Task, *, simulator: str = "pybullet", infer_latents: bool = True, **options: Any):
+        super().__init__(task, simulator=simulator, infer_latents=infer_latents, **options)
+        if infer_latents:
+            coarse = {"variant": options.get("skills", "pinn"), "data": options.get("skill_data") or "truth"}
+            self.model = _EstimatedBy(self.model, make_simulator("skills", **coarse))
