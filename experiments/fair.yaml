@@ -1,7 +1,7 @@
 # Equal feedback, equal contexts: every planner on the same seeded contexts, each adaptive planner both on the
 # scalar reward (the baselines' signal) and on the landing point (PhyPlan's signal), and the high-fidelity MCTS with
 # and without PhyPlan's latent estimates. docs/comparisons.md has the tables (benchmarks/fairness.py makes them).
-# 20 contexts fit a shared 2-core machine in about an hour with --workers 2; raise it where time allows.
+# 10 contexts fit a shared 2-core machine (busy with other jobs) in about an hour with --workers 2; raise it where time allows.
 name: fair
 description: >
   Equal-feedback comparison. Landing-point feedback: phyplan, dqn-landing, ppo-landing. Reward-only feedback:
@@ -18,6 +18,6 @@ planners:
   - random
   - hifi-mcts
   - hifi-mcts-nominal
-contexts: 20
+contexts: 10
 trials: 5
 seeds: [0]

@@ -229,19 +229,34 @@ def _train_variants(cls: type, args: argparse.Namespace, source: str, simulator:
 
 def cmd_skills_eval(args: argparse.Namespace) -> int:
     from phyplan.pinn import relative_l2, validation_data
+    from phyplan.pinn.ablation import has_ansatz, zeroed
 
     if args.perception and args.weights:
         raise PhyPlanError("--perception picks the shipped perception-trained weights, --weights others: give one")
     print(f"{'skill':<8} {'variant':<8} {'rollouts':>8} {'val rel L2':>11} {'extrap rel L2':>14}")
+    notes = []
     for cls in _network_skills(args.skill):
         validation, extrapolation = validation_data(cls)
+        formula = None
         for variant in _variants(cls, args.variant):
             path = Path(args.weights) / f"{cls.id}-{variant}.pt" if args.weights else "shipped"
             skill = cls(variant, weights=path, data="perception" if args.perception else "truth")
-            print(
-                f"{cls.id:<8} {variant:<8} {skill.training.get('rollouts', 0):>8} "
-                f"{relative_l2(skill, validation):>11.2e} {relative_l2(skill, extrapolation):>14.2e}"
-            )
+            errors = relative_l2(skill, validation), relative_l2(skill, extrapolation)
+            rollouts = skill.training.get("rollouts", 0)
+            print(f"{cls.id:<8} {variant:<8} {rollouts:>8} {errors[0]:>11.2e} {errors[1]:>14.2e}")
+            if has_ansatz(cls):  # the ansatz with the network's correction off: what the learning adds to
+                off = zeroed(skill)
+                formula = formula or (relative_l2(off, validation), relative_l2(off, extrapolation))
+                for where, mine, theirs in zip(("inside", "outside"), errors, formula, strict=True):
+                    if mine >= theirs:
+                        notes.append(
+                            f"{cls.id} {variant} does not beat its formula {where} the training range "
+                            f"({mine:.2e} against {theirs:.2e})"
+                        )
+        if formula is not None:
+            print(f"{cls.id:<8} {'formula':<8} {'-':>8} {formula[0]:>11.2e} {formula[1]:>14.2e}")
+    for note in notes:
+        print(f"note: {note}")
     return 0
 
 

@@ -90,12 +90,21 @@ def test_dqn_gp_learns_the_discrepancy(tasks, sim):
     assert len(noadapt.gp) == 0
 
 
-def test_ppo_training_gives_a_loadable_policy(tasks, tmp_path):
-    policy, info = ppo.train("launch", steps=64, seed=0)
-    assert info["rollouts"] >= 64 and info["seconds"] > 0
+def test_ppo_training_moves_the_policy_and_round_trips(tasks, tmp_path):
+    """A short run changes the policy it starts from (the shipped policies' gain over zeroed ones is tested in
+    tests/test_learning.py); the saved policy is the one that plans."""
+    import torch
+
+    untrained = ppo._policy(tasks["launch"])
+    policy, info = ppo.train("launch", steps=1024, seed=0)
+    assert info["rollouts"] >= 1024 and np.isfinite(info["final_mean_reward"])
     path = tmp_path / "ppo-launch.pt"
     ppo.save(policy, path, tasks["launch"], info)
     planner = make_planner("ppo", tasks["launch"], weights=str(path))
+    for (name, p), q in zip(planner.policy.state_dict().items(), policy.state_dict().values(), strict=True):
+        assert torch.equal(p, q), name
+    moved = [n for n, p in policy.state_dict().items() if not torch.equal(p, untrained.state_dict()[n])]
+    assert any("action_net" in n for n in moved) and any("value_net" in n for n in moved)
     planner.start(tasks["launch"].context(0, 0))
     tasks["launch"].check_actions(planner.propose(np.random.default_rng(0)))
 

@@ -7,6 +7,9 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
+from phyplan.core import make_simulator
+from phyplan.envs import observation
+
 
 @pytest.mark.parametrize("name", ["Launch", "Slide", "Bounce", "Bridge"])
 def test_each_task_is_a_checked_gymnasium_env(name):
@@ -14,9 +17,20 @@ def test_each_task_is_a_checked_gymnasium_env(name):
     check_env(env.unwrapped, skip_render_check=True)
     obs, info = env.reset(seed=3)
     assert env.observation_space.contains(obs)
-    _, reward, terminated, truncated, info = env.step(env.action_space.sample())
+    action = env.action_space.sample()
+    _, reward, terminated, truncated, info = env.step(action)
     assert terminated and not truncated and isinstance(reward, float)
     assert {"success", "landing", "distance", "context"} <= set(info)
+    # the reward is the task's score of that action in the fine simulator, in the context the observation shows
+    task = env.unwrapped.task
+    context = task.context(0, info["context"])
+    assert np.array_equal(obs, observation(context))
+    with make_simulator("pybullet") as sim:
+        score = task.score(context, sim.rollout(task, context, action)[0])
+    assert reward == pytest.approx(score.reward) and info["success"] == score.success
+    assert info["distance"] == pytest.approx(score.distance) and reward == pytest.approx(
+        1 - score.distance / context.init_distance
+    )
     env.close()
 
 

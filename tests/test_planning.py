@@ -156,7 +156,11 @@ def test_a_run_is_reproducible_and_beats_random(tmp_path):
 def test_planning_smoke_per_task(tmp_path, name):
     out = tmp_path / name
     records = run(RunConfig(name, "phyplan", out, contexts=1, trials=2, seed=0))
-    assert len(records) == 2 and records[1].regret <= records[0].regret
+    assert len(records) == 2
+    # the record's regret is best-so-far, 1 - max reward, and the second trial acts on what the first showed
+    assert records[0].regret == pytest.approx(1 - records[0].reward)
+    assert records[1].regret == pytest.approx(1 - max(r.reward for r in records))
+    assert records[1].action != records[0].action
     import rerun as rr
 
     entities = set(
