@@ -82,6 +82,17 @@ def _print_summary(records: list, title: str) -> None:
     print(format_table(summarize(records), title))
 
 
+def _print_estimates(records: list, task_name: str) -> None:
+    """For a task with hidden latents: how often the planner planned with an estimate, and its error."""
+    from phyplan.core.estimates import format_estimates, summarize_estimates
+    from phyplan.core.factory import load_task
+
+    task = load_task(task_name)
+    if task.spec.latents:
+        print("latent estimates the planner planned with, trials 2 onwards, against each context's truth:")
+        print(format_estimates(summarize_estimates(records, task)))
+
+
 def _run(task: str, planner: str, args: argparse.Namespace, out: Path) -> list:
     from tqdm import tqdm
 
@@ -121,6 +132,7 @@ def _run(task: str, planner: str, args: argparse.Namespace, out: Path) -> list:
 def cmd_run(args: argparse.Namespace) -> int:
     records = _run(args.task, args.planner, args, Path(args.out))
     _print_summary(records, f"{args.task} · planner {args.planner} · seed {args.seed} · results in {args.out}")
+    _print_estimates(records, args.task)
     if not args.no_log:
         print(f"replay: phyplan replay {args.out}")
     return 0
