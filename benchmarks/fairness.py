@@ -1,0 +1,166 @@
+"""Fair comparisons: tables from one sweep in which every planner ran on the same contexts, and PhyPlan's latent
+estimator on its own.
+
+``tables DIR`` reads the results of ``phyplan bench experiments/fair.yaml --workers 2 --out DIR`` and prints, per
+task, the regret after each trial (mean ± 95% CI over contexts) and the share of contexts solved, the two feedback
+regimes side by side (each adaptive planner on the landing point, PhyPlan's signal, and on the reward only, the
+baselines' signal) with the paired difference to ``phyplan`` (the same contexts, so the difference per context),
+and the latent estimates the planners planned with. Contexts that some planner lacks are left out for all of them.
+
+``estimator`` runs the skill chain's latent inference on one random real trial per context and says how often it
+produces an estimate and how far that is from the truth, next to the nominal value's error.
+
+    python benchmarks/fairness.py tables DIR
+    python benchmarks/fairness.py estimator [--contexts 30] [--tasks slide bridge]
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+from phyplan.bench.sweep import load_records
+from phyplan.core.estimates import format_estimates, summarize_estimates
+from phyplan.core.factory import load_task, make_simulator
+from phyplan.core.stats import mean_ci
+from phyplan.core.types import TrialRecord
+
+# (method, planner on the landing point, planner on the reward only)
+REGIMES = (
+    ("PhyPlan", "phyplan", "phyplan-reward"),
+    ("DQN", "dqn-landing", "dqn"),
+    ("PPO", "ppo-landing", "ppo"),
+)
+HIFI = (("hifi-MCTS", "hifi-mcts", "hifi-mcts-nominal"),)  # (with PhyPlan's latent estimates, nominal latents)
+
+
+def _ci(values: list[float]) -> str:
+    mean, ci = mean_ci(values)
+    return f"{mean:.3f} ± {ci:.3f}" if not math.isnan(ci) else f"{mean:.3f}"
+
+
+def _solved(records: list[TrialRecord]) -> str:
+    k = sum(r.solved for r in records)
+    return f"{k}/{len(records)} ({k / len(records):.0%})"
+
+
+def _common(by_planner: dict[str, dict[tuple[int, int], list[TrialRecord]]], trials: int) -> set[tuple[int, int]]:
+    """The (seed, context) pairs every planner finished all trials of."""
+    sets = [{k for k, rs in episodes.items() if len(rs) == trials} for episodes in by_planner.values()]
+    return set.intersection(*sets) if sets else set()
+
+
+def tables(directory: Path) -> None:
+    records, failed = load_records(directory)
+    if failed:
+        print(f"{len(failed)} failed episodes: {[line['key'] for line in failed]}")
+    trials = max(r.trial for r in records) + 1
+    by_task: dict[str, dict[str, dict[tuple[int, int], list[TrialRecord]]]] = defaultdict(
+        lambda: defaultdict(lambda: defaultdict(list))
+    )
+    for r in records:
+        by_task[r.task][r.planner][(r.seed, r.context)].append(r)
+    for task_id, by_planner in by_task.items():
+        keep = _common(by_planner, trials)
+        every = set().union(*(set(e) for e in by_planner.values()))
+        left_out = f"; {len(every - keep)} contexts left out: not finished by every planner" if every - keep else ""
+        print(f"\n## {task_id}: {len(keep)} contexts, the same for every planner, {trials} trials{left_out}\n")
+
+        def at(planner: str, k: int, keep: set = keep, by_planner: dict = by_planner) -> list[TrialRecord]:
+            return [rs[k] for key, rs in sorted(by_planner[planner].items()) if key in keep]
+
+        head = [f"regret@{k + 1}" for k in range(trials)]
+        print(" | ".join(["planner", *head, "solved@1", f"solved@{trials}"]))
+        order = [p for _, a, b in REGIMES + HIFI for p in (a, b)] + ["random"]
+        for planner in sorted(by_planner, key=lambda p: (order.index(p) if p in order else len(order), p)):
+            cells = [_ci([r.regret for r in at(planner, k)]) for k in range(trials)]
+            print(" | ".join([planner, *cells, _solved(at(planner, 0)), _solved(at(planner, trials - 1))]))
+
+        last = trials - 1
+        base = np.array([r.regret for r in at("phyplan", last)]) if "phyplan" in by_planner else None
+
+        def paired(planner: str, last: int = last, base: np.ndarray | None = base) -> str:
+            if base is None or planner == "phyplan":
+                return "—"
+            return _ci(list(np.array([r.regret for r in at(planner, last)]) - base))
+
+        print(f"\nafter {trials} trials; Δ = regret − phyplan's, paired by context (mean ± 95% CI)")
+        for header, pairs in (
+            ("feedback: landing point (PhyPlan's signal) | reward only (the baselines' signal)", REGIMES),
+            ("latents: PhyPlan's estimates | nominal", HIFI),
+        ):
+            print(f"\nmethod | {header.split(' | ')[0]}: planner | regret | solved | Δ", end="")
+            print(f" | {header.split(' | ')[1]}: planner | regret | solved | Δ")
+            for method, first, second in pairs:
+                cells = [method]
+                for planner in (first, second):
+                    if planner not in by_planner:
+                        cells += [planner, "not run", "", ""]
+                        continue
+                    rs = at(planner, last)
+                    cells += [planner, _ci([r.regret for r in rs]), _solved(rs), paired(planner)]
+                print(" | ".join(cells))
+        task = load_task(task_id)
+        if task.spec.latents:
+            for planner in by_planner:
+                rows = summarize_estimates(
+                    [r for key, rs in by_planner[planner].items() if key in keep for r in rs], task
+                )
+                if any(row.estimated for row in rows):
+                    print(f"\n{planner}: latent estimates it planned with (trials 2 onwards)\n")
+                    print(format_estimates(rows))
+
+
+def estimator(tasks: list[str], contexts: int, seed: int = 0) -> None:
+    """The skill chain's estimate from one random trial per context, against the truth."""
+    print("task | latent | estimated | |error| (mean ± 95% CI) | nominal |error| | median |error| | max |error|")
+    coarse, fine = make_simulator("skills"), make_simulator("pybullet")
+    try:
+        for task_id in tasks:
+            task = load_task(task_id)
+            nominal = task.nominal_latents()
+            found: dict[str, list[tuple[float, float]]] = defaultdict(list)
+            for c in range(contexts):
+                context = task.context(seed, c)
+                action = task.action_space.sample(np.random.default_rng([seed, c]))
+                outcome = fine.rollout(task, context, action)[0]
+                estimates = coarse.infer_latents(task, context.public().with_latents(nominal), action, outcome)
+                for name, value in estimates.items():
+                    found[name].append((value, context.latents[name]))
+            for lat in task.spec.latents:
+                pairs = found[lat.name]
+                share = f"{len(pairs)}/{contexts} ({len(pairs) / contexts:.0%})"
+                if not pairs:
+                    print(f"{task_id} | {lat.name} | {share} | no estimate | | |")
+                    continue
+                errors = [abs(v - t) for v, t in pairs]
+                off = float(np.mean([abs(nominal[lat.name] - t) for _, t in pairs]))
+                spread = f"{np.median(errors):.3f} | {max(errors):.3f}"
+                print(f"{task_id} | {lat.name} | {share} | {_ci(errors)} | {off:.3f} | {spread}")
+    finally:
+        coarse.close()
+        fine.close()
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    sub = ap.add_subparsers(dest="part", required=True)
+    t = sub.add_parser("tables", help="tables from a sweep of experiments/fair.yaml")
+    t.add_argument("dir", type=Path)
+    e = sub.add_parser("estimator", help="latent estimates from one random trial per context")
+    e.add_argument("--contexts", type=int, default=30)
+    e.add_argument("--seed", type=int, default=0)
+    e.add_argument("--tasks", nargs="+", default=["slide", "bridge"])
+    args = ap.parse_args()
+    if args.part == "tables":
+        tables(args.dir)
+    else:
+        estimator(args.tasks, args.contexts, args.seed)
+
+
+if __name__ == "__main__":
+    main()

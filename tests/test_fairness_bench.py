@@ -1,0 +1,18 @@
+"""benchmarks/fairness.py runs: its tables on a stored sweep (the same contexts for every planner), its estimator part."""
+
+from __future__ import annotations
+
+from .test_benchmarks import ROOT, _run
+
+
+def test_tables_use_the_contexts_every_planner_finished():
+    out = _run("benchmarks/fairness.py", "tables", str(ROOT / "tests" / "data" / "smoke-sweep"))
+    heads = [line for line in out.splitlines() if line.startswith("## ")]
+    assert len(heads) == 4 and all("2 contexts, the same for every planner, 3 trials" in h for h in heads)
+    assert "PhyPlan | phyplan | " in out and "| phyplan-reward | not run" in out  # a planner the sweep lacks
+
+
+def test_estimator_part_runs():
+    out = _run("benchmarks/fairness.py", "estimator", "--contexts", "2", "--tasks", "slide")
+    (row,) = [line for line in out.splitlines() if line.startswith("slide | table_friction | ")]
+    assert row.split(" | ")[2] in ("0/2 (0%)", "1/2 (50%)", "2/2 (100%)")
