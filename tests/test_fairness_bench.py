@@ -1,4 +1,4 @@
-"""benchmarks/fairness.py runs: its tables on a stored sweep (the same contexts for every planner), its estimator part."""
+"""benchmarks/fairness.py runs: its tables on a stored sweep (the same contexts for every planner), its estimator."""
 
 from __future__ import annotations
 
