@@ -12,6 +12,10 @@ produces an estimate and how far that is from the truth, next to the nominal val
 
     python benchmarks/fairness.py tables DIR
     python benchmarks/fairness.py estimator [--contexts 30] [--tasks slide bridge]
+    python benchmarks/fairness.py probes [--contexts 30]
+
+``probes`` checks two figures the README quoted: how fast the coarse model sends the struck puck against the fine
+simulator, and how far its Bounce landing is from the fine one.
 """
 
 from __future__ import annotations
@@ -146,6 +150,45 @@ def estimator(tasks: list[str], contexts: int, seed: int = 0) -> None:
         fine.close()
 
 
+def probes(contexts: int, seed: int = 0) -> None:
+    """The coarse model against the fine simulator on random actions: the struck puck's top speed (Slide, Bridge)
+    and the landing point (Bounce), at nominal latents, one action per context."""
+    coarse, fine = make_simulator("skills"), make_simulator("pybullet")
+
+    def top_speed(track) -> float:
+        return float(np.hypot(track.velocities[:, 0], track.velocities[:, 1]).max())
+
+    try:
+        print("task | probe | contexts | median | 10% | 90% | by fine-simulator speed tercile (low / mid / high)")
+        for task_id in ("slide", "bridge", "bounce"):
+            task = load_task(task_id)
+            ratios, speeds, offsets = [], [], []
+            for c in range(contexts):
+                context = task.context(seed, c)
+                context = context.with_latents({**context.latents, **task.nominal_latents()})
+                action = task.action_space.sample(np.random.default_rng([seed, c, 1]))
+                real, model = fine.rollout(task, context, action)[0], coarse.rollout(task, context, action)[0]
+                if task_id == "bounce":
+                    offsets.append(float(np.hypot(*(np.array(model.landing[:2]) - real.landing[:2]))))
+                else:
+                    speeds.append(top_speed(real.piece))
+                    ratios.append(top_speed(model.piece) / speeds[-1] - 1.0)
+            if task_id == "bounce":
+                q = np.percentile(offsets, [50, 10, 90])
+                print(
+                    f"bounce | landing offset, coarse − fine (m) | {contexts} | {q[0]:.3f} | {q[1]:.3f} | {q[2]:.3f} |"
+                )
+                continue
+            q = np.percentile(ratios, [50, 10, 90])
+            order = np.argsort(speeds)
+            terciles = " / ".join(f"{np.median(np.array(ratios)[part]):+.1%}" for part in np.array_split(order, 3))
+            cells = f"{q[0]:+.1%} | {q[1]:+.1%} | {q[2]:+.1%} | {terciles}"
+            print(f"{task_id} | puck top speed, coarse / fine − 1 | {contexts} | {cells}")
+    finally:
+        coarse.close()
+        fine.close()
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="part", required=True)
@@ -155,9 +198,14 @@ def main() -> None:
     e.add_argument("--contexts", type=int, default=30)
     e.add_argument("--seed", type=int, default=0)
     e.add_argument("--tasks", nargs="+", default=["slide", "bridge"])
+    p = sub.add_parser("probes", help="the coarse model against the fine simulator: puck speed, bounce landing")
+    p.add_argument("--contexts", type=int, default=30)
+    p.add_argument("--seed", type=int, default=0)
     args = ap.parse_args()
     if args.part == "tables":
         tables(args.dir)
+    elif args.part == "probes":
+        probes(args.contexts, args.seed)
     else:
         estimator(args.tasks, args.contexts, args.seed)
 

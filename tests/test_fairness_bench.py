@@ -16,3 +16,9 @@ def test_estimator_part_runs():
     out = _run("benchmarks/fairness.py", "estimator", "--contexts", "2", "--tasks", "slide")
     (row,) = [line for line in out.splitlines() if line.startswith("slide | table_friction | ")]
     assert row.split(" | ")[2] in ("0/2 (0%)", "1/2 (50%)", "2/2 (100%)")
+
+
+def test_probes_part_runs():
+    out = _run("benchmarks/fairness.py", "probes", "--contexts", "3")
+    rows = [line.split(" | ") for line in out.splitlines()[1:] if " | " in line]
+    assert [r[0] for r in rows] == ["slide", "bridge", "bounce"] and all(r[2] == "3" for r in rows)
