@@ -5,7 +5,8 @@ estimator on its own.
 task, the regret after each trial (mean ± 95% CI over contexts) and the share of contexts solved, the two feedback
 regimes side by side (each adaptive planner on the landing point, PhyPlan's signal, and on the reward only, the
 baselines' signal) with the paired difference to ``phyplan`` (the same contexts, so the difference per context),
-and the latent estimates the planners planned with. Contexts that some planner lacks are left out for all of them.
+and the latent estimates the planners planned with. Contexts that some planner lacks are left out for all of them;
+a planner of an unfinished sweep with under half the contexts of the others is left out of the task's tables.
 
 ``estimator`` runs the skill chain's latent inference on one random real trial per context and says how often it
 produces an estimate and how far that is from the truth, next to the nominal value's error.
@@ -69,10 +70,15 @@ def tables(directory: Path) -> None:
     for r in records:
         by_task[r.task][r.planner][(r.seed, r.context)].append(r)
     for task_id, by_planner in by_task.items():
+        done = {p: sum(len(rs) == trials for rs in e.values()) for p, e in by_planner.items()}
+        short = {p: n for p, n in done.items() if 2 * n < max(done.values())}  # an unfinished sweep's slow planners
+        by_planner = {p: e for p, e in by_planner.items() if p not in short}
         keep = _common(by_planner, trials)
         every = set().union(*(set(e) for e in by_planner.values()))
         left_out = f"; {len(every - keep)} contexts left out: not finished by every planner" if every - keep else ""
         print(f"\n## {task_id}: {len(keep)} contexts, the same for every planner, {trials} trials{left_out}\n")
+        for planner, n in short.items():
+            print(f"{planner}: left out, finished {n} contexts only (under half the others')")
 
         def at(planner: str, k: int, keep: set = keep, by_planner: dict = by_planner) -> list[TrialRecord]:
             return [rs[k] for key, rs in sorted(by_planner[planner].items()) if key in keep]
