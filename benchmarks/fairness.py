@@ -4,7 +4,8 @@ estimator on its own.
 ``tables DIR`` reads the results of ``phyplan bench experiments/fair.yaml --workers 2 --out DIR`` and prints, per
 task, the regret after each trial (mean ± 95% CI over contexts) and the share of contexts solved, the two feedback
 regimes side by side (each adaptive planner on the landing point, PhyPlan's signal, and on the reward only, the
-baselines' signal) with the paired difference to ``phyplan`` (the same contexts, so the difference per context),
+baselines' signal) with the paired difference to PhyPlan on the same signal (``phyplan``, ``phyplan-reward``; the
+same contexts, so the difference is taken per context; hifi-mcts against ``phyplan``),
 and the latent estimates the planners planned with. Contexts that some planner lacks are left out for all of them;
 a planner of an unfinished sweep with under half the contexts of the others is left out of the task's tables.
 
@@ -91,28 +92,30 @@ def tables(directory: Path) -> None:
             print(" | ".join([planner, *cells, _solved(at(planner, 0)), _solved(at(planner, trials - 1))]))
 
         last = trials - 1
-        base = np.array([r.regret for r in at("phyplan", last)]) if "phyplan" in by_planner else None
 
-        def paired(planner: str, last: int = last, base: np.ndarray | None = base) -> str:
-            if base is None or planner == "phyplan":
+        def paired(planner: str, reference: str, last: int = last, by_planner: dict = by_planner) -> str:
+            """regret − the reference's, context by context (the same contexts), mean ± 95% CI."""
+            if reference not in by_planner or planner == reference:
                 return "—"
-            return _ci(list(np.array([r.regret for r in at(planner, last)]) - base))
+            ours, theirs = ([r.regret for r in at(p, last)] for p in (planner, reference))
+            return _ci(list(np.array(ours) - np.array(theirs)))
 
-        print(f"\nafter {trials} trials; Δ = regret − phyplan's, paired by context (mean ± 95% CI)")
+        print(f"\nafter {trials} trials; Δ = regret − that column's PhyPlan row, paired by context (mean ± 95% CI)")
         for header, pairs in (
             ("feedback: landing point (PhyPlan's signal) | reward only (the baselines' signal)", REGIMES),
             ("latents: PhyPlan's estimates | nominal", HIFI),
         ):
+            references = REGIMES[0][1:] if pairs is REGIMES else ("phyplan", "phyplan")
             print(f"\nmethod | {header.split(' | ')[0]}: planner | regret | solved | Δ", end="")
             print(f" | {header.split(' | ')[1]}: planner | regret | solved | Δ")
             for method, first, second in pairs:
                 cells = [method]
-                for planner in (first, second):
+                for planner, reference in zip((first, second), references, strict=True):
                     if planner not in by_planner:
                         cells += [planner, "not run", "", ""]
                         continue
                     rs = at(planner, last)
-                    cells += [planner, _ci([r.regret for r in rs]), _solved(rs), paired(planner)]
+                    cells += [planner, _ci([r.regret for r in rs]), _solved(rs), paired(planner, reference)]
                 print(" | ".join(cells))
         task = load_task(task_id)
         if task.spec.latents:
