@@ -130,7 +130,8 @@ def tables(directory: Path) -> None:
 
 def estimator(tasks: list[str], contexts: int, seed: int = 0) -> None:
     """The skill chain's estimate from one random trial per context, against the truth."""
-    print("task | latent | estimated | |error| (mean ± 95% CI) | nominal |error| | median |error| | max |error|")
+    print("task | latent | estimated | abs. error (mean ± 95% CI) | nominal abs. error", end="")
+    print(" | median abs. error | max abs. error")
     coarse, fine = make_simulator("skills"), make_simulator("pybullet")
     try:
         for task_id in tasks:
