@@ -111,11 +111,12 @@ def play(
 
     ``previous`` records (from a resumed run) are replayed through the deterministic simulator, checked, and
     observed by the planner before the new trials. ``on_trial(record, trial, replayed)`` runs after each. Any
-    failure of a plugin's call is one PluginError naming the plugin and the call.
+    failure of a plugin's call is one PluginError naming the plugin and the call. The planner is given
+    ``context.public()``: the hidden latents reach only the simulator and the score.
     """
     who_plans = f"planner {label!r}"
     who_sims = f"simulator {simulator.id or type(simulator).__name__!r}"
-    plugin_call(who_plans, "start", planner.start, context)
+    plugin_call(who_plans, "start", planner.start, context.public())
     history: list[tuple[float, float]] = []
     records: list[TrialRecord] = []
     solved = False
@@ -161,6 +162,7 @@ def play(
             adapt_seconds=t3 - t2,
             notes=planner.report.notes if planner.report is not None else "",
             realised_action=task.action_space.to_dict(outcome.realised) if outcome.realised is not None else None,
+            estimates=dict(planner.report.latents) if planner.report is not None else {},
         )
         log.debug(
             "context %d trial %d: reward %.4f regret %.4f %s, plan %.3f s, sim %.3f s",

@@ -1,0 +1,224 @@
+"""Fair comparisons: tables from one sweep in which every planner ran on the same contexts, and PhyPlan's latent
+estimator on its own.
+
+``tables DIR`` reads the results of ``phyplan bench experiments/fair.yaml --workers 2 --out DIR`` and prints, per
+task, the regret after each trial (mean ± 95% CI over contexts) and the share of contexts solved, the two feedback
+regimes side by side (each adaptive planner on the landing point, PhyPlan's signal, and on the reward only, the
+baselines' signal) with the paired difference to PhyPlan on the same signal (``phyplan``, ``phyplan-reward``; the
+same contexts, so the difference is taken per context; hifi-mcts against ``phyplan``),
+and the latent estimates the planners planned with. Contexts that some planner lacks are left out for all of them;
+a planner of an unfinished sweep with under half the contexts of the others is left out of the task's tables.
+
+``estimator`` runs the skill chain's latent inference on one random real trial per context and says how often it
+produces an estimate and how far that is from the truth, next to the nominal value's error.
+
+    python benchmarks/fairness.py tables DIR
+    python benchmarks/fairness.py estimator [--contexts 30] [--tasks slide bridge]
+    python benchmarks/fairness.py probes [--contexts 30]
+
+``probes`` checks two figures the README quoted: how fast the coarse model sends the struck puck against the fine
+simulator, and how far its Bounce landing is from the fine one.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+from phyplan.bench.sweep import load_records
+from phyplan.core.estimates import format_estimates, summarize_estimates
+from phyplan.core.factory import load_task, make_simulator
+from phyplan.core.stats import mean_ci
+from phyplan.core.types import TrialRecord
+
+# (method, planner on the landing point, planner on the reward only)
+REGIMES = (
+    ("PhyPlan", "phyplan", "phyplan-reward"),
+    ("DQN", "dqn-landing", "dqn"),
+    ("PPO", "ppo-landing", "ppo"),
+)
+HIFI = (("hifi-MCTS", "hifi-mcts", "hifi-mcts-nominal"),)  # (with PhyPlan's latent estimates, nominal latents)
+
+
+def _ci(values: list[float]) -> str:
+    mean, ci = mean_ci(values)
+    return f"{mean:.3f} ± {ci:.3f}" if not math.isnan(ci) else f"{mean:.3f}"
+
+
+def _solved(records: list[TrialRecord]) -> str:
+    k = sum(r.solved for r in records)
+    return f"{k}/{len(records)} ({k / len(records):.0%})"
+
+
+def _common(by_planner: dict[str, dict[tuple[int, int], list[TrialRecord]]], trials: int) -> set[tuple[int, int]]:
+    """The (seed, context) pairs every planner finished all trials of."""
+    sets = [{k for k, rs in episodes.items() if len(rs) == trials} for episodes in by_planner.values()]
+    return set.intersection(*sets) if sets else set()
+
+
+def tables(directory: Path) -> None:
+    records, failed = load_records(directory)
+    if failed:
+        print(f"{len(failed)} failed episodes: {[line['key'] for line in failed]}")
+    trials = max(r.trial for r in records) + 1
+    by_task: dict[str, dict[str, dict[tuple[int, int], list[TrialRecord]]]] = defaultdict(
+        lambda: defaultdict(lambda: defaultdict(list))
+    )
+    for r in records:
+        by_task[r.task][r.planner][(r.seed, r.context)].append(r)
+    for task_id, by_planner in by_task.items():
+        done = {p: sum(len(rs) == trials for rs in e.values()) for p, e in by_planner.items()}
+        short = {p: n for p, n in done.items() if 2 * n < max(done.values())}  # an unfinished sweep's slow planners
+        by_planner = {p: e for p, e in by_planner.items() if p not in short}
+        keep = _common(by_planner, trials)
+        every = set().union(*(set(e) for e in by_planner.values()))
+        left_out = f"; {len(every - keep)} contexts left out: not finished by every planner" if every - keep else ""
+        print(f"\n## {task_id}: {len(keep)} contexts, the same for every planner, {trials} trials{left_out}\n")
+        for planner, n in short.items():
+            print(f"{planner}: left out, finished {n} contexts only (under half the others')")
+
+        def at(planner: str, k: int, keep: set = keep, by_planner: dict = by_planner) -> list[TrialRecord]:
+            return [rs[k] for key, rs in sorted(by_planner[planner].items()) if key in keep]
+
+        head = [f"regret@{k + 1}" for k in range(trials)]
+        print(" | ".join(["planner", *head, "solved@1", f"solved@{trials}"]))
+        order = [p for _, a, b in REGIMES + HIFI for p in (a, b)] + ["random"]
+        for planner in sorted(by_planner, key=lambda p: (order.index(p) if p in order else len(order), p)):
+            cells = [_ci([r.regret for r in at(planner, k)]) for k in range(trials)]
+            print(" | ".join([planner, *cells, _solved(at(planner, 0)), _solved(at(planner, trials - 1))]))
+
+        last = trials - 1
+
+        def paired(planner: str, reference: str, last: int = last, by_planner: dict = by_planner) -> str:
+            """regret − the reference's, context by context (the same contexts), mean ± 95% CI."""
+            if reference not in by_planner or planner == reference:
+                return "—"
+            ours, theirs = ([r.regret for r in at(p, last)] for p in (planner, reference))
+            return _ci(list(np.array(ours) - np.array(theirs)))
+
+        print(f"\nafter {trials} trials; Δ = regret − that column's PhyPlan row, paired by context (mean ± 95% CI)")
+        for header, pairs in (
+            ("feedback: landing point (PhyPlan's signal) | reward only (the baselines' signal)", REGIMES),
+            ("latents: PhyPlan's estimates | nominal", HIFI),
+        ):
+            references = REGIMES[0][1:] if pairs is REGIMES else ("phyplan", "phyplan")
+            print(f"\nmethod | {header.split(' | ')[0]}: planner | regret | solved | Δ", end="")
+            print(f" | {header.split(' | ')[1]}: planner | regret | solved | Δ")
+            for method, first, second in pairs:
+                cells = [method]
+                for planner, reference in zip((first, second), references, strict=True):
+                    if planner not in by_planner:
+                        cells += [planner, "not run", "", ""]
+                        continue
+                    rs = at(planner, last)
+                    cells += [planner, _ci([r.regret for r in rs]), _solved(rs), paired(planner, reference)]
+                print(" | ".join(cells))
+        task = load_task(task_id)
+        if task.spec.latents:
+            for planner in by_planner:
+                rows = summarize_estimates(
+                    [r for key, rs in by_planner[planner].items() if key in keep for r in rs], task
+                )
+                if any(row.estimated for row in rows):
+                    print(f"\n{planner}: latent estimates it planned with (trials 2 onwards)\n")
+                    print(format_estimates(rows))
+
+
+def estimator(tasks: list[str], contexts: int, seed: int = 0) -> None:
+    """The skill chain's estimate from one random trial per context, against the truth."""
+    print("task | latent | estimated | abs. error (mean ± 95% CI) | nominal abs. error", end="")
+    print(" | median abs. error | max abs. error")
+    coarse, fine = make_simulator("skills"), make_simulator("pybullet")
+    try:
+        for task_id in tasks:
+            task = load_task(task_id)
+            nominal = task.nominal_latents()
+            found: dict[str, list[tuple[float, float]]] = defaultdict(list)
+            for c in range(contexts):
+                context = task.context(seed, c)
+                action = task.action_space.sample(np.random.default_rng([seed, c]))
+                outcome = fine.rollout(task, context, action)[0]
+                estimates = coarse.infer_latents(task, context.public().with_latents(nominal), action, outcome)
+                for name, value in estimates.items():
+                    found[name].append((value, context.latents[name]))
+            for lat in task.spec.latents:
+                pairs = found[lat.name]
+                share = f"{len(pairs)}/{contexts} ({len(pairs) / contexts:.0%})"
+                if not pairs:
+                    print(f"{task_id} | {lat.name} | {share} | no estimate | | |")
+                    continue
+                errors = [abs(v - t) for v, t in pairs]
+                off = float(np.mean([abs(nominal[lat.name] - t) for _, t in pairs]))
+                spread = f"{np.median(errors):.3f} | {max(errors):.3f}"
+                print(f"{task_id} | {lat.name} | {share} | {_ci(errors)} | {off:.3f} | {spread}")
+    finally:
+        coarse.close()
+        fine.close()
+
+
+def probes(contexts: int, seed: int = 0) -> None:
+    """The coarse model against the fine simulator on random actions: the struck puck's top speed (Slide, Bridge)
+    and the landing point (Bounce), at nominal latents, one action per context."""
+    coarse, fine = make_simulator("skills"), make_simulator("pybullet")
+
+    def top_speed(track) -> float:
+        return float(np.hypot(track.velocities[:, 0], track.velocities[:, 1]).max())
+
+    try:
+        print("task | probe | contexts | median | 10% | 90% | by fine-simulator speed tercile (low / mid / high)")
+        for task_id in ("slide", "bridge", "bounce"):
+            task = load_task(task_id)
+            ratios, speeds, offsets = [], [], []
+            for c in range(contexts):
+                context = task.context(seed, c)
+                context = context.with_latents({**context.latents, **task.nominal_latents()})
+                action = task.action_space.sample(np.random.default_rng([seed, c, 1]))
+                real, model = fine.rollout(task, context, action)[0], coarse.rollout(task, context, action)[0]
+                if task_id == "bounce":
+                    offsets.append(float(np.hypot(*(np.array(model.landing[:2]) - real.landing[:2]))))
+                else:
+                    speeds.append(top_speed(real.piece))
+                    ratios.append(top_speed(model.piece) / speeds[-1] - 1.0)
+            if task_id == "bounce":
+                q = np.percentile(offsets, [50, 10, 90])
+                print(
+                    f"bounce | landing offset, coarse − fine (m) | {contexts} | {q[0]:.3f} | {q[1]:.3f} | {q[2]:.3f} |"
+                )
+                continue
+            q = np.percentile(ratios, [50, 10, 90])
+            order = np.argsort(speeds)
+            terciles = " / ".join(f"{np.median(np.array(ratios)[part]):+.1%}" for part in np.array_split(order, 3))
+            cells = f"{q[0]:+.1%} | {q[1]:+.1%} | {q[2]:+.1%} | {terciles}"
+            print(f"{task_id} | puck top speed, coarse / fine − 1 | {contexts} | {cells}")
+    finally:
+        coarse.close()
+        fine.close()
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    sub = ap.add_subparsers(dest="part", required=True)
+    t = sub.add_parser("tables", help="tables from a sweep of experiments/fair.yaml")
+    t.add_argument("dir", type=Path)
+    e = sub.add_parser("estimator", help="latent estimates from one random trial per context")
+    e.add_argument("--contexts", type=int, default=30)
+    e.add_argument("--seed", type=int, default=0)
+    e.add_argument("--tasks", nargs="+", default=["slide", "bridge"])
+    p = sub.add_parser("probes", help="the coarse model against the fine simulator: puck speed, bounce landing")
+    p.add_argument("--contexts", type=int, default=30)
+    p.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args()
+    if args.part == "tables":
+        tables(args.dir)
+    elif args.part == "probes":
+        probes(args.contexts, args.seed)
+    else:
+        estimator(args.tasks, args.contexts, args.seed)
+
+
+if __name__ == "__main__":
+    main()
