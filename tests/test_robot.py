@@ -221,4 +221,4 @@ def test_robot_smoke_run(tmp_path, capsys, task_id):
     piece = sim_times("/world/piece")
     assert arm.min() == 0 and len(arm) > 50  # the arm moves from the start
     assert piece.min() == 0  # the piece is drawn where it waits from the start,
-    assert piece.max() > arm.max() > 0  # and flies on after the arm's motion, on the same timeline
+    assert arm.max() >= piece.max() > 0  # and the arms stay in the world until it lands, on the same timeline

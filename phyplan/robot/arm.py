@@ -1,14 +1,16 @@
 """One Franka Panda arm in pybullet: inverse kinematics, joint-space tracking, gripper and grasp constraints.
 
-The arm lives in two clients: the *physics* client, where it is driven by position control and carries
-objects, and a *planning* client that is never stepped, where inverse kinematics is solved by resetting a
-twin of the arm, so that planning a motion does not disturb the simulated state.
+The arm lives in two clients: the *physics* client, where it is driven by position control, collides with the
+scene and carries objects, and a *planning* client that is never stepped, where inverse kinematics is solved and
+waypoints are checked against a copy of the scene by resetting a twin of the arm, so that planning a motion does
+not disturb the simulated state.
 """
 
 from __future__ import annotations
 
 import math
 import xml.etree.ElementTree as ElementTree
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -97,9 +99,6 @@ class Arm:
         info = [pb.getJointInfo(self.body, j, physicsClientId=cid) for j in ARM_JOINTS]
         self.lower = np.array([i[8] for i in info])
         self.upper = np.array([i[9] for i in info])
-        for link in (-1, *range(pb.getNumJoints(self.body, physicsClientId=cid))):
-            # the staging world has no contacts: grasps are constraints and the scene's physics come after release
-            pb.setCollisionFilterGroupMask(self.body, link, 0, 0, physicsClientId=cid)
         self.q = np.array(HOME)  # the joint targets last commanded
         self.fingers = FINGER_OPEN
         # the hand's yaw relative to the direction the base faces at HOME with the wrist (joint 7) mid-travel
@@ -127,17 +126,26 @@ class Arm:
         for j, v in zip(ARM_JOINTS, q, strict=True):
             pb.resetJointState(self.twin, j, float(v), 0.0, physicsClientId=self.plan_cid)
 
+    def pose_twin(self, q: np.ndarray, fingers: float) -> None:
+        """Put the planning twin at ``q`` with its fingers at ``fingers``, to check it against the scene there."""
+        self._set_twin(q)
+        for j in FINGER_JOINTS:
+            pb.resetJointState(self.twin, j, fingers, 0.0, physicsClientId=self.plan_cid)
+
     def _twin_hand(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
         state = pb.getLinkState(self.twin, GRASP_LINK, computeForwardKinematics=1, physicsClientId=self.plan_cid)
         return state[4], state[5]
 
-    def solve(self, position: np.ndarray, yaw: float, seed: np.ndarray, rounds: int = 6) -> tuple[np.ndarray, float]:
-        """Joint angles that put the grasp target at ``position``, hand pointing down at ``yaw``.
+    def solve(
+        self, position: np.ndarray, yaw: float | Sequence[float], seed: np.ndarray, rounds: int = 6
+    ) -> tuple[np.ndarray, float]:
+        """Joint angles that put the grasp target at ``position``, hand pointing down at ``yaw`` (or in the
+        orientation ``yaw``, a quaternion x, y, z, w).
 
         Damped least squares from ``seed`` (so consecutive waypoints give continuous joint paths), repeated
         from its own answer, clipped to the joint limits. Returns the angles and the position residual (m).
         """
-        orn = top_down(yaw)
+        orn = top_down(yaw) if np.isscalar(yaw) else list(yaw)  # type: ignore[arg-type]
         q = np.asarray(seed, dtype=np.float64)
         residual = math.inf
         for _ in range(rounds):
@@ -157,6 +165,25 @@ class Arm:
             if residual < 2e-5:
                 break
         return q, residual
+
+    def reach(self, position: np.ndarray, yaw: float | Sequence[float]) -> tuple[np.ndarray, float]:
+        """:meth:`solve` from a cold start: from home, and where that misses, from home turned at the base or the
+        wrist; the closest answer."""
+        best = self.solve(position, yaw, np.array(HOME), rounds=20)
+        for joint, turn in ((6, -2.0), (6, 2.0), (0, -1.0), (0, 1.0)):
+            if best[1] <= 1e-4:
+                break
+            seed = np.array(HOME)
+            seed[joint] += turn
+            found = self.solve(position, yaw, seed, rounds=20)
+            best = found if found[1] < best[1] else best
+        return best
+
+    def pose(self, q: np.ndarray) -> tuple[np.ndarray, tuple[float, ...]]:
+        """Where the grasp target is, and the hand's orientation (x, y, z, w), for joint angles ``q``."""
+        self._set_twin(q)
+        pos, orn = self._twin_hand()
+        return np.array(pos), tuple(orn)
 
     def forward(self, q: np.ndarray) -> tuple[np.ndarray, float]:
         """Where the grasp target is, and the hand's yaw, for joint angles ``q``."""
@@ -187,6 +214,14 @@ class Arm:
             forces=[*ARM_FORCES, FINGER_FORCE, FINGER_FORCE],
             physicsClientId=self.cid,
         )
+
+    def link_name(self, link: int) -> str:
+        """The URDF name of link ``link`` (-1: the base), for messages."""
+        if link == -1:
+            return "panda_link0"
+        if link < -1:
+            return "carried tool"
+        return pb.getJointInfo(self.body, link, physicsClientId=self.cid)[12].decode()
 
     def hand(self) -> tuple[np.ndarray, tuple[float, ...]]:
         """The grasp target's world position and orientation in the physics client."""

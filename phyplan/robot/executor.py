@@ -1,4 +1,5 @@
-"""Carrying out an action with the task's arms, and handing the scene over to the fine simulator at release.
+"""Carrying out an action with the task's arms, in one pybullet world with the scene, from the first motion to
+the piece's landing.
 
 Every action parameter sets a mode of an object, and the arms realise it by what they do to that object:
 
@@ -10,17 +11,29 @@ Every action parameter sets a mode of an object, and the arms realise it by what
 * a **pendulum**'s bob (``yaw``, ``release_angle``) is grasped at rest, raised to the angle in its plane,
   swung round to the plane's yaw on its mount, held still and released.
 
-All of this happens in a *staging world*: the arms and the objects they move, built once per task and branched
-per trial with ``saveState``/``restoreState``; it has no contacts (grasps are constraints, and carried fixed tools
-follow the hand). At the release, every moved object's state is measured (pose, velocity, bob angle and angular
-velocity) and the scene's physics run from exactly that state in the fine simulator's rollout. The action the
-arms realised, read back from that state, is what the planner learns from.
+The world holds the scene as the fine simulator builds it, the arms and, per pendulum the arms move, a twin on a
+turntable (a vertical joint through the yaw parameter's pivot), with contacts on throughout. It is built once per
+task and branched per trial with ``saveState``/``restoreState``; the context's goal and hidden parameters are set
+on the restored world. A carried tool follows the hand and collides; the ball and the bob are held by grasp
+constraints and released by removing them. At the release the turntable locks: the turntable twin hands its state
+to the scene's own fixed-plane pendulum in the same place, so the physics after the release are those of the
+scene the ``pybullet`` simulator builds, while the releasing arms back away in the same world and the other arms
+stand where they are. The action the arms realised, read from the moved objects at release, is what the planner
+learns from.
+
+Every motion is planned against a copy of the scene in a planning client (:mod:`phyplan.robot.collision`): its
+waypoints keep ``MARGIN`` from everything; a blocked free motion (reaching toward an object, backing away) is
+re-planned in joint space by RRT-Connect; a blocked motion that must follow its path (carrying, raising the bob)
+or a free one with no path raises :class:`~phyplan.robot.collision.NoPathError` naming the arm, the object and
+the obstacle. During execution the simulated arms are measured against the scene: the deepest penetration and
+the smallest clearance go into the trial's record.
 """
 
 from __future__ import annotations
 
 import itertools
 import math
+import zlib
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import Any, Literal
@@ -32,22 +45,43 @@ from phyplan.core.errors import TaskFileError
 from phyplan.core.scene import Placed, place, yaw_quaternion
 from phyplan.core.space import ActionParam
 from phyplan.core.task import Task
-from phyplan.core.types import Context
+from phyplan.core.types import Context, Outcome
 from phyplan.plugins.simulators.pybullet_sim import Engine
-from phyplan.robot.arm import FINGER_OPEN, HOME, REACH, Arm
+from phyplan.robot.arm import FINGER_OPEN, GRASP_LINK, REACH, Arm, top_down
+from phyplan.robot.collision import (
+    FAR,
+    HAND_LINKS,
+    MARGIN,
+    QUERY,
+    RRT_BUDGET,
+    RRT_SECONDS,
+    Clearance,
+    Nearest,
+    NoPathError,
+    rrt_connect,
+)
 
 SPEED = 0.5  # m/s of the hand along a path
-TURN = 1.5  # rad/s of the hand's yaw
+TURN = 2.5  # rad/s of the hand's yaw
+JOINT_SPEED = 1.5  # rad/s of the fastest joint along a joint-space path
 MIN_MOVE = 0.25  # s: the shortest motion
 WAYPOINT_RATE = 30.0  # Hz: inverse-kinematics waypoints; joint targets are interpolated between them
 CLEARANCE = 0.08  # m: approach and lift height above a grasp
 RETRACT = 0.15  # m: how far a hand backs away upward after letting go
 SETTLE = 0.3  # s: holding still before the release
 GRIP_TIME = 0.15  # s: closing or opening the fingers
+GRIP_GAP = 0.002  # m: each finger stays this far off a held ball or bob (the grasp constraint holds it)
 SERVO_ROUNDS = 3  # corrections of a held bob's position before the release
 SERVO_HOLD = 0.1  # s: settling before each correction
-RECORD_EVERY = 4  # physics steps between recorded samples
+RECORD_EVERY = 4  # physics steps between recorded (and measured) samples
 REACH_TOLERANCE = 1e-3  # m: an inverse-kinematics residual above this is out of reach
+ROD_RADIUS = 0.004  # m: the pendulum's rod, an obstacle to the arms (it has no mass and does not touch the scene)
+PENETRATION_TOLERANCE = 0.002  # m: a carried tool may read this far into what it is set down on (a mesh margin)
+RESTING = 5e-4  # m: a free body this close to its place when the piece is released was not disturbed
+REST_SPEED = 1e-3  # m/s: and it is at rest below this speed
+GRASP_MARGIN = 0.02  # m: where a pendulum is held must keep this clear at the sampled actions (paths go between)
+PARK = (1000.0, 0.0, 0.0)  # where a body waits while it is out of the world (far from everything)
+TUCK = (0.0, -1.2, 0.0, -3.0, 0.0, 1.8, math.pi / 4)  # an idle arm, folded back over its base
 
 UP = np.array([0.0, 0.0, 1.0])
 
@@ -72,6 +106,59 @@ def _min_jerk(u: float) -> float:
     return u**3 * (10 - 15 * u + 6 * u * u)
 
 
+def _quaternion(m: np.ndarray) -> tuple[float, ...]:
+    """A rotation matrix as a unit quaternion (x, y, z, w)."""
+    t = float(np.trace(m))
+    if t > 0:
+        k = math.sqrt(t + 1.0) * 2
+        q = ((m[2, 1] - m[1, 2]) / k, (m[0, 2] - m[2, 0]) / k, (m[1, 0] - m[0, 1]) / k, k / 4)
+    else:
+        i = int(np.argmax(np.diag(m)))
+        j, n = (i + 1) % 3, (i + 2) % 3
+        k = math.sqrt(1.0 + m[i, i] - m[j, j] - m[n, n]) * 2
+        v = [0.0, 0.0, 0.0]
+        v[i], v[j], v[n] = k / 4, (m[j, i] + m[i, j]) / k, (m[n, i] + m[i, n]) / k
+        q = (*v, (m[n, j] - m[j, n]) / k)
+    return tuple(float(x) for x in np.array(q) / np.linalg.norm(q))
+
+
+def _as_quaternion(orn: float | tuple[float, ...]) -> np.ndarray:
+    return np.array(top_down(orn) if np.isscalar(orn) else orn, dtype=np.float64)  # type: ignore[arg-type]
+
+
+def _angle(a: float | tuple[float, ...], b: float | tuple[float, ...]) -> float:
+    """How far a hand turns from orientation ``a`` to ``b`` (each a top-down yaw or a quaternion), rad."""
+    if np.isscalar(a) and np.isscalar(b):
+        return abs(float(b) - float(a))  # type: ignore[arg-type]
+    return 2 * math.acos(min(1.0, abs(float(_as_quaternion(a) @ _as_quaternion(b)))))
+
+
+def _slerp(a: np.ndarray, b: np.ndarray, s: float) -> tuple[float, ...]:
+    if a @ b < 0:
+        b = -b
+    dot = min(1.0, float(a @ b))
+    theta = math.acos(dot)
+    if theta < 1e-9:
+        return tuple(a)
+    out = (math.sin((1 - s) * theta) * a + math.sin(s * theta) * b) / math.sin(theta)
+    return tuple(out / np.linalg.norm(out))
+
+
+def _timed(route: list[np.ndarray], dt: float) -> list[np.ndarray]:
+    """Joint targets at every physics step along a joint-space polyline, minimum-jerk over its length."""
+    seg = [float(np.abs(b - a).max()) for a, b in itertools.pairwise(route)]
+    total = sum(seg)
+    cum = np.r_[0.0, np.cumsum(seg)]
+    n_steps = max(1, round(max(MIN_MOVE, total / JOINT_SPEED) / dt))
+    out = []
+    for i in range(1, n_steps + 1):
+        d = _min_jerk(i / n_steps) * total
+        k = min(int(np.searchsorted(cum, d, side="right")) - 1, len(seg) - 1)
+        f = (d - cum[k]) / seg[k] if seg[k] > 0 else 1.0
+        out.append(route[k] + f * (route[k + 1] - route[k]))
+    return out
+
+
 @dataclass
 class Job:
     """One object the arms move, the action parameters that say how, and the arm that does it."""
@@ -81,7 +168,12 @@ class Job:
     spec: Any
     params: list[tuple[int, ActionParam, tuple[float, float] | None]]  # (index in the action, param, pivot)
     arm: Arm | None = None
-    body: int = -1
+    body: int = -1  # in the physics client: the object's body (a pendulum: its turntable twin)
+    plan_body: int = -1  # the same in the planning client
+    rod: tuple[int, int] = (-1, -1)  # a pendulum's rod in the physics and the planning client
+    supports: frozenset[str] = frozenset()  # the objects a tool rests on (touching them is no collision)
+    rod_grasp: float = 0.0  # a pendulum: how far up its rod from the bob's centre the hand holds it, m
+    flip: int = 1  # a pendulum: which way round the hand holds it (the gripper is symmetric)
     grasp_offset: np.ndarray = field(default_factory=lambda: np.zeros(3))  # grasp point in the object's frame
 
     @property
@@ -102,8 +194,8 @@ class Execution:
     """What the arms did in one trial: the realised action, the scene at release, and the recorded motion.
 
     ``times`` run from the start of the arms' motion; the piece is released at ``release_time``, which is where
-    the fine simulator's rollout (times from 0) begins. ``objects`` holds the moved objects' poses (n, 7) up to the
-    release; the arms' tracks go on through their retreat.
+    the outcome's times (from 0) begin. ``objects`` holds the moved objects' poses (n, 7) up to the release; the
+    arms' tracks (and ``clearance``) go on to the piece's landing.
     """
 
     realised: np.ndarray
@@ -116,6 +208,12 @@ class Execution:
     residuals: dict[str, float]  # per moved object: the hand's last inverse-kinematics position residual, m
     kinds: dict[str, str]  # per moved object: "tool", "free" or "pendulum"
     piece: str
+    max_penetration_m: float = 0.0  # the deepest penetration of an arm link or a carried tool into anything
+    min_clearance_m: float = QUERY  # the smallest distance between an arm (or carried tool) and anything else
+    nearest: str = ""  # where min_clearance_m was, in words
+    deepest: str = ""  # where max_penetration_m was, in words (empty: nothing was entered)
+    clearance: np.ndarray = field(default_factory=lambda: np.zeros(0))  # per sample of ``times``: the smallest distance
+    replanned: tuple[str, ...] = ()  # the motions whose straight path was blocked and that went round
 
     def log_to(self, rec: Any) -> None:
         """Log the arms (meshes from the URDF, animated link poses) and the carried objects to ``rec``."""
@@ -125,14 +223,36 @@ class Execution:
 
 
 class _Builder(Engine):
-    """The fine simulator's object builders, pointed at the staging world's client."""
+    """The fine simulator's object builders, pointed at one of the executor's clients."""
 
     def __init__(self, cid: int):
         self.cid = cid
 
 
+def _rod(cid: int, length: float) -> int:
+    """A pendulum's rod as a body of its own, posed from the bob each sample: it is measured and planned
+    around, and takes part in no contact (the scene's pendulum has a massless rod)."""
+    shape = pb.createCollisionShape(pb.GEOM_CAPSULE, radius=ROD_RADIUS, height=length, physicsClientId=cid)
+    body = pb.createMultiBody(0, shape, basePosition=PARK, physicsClientId=cid)
+    pb.setCollisionFilterGroupMask(body, -1, 0, 0, physicsClientId=cid)
+    return body
+
+
+def _pose_rod(cid: int, rod: int, pivot: np.ndarray, bob: np.ndarray) -> None:
+    axis = pivot - bob
+    length = float(np.linalg.norm(axis))
+    centre = (pivot + bob) / 2
+    if length < 1e-9:
+        orn = (0.0, 0.0, 0.0, 1.0)
+    else:  # the capsule's axis is its local z
+        z = axis / length
+        w = np.cross([0.0, 0.0, 1.0], z)
+        orn = tuple(np.r_[w, 1.0 + z[2]] / np.linalg.norm(np.r_[w, 1.0 + z[2]])) if z[2] > -1 + 1e-9 else (1, 0, 0, 0)
+    pb.resetBasePositionAndOrientation(rod, centre.tolist(), orn, physicsClientId=cid)
+
+
 class Executor:
-    """The staging world of one task: its arms and the objects they move, built once and branched per trial."""
+    """The world of one task's arms and scene, built once and branched per trial."""
 
     def __init__(self, task: Task):
         spec = task.spec
@@ -183,36 +303,97 @@ class Executor:
 
     # -- building -----------------------------------------------------------------------------------
     def _build(self) -> None:
-        cid, spec = self.cid, self.task.spec
-        pb.setGravity(0, 0, -spec.physics.gravity, physicsClientId=cid)
-        pb.setTimeStep(spec.physics.timestep, physicsClientId=cid)
+        """Both clients: the scene as the task file places it, the turntable twins, the rods and the arms."""
+        task, spec = self.task, self.task.spec
         self.dt = spec.physics.timestep
-        self.arms = [Arm(r, cid, self.plan_cid) for r in spec.robots]
-        builder = _Builder(cid)
+        self.placed0 = place(task, self._dummy_context(), None, need_latents=False)
+        self.bodies: dict[str, int | None] = {}
+        plan: dict[str, int | None] = {}
+        for cid, out in ((self.cid, self.bodies), (self.plan_cid, plan)):
+            out.update(_Builder(cid).build_scene(task, self._dummy_context(), None, self.placed0)[1])
+        self._plan_bodies = plan
+        self._plan_goal = plan[spec.goal]
+        obstacles: dict[str, list[int]] = {n: [b] for n, b in self.bodies.items() if b is not None}
+        plan_obstacles: dict[str, list[int]] = {n: [b] for n, b in plan.items() if b is not None}
         for job in self.jobs:
-            obj = job.spec
-            if job.kind == "pendulum":
-                job.body = self._mounted_pendulum(job)
+            job.body, job.plan_body = self.bodies[job.name], plan[job.name]  # type: ignore[assignment]
+            if job.kind == "pendulum":  # the scene's pendulum waits out of the world until the release
+                pb.resetBasePositionAndOrientation(job.body, PARK, (0, 0, 0, 1), physicsClientId=self.cid)
+                pb.resetBasePositionAndOrientation(plan[job.name], PARK, (0, 0, 0, 1), physicsClientId=self.plan_cid)
+                job.body = self._mounted_pendulum(job, self.cid)
+                job.plan_body = self._mounted_pendulum(job, self.plan_cid)
+                job.rod = (_rod(self.cid, job.spec.length), _rod(self.plan_cid, job.spec.length))
+                obstacles[job.name] += [job.body, job.rod[0]]
+                plan_obstacles[job.name] = [job.plan_body, job.rod[1]]
             else:
-                job.body = builder.build(Placed(obj, tuple(obj.position), obj.yaw))  # type: ignore[arg-type, assignment]
-                job.grasp_offset = np.array(self._grasp_point(obj))
-            for link in range(-1, pb.getNumJoints(job.body, physicsClientId=cid)):
-                pb.setCollisionFilterGroupMask(job.body, link, 0, 0, physicsClientId=cid)
+                job.grasp_offset = np.array(self._grasp_point(job.spec))
+        self.arms = [Arm(r, self.cid, self.plan_cid) for r in spec.robots]
+        self.clearance = Clearance(self.cid, {a.name: a.body for a in self.arms}, obstacles)
+        self.plan_clearance = Clearance(self.plan_cid, {a.name: a.twin for a in self.arms}, plan_obstacles)
+        self.plan_clearance.held_slack = MARGIN + PENETRATION_TOLERANCE
+        for job in self.jobs:
+            if job.kind == "tool":
+                job.supports = frozenset(
+                    name
+                    for name, bodies in plan_obstacles.items()
+                    if name != job.name
+                    and any(pb.getClosestPoints(job.plan_body, b, 0.002, physicsClientId=self.plan_cid) for b in bodies)
+                )
         self._delegate()
-        self.homes = {arm.name: np.array(HOME) for arm in self.arms}
+        self.homes = {arm.name: np.array(TUCK) for arm in self.arms}
         for job in self.jobs:
             if job.kind == "free":  # it starts in its arm's hand
                 pos, yaw = self._hand_target(job, np.zeros(3), 0.0, job.spec.yaw, start=True)
-                q, _ = job.arm.solve(pos, yaw, np.array(HOME))  # type: ignore[union-attr]
+                q, _ = job.arm.reach(pos, yaw)  # type: ignore[union-attr]
                 self.homes[job.arm.name] = q  # type: ignore[union-attr]
         for arm in self.arms:
             arm.reset(self.homes[arm.name])
-        self.state = pb.saveState(physicsClientId=cid)
+        self._choose_grasps()
+        self.state = pb.saveState(physicsClientId=self.cid)
 
-    def _mounted_pendulum(self, job: Job) -> int:
+    def _choose_grasps(self) -> None:
+        """Where each pendulum is held: the lowest point of its rod (from the bob's centre up, in steps of half
+        the bob) and the way round at which its arm reaches the approach at rest and the grasp wherever the
+        actions swing it (their extremes and middles), keeping ``GRASP_MARGIN`` from everything."""
+        self._sync_plan()
+        for job in (j for j in self.jobs if j.kind == "pendulum"):
+            worst = Nearest(-math.inf)
+            for along, flip in itertools.product(np.arange(0.0, job.spec.length / 2, job.spec.bob_size / 2), (1, -1)):
+                job.rod_grasp, job.flip = float(along), flip
+                near = self._grasp_clearance(job)
+                if near.distance >= GRASP_MARGIN:  # the samples span the actions; a path goes between them
+                    break
+                worst = worst if worst.distance > near.distance else near
+            else:
+                assert job.arm is not None
+                raise self._blocked("taking hold of it anywhere on its rod", job.arm, job, worst, searched=False)
+        self._sync_plan()
+
+    def _grasp_clearance(self, job: Job) -> Nearest:
+        arm = job.arm
+        assert arm is not None
+        back = -np.array(pb.getMatrixFromQuaternion(self._side(job, 0.0, 0.0))).reshape(3, 3)[:, 2]
+        poses = [(0.0, 0.0, back * CLEARANCE, False)]
+        for action in self._samples(job):
+            turn, angle = self._pendulum_command(job, action)
+            poses += [(0.0, 0.0, 0.0, True), (0.0, angle, 0.0, True), (turn, angle, 0.0, True)]
+        near = FAR
+        for turn, angle, offset, held in poses:
+            q, residual = arm.reach(self._bob(job, turn, angle) + offset, self._side(job, turn, angle))
+            if residual > REACH_TOLERANCE:
+                return Nearest(-math.inf, arm.name, GRASP_LINK, f"its grasp (missed by {residual * 1000:.1f} mm)")
+            for j, v in enumerate((turn, angle)):
+                pb.resetJointState(job.plan_body, j, v, 0.0, physicsClientId=self.plan_cid)
+            if held:
+                self.plan_clearance.holding[arm.name] = frozenset((job.plan_body, job.rod[1]))
+            near = near.closer(self._check(arm, q, stage=lambda: None, moving=job))
+            self.plan_clearance.holding.pop(arm.name, None)
+        return near
+
+    def _mounted_pendulum(self, job: Job, cid: int) -> int:
         """The pendulum on a turntable: a vertical revolute joint through the yaw parameter's pivot carries the
         swing joint at the pendulum's pivot, so turning the bob's plane moves the pivot as the action says."""
-        obj, cid = job.spec, self.cid
+        obj = job.spec
         axis = self._pendulum_axis(job)
         offset = _rot(-obj.yaw, np.array(obj.pivot[:2]) - axis)
         bob = pb.createCollisionShape(
@@ -241,6 +422,15 @@ class Executor:
         for j in (0, 1):
             pb.setJointMotorControl2(body, j, pb.VELOCITY_CONTROL, force=0, physicsClientId=cid)
             pb.changeDynamics(body, j, jointDamping=0.0, linearDamping=0.0, angularDamping=0.0, physicsClientId=cid)
+        _Builder(cid)._dynamics(body, 1, obj)
+        scene = self.bodies if cid == self.cid else None
+        for a, b in self.task.spec.ignore_collisions:  # the twin skips what the scene's pendulum skips
+            other = b if a == job.name else a if b == job.name else None
+            if other is None or scene is None or scene.get(other) is None:
+                continue
+            for link in range(-1, pb.getNumJoints(scene[other], physicsClientId=cid)):
+                for own in (-1, 0, 1):
+                    pb.setCollisionFilterPair(body, scene[other], own, link, 0, physicsClientId=cid)
         return body
 
     @staticmethod
@@ -309,13 +499,26 @@ class Executor:
             return want
         return obj.yaw + math.pi * round((want - obj.yaw) / math.pi)
 
-    def _bob(self, job: Job, turn: float, angle: float) -> np.ndarray:
-        """Where the bob is with its plane turned by ``turn`` on the mount and swung out to ``angle``."""
+    def _bob(self, job: Job, turn: float, angle: float, along: float | None = None) -> np.ndarray:
+        """Where the hand holds the pendulum (``along`` m up the rod from the bob's centre; by default where the
+        job's grasp is) with its plane turned by ``turn`` on the mount and swung out to ``angle``."""
         obj = job.spec
+        r = obj.length - (job.rod_grasp if along is None else along)
         axis = self._pendulum_axis(job)
-        arm_xy = np.array(obj.pivot[:2]) - axis + _rot(obj.yaw, np.array([obj.length * math.sin(angle), 0.0]))
+        arm_xy = np.array(obj.pivot[:2]) - axis + _rot(obj.yaw, np.array([r * math.sin(angle), 0.0]))
         xy = axis + _rot(turn, arm_xy)
-        return np.r_[xy, obj.pivot[2] - obj.length * math.cos(angle)]
+        return np.r_[xy, obj.pivot[2] - r * math.cos(angle)]
+
+    @staticmethod
+    def _side(job: Job, turn: float, angle: float) -> tuple[float, ...]:
+        """The hand's orientation on the pendulum: pointing along the bob's swing toward the bottom of its arc,
+        fingers closing across its plane, so the rod leaves between the fingers and the palm is behind the bob's
+        way (from the side when it hangs, from above when it is raised level with the pivot)."""
+        yaw = job.spec.yaw + turn
+        c, s = math.cos(yaw), math.sin(yaw)
+        approach = np.array([-math.cos(angle) * c, -math.cos(angle) * s, -math.sin(angle)])
+        across = job.flip * np.array([-s, c, 0.0])
+        return _quaternion(np.column_stack([np.cross(across, approach), across, approach]))
 
     def _pendulum_command(self, job: Job, action: np.ndarray) -> tuple[float, float]:
         turn, angle = 0.0, 0.0
@@ -330,8 +533,8 @@ class Executor:
         """The hand poses a job needs for one action: its grasp and its final pose (and for a tool, both lifted)."""
         if job.kind == "pendulum":
             turn, angle = self._pendulum_command(job, action)
-            hand0 = self._grasp_yaw(job, turn)
-            return [(self._bob(job, 0.0, 0.0), hand0), (self._bob(job, turn, angle), hand0 + turn)]
+            ends = ((0.0, 0.0), (turn, angle))
+            return [(self._bob(job, t, a), self._side(job, t, a)) for t, a in ends]  # type: ignore[misc]
         pos, yaw = self._target(job, action)
         turn = yaw - job.spec.yaw
         start = self._hand_target(job, pos, turn, job.spec.yaw, start=True)
@@ -405,7 +608,7 @@ class Executor:
                         f"the shoulder of robot {arm.name!r} (base at {tuple(round(v, 3) for v in arm.base_position)})"
                         f" is {far:.2f} m from the grasp point {tuple(round(float(v), 3) for v in pos)}"
                     )
-                _, residual = arm.solve(pos, yaw, np.array(HOME))
+                _, residual = arm.reach(pos, yaw)
                 if residual > REACH_TOLERANCE:
                     return (
                         f"robot {arm.name!r} at {tuple(round(v, 3) for v in arm.base_position)} misses the grasp "
@@ -415,9 +618,17 @@ class Executor:
 
     # -- running one trial --------------------------------------------------------------------------
     def execute(self, context: Context, action: np.ndarray) -> Execution:
-        """Restore the staging world, carry out ``action`` with the arms, and measure the scene at release."""
-        cid = self.cid
+        """Carry out ``action`` with the arms in ``context`` and run the scene to the landing: what the arms did."""
+        return self.trial(context, action).execution
+
+    def trial(self, context: Context, action: np.ndarray) -> Outcome:
+        """Restore the world, carry out ``action`` with the arms, release, and step the scene with the arms in it
+        until the piece lands. The outcome's times start at the release; it carries the realised action and the
+        :class:`Execution`."""
+        cid, task = self.cid, self.task
         pb.restoreState(self.state, physicsClientId=cid)
+        commanded = place(task, context, action)
+        self._set_context(commanded)
         self._t, self._k = 0.0, 0
         self._carried: dict[str, tuple[Arm, tuple, tuple]] = {}  # kinematic tools: arm, offset (pos, orn)
         self._times: list[float] = []
@@ -425,14 +636,24 @@ class Executor:
         self._obj_samples: dict[str, list[np.ndarray]] = {j.name: [] for j in self.jobs}
         self._recording_objects = True
         self._residuals: dict[str, float] = {}
-        constraints: dict[str, int] = {}
+        self._deepest, self._nearest, self._series = FAR, FAR, []
+        self._replanned: list[str] = []
+        self._driving: list[tuple[Arm, list[np.ndarray], list[float]]] = []
+        self._rng = np.random.default_rng(zlib.crc32(np.asarray(action, dtype=np.float64).tobytes()))
         for arm in self.arms:
             arm.reset(self.homes[arm.name])
+            self.clearance.holding.pop(arm.name, None)
+            self.plan_clearance.holding.pop(arm.name, None)
+        for pair in getattr(self, "_unfiltered", []):  # the previous trial's grasps
+            pb.setCollisionFilterPair(*pair, 1, physicsClientId=cid)
+        self._unfiltered: list[tuple[int, int, int, int]] = []
+        constraints: dict[str, int] = {}
         for job in self.jobs:
             if job.kind == "free":
                 arm = job.arm
                 assert arm is not None
                 arm.command(arm.q, self._finger_width(job))
+                self._take(arm, job)
                 constraints[job.name] = arm.grasp(job.body, -1, point=False)
         self._record()
 
@@ -444,8 +665,12 @@ class Executor:
             else:
                 self._carry_free(job, action)
         self._hold(SETTLE)
+        for job in self.jobs:  # the grasp constraints hold the ball and the bobs while the fingers open
+            if job.releases and job.arm is not None:
+                job.arm.command(job.arm.q, FINGER_OPEN)
+        self._hold(GRIP_TIME)
 
-        placed = place(self.task, context, action)
+        placed = dict(commanded)
         realised = np.array(action, dtype=np.float64)
         for job in self.jobs:
             placed[job.name], values = self._measure(job, placed[job.name], action)
@@ -456,14 +681,21 @@ class Executor:
         object_times = np.array(self._times)
         objects = {name: np.array(s) for name, s in self._obj_samples.items()}
         self._recording_objects = False
-        releasing = [j.arm for j in self.jobs if j.releases]
-        for c in constraints.values():
-            pb.removeConstraint(c, physicsClientId=cid)
-        for arm in releasing:
-            assert arm is not None
-            arm.command(arm.q, FINGER_OPEN)
-        self._retreat([a for a in releasing if a is not None])
-        return Execution(
+        releasing = [j for j in self.jobs if j.releases]
+        self._settle_resting(placed)
+        for job in releasing:  # no step passes from here to the rollout: the order is for the planning only
+            self._let_go(job.arm, job)  # type: ignore[arg-type]
+        self._retreat([j.arm for j in releasing if j.arm is not None])  # planned with the objects as released
+        for job in releasing:
+            pb.removeConstraint(constraints[job.name], physicsClientId=cid)
+            if job.kind == "pendulum":
+                self._lock_turntable(job, placed[job.name])
+        scene = {name: b for name, b in self.bodies.items()}
+        outcome = _Builder(cid).simulate(task, placed, scene, on_step=self._after_step)
+        while any(targets for _, targets, _ in self._driving):  # the piece landed before the arms were away
+            self._step()
+        self._record(force=True)
+        execution = Execution(
             realised=realised,
             placed=placed,
             release_time=release_time,
@@ -474,8 +706,102 @@ class Executor:
             residuals=dict(self._residuals),
             kinds={j.name: j.kind for j in self.jobs},
             piece=self.task.spec.piece,
+            max_penetration_m=max(0.0, -self._deepest.distance),
+            min_clearance_m=max(0.0, self._nearest.distance),
+            nearest=self._describe(self._nearest),
+            deepest=self._describe(self._deepest) if self._deepest.distance < 0 else "",
+            clearance=np.array(self._series),
+            replanned=tuple(self._replanned),
         )
+        return replace(outcome, realised=realised, execution=execution)
 
+    def _settle_resting(self, placed: dict[str, Placed]) -> None:
+        """Set every free body the arms did not move back where the task file puts it, if it is still there
+        (within ``RESTING``) and at rest: over the seconds the arms take, the contact solver lets a resting body
+        sink some micrometres into what it stands on and its contacts carry impulses from step to step, and a
+        strike on a thin piece's rim turns that history into centimetres at the landing (waiting alone does so
+        in the ``pybullet`` simulator). Such a body gets fresh contacts, as in a world just built. A body the
+        arms disturbed is left as they left it."""
+        cid, moved, resting = self.cid, {j.name for j in self.jobs}, []
+        for name, p in placed.items():
+            body = self.bodies[name]
+            if body is None or name in moved or getattr(p.spec, "fixed", True) or p.spec.type == "pendulum":
+                continue
+            pos, _ = pb.getBasePositionAndOrientation(body, physicsClientId=cid)
+            vel = pb.getBaseVelocity(body, physicsClientId=cid)[0]
+            if np.linalg.norm(np.subtract(pos, p.position)) < RESTING and np.linalg.norm(vel) < REST_SPEED:
+                resting.append((body, p))
+                pb.resetBasePositionAndOrientation(body, PARK, (0, 0, 0, 1), physicsClientId=cid)
+        if not resting:
+            return
+        pb.performCollisionDetection(physicsClientId=cid)  # their old contacts (and warm-started impulses) go
+        for body, p in resting:
+            pb.resetBasePositionAndOrientation(body, p.position, yaw_quaternion(p.yaw), physicsClientId=cid)
+            pb.resetBaseVelocity(body, [0, 0, 0], [0, 0, 0], physicsClientId=cid)
+
+    def _set_context(self, placed: dict[str, Placed]) -> None:
+        """The context's goal where it was drawn and its hidden parameters on their objects, in both clients."""
+        spec = self.task.spec
+        goal = placed[spec.goal]
+        for cid, bodies in ((self.cid, self.bodies), (self.plan_cid, None)):
+            body = self.bodies[spec.goal] if bodies is not None else self._plan_goal
+            if body is not None:
+                pb.resetBasePositionAndOrientation(body, goal.position, yaw_quaternion(goal.yaw), physicsClientId=cid)
+        builder = _Builder(self.cid)
+        for name in {lat.object for lat in spec.latents}:
+            body, obj = self.bodies[name], placed[name].spec
+            if body is None:
+                continue
+            for link in range(-1, pb.getNumJoints(body, physicsClientId=self.cid)):
+                builder._dynamics(body, link, obj)
+            job = next((j for j in self.jobs if j.name == name), None)
+            if job is not None and job.kind == "pendulum":
+                builder._dynamics(job.body, 1, obj)
+            elif getattr(obj, "mass", None) is not None and not getattr(obj, "fixed", True):
+                pb.changeDynamics(body, -1, mass=float(obj.mass), physicsClientId=self.cid)
+
+    def _describe(self, near: Nearest) -> str:
+        if not near.arm:
+            return ""
+        arm = next(a for a in self.arms if a.name == near.arm)
+        return f"robot {near.arm!r} {arm.link_name(near.link)} to {near.obstacle} at {near.distance * 1000:.1f} mm"
+
+    # -- holding and letting go ----------------------------------------------------------------------
+    def _take(self, arm: Arm, job: Job) -> None:
+        """From here on ``arm``'s hand holds ``job``'s object: they do not collide and are not measured."""
+        self.clearance.holding[arm.name] = frozenset((job.body, job.rod[0]))
+        self.plan_clearance.holding[arm.name] = frozenset((job.plan_body, job.rod[1]))
+        for link in range(-1, pb.getNumJoints(job.body, physicsClientId=self.cid)):
+            for hand in HAND_LINKS:
+                pair = (arm.body, job.body, hand, link)
+                pb.setCollisionFilterPair(*pair, 0, physicsClientId=self.cid)
+                self._unfiltered.append(pair)
+
+    def _let_go(self, arm: Arm, job: Job) -> None:
+        """The object is free of the hand: it collides with it again and is measured (but a pendulum's rod,
+        until the hand is away)."""
+        rods = frozenset(b for b in job.rod if b >= 0)
+        self.clearance.holding[arm.name] = rods & {job.rod[0]}
+        self.plan_clearance.holding[arm.name] = rods & {job.rod[1]}
+        body = self.bodies[job.name] if job.kind == "pendulum" else job.body
+        for pair in [p for p in self._unfiltered if p[0] == arm.body and p[1] == job.body]:
+            pb.setCollisionFilterPair(*pair, 1, physicsClientId=self.cid)
+            self._unfiltered.remove(pair)
+        if body != job.body:  # the scene's pendulum took over from the turntable twin
+            for link in range(-1, pb.getNumJoints(body, physicsClientId=self.cid)):
+                for hand in HAND_LINKS:
+                    pb.setCollisionFilterPair(arm.body, body, hand, link, 1, physicsClientId=self.cid)
+
+    def _lock_turntable(self, job: Job, placed: Placed) -> None:
+        """Hand the turntable twin's state to the scene's fixed-plane pendulum and take the twin out of the world."""
+        cid, scene = self.cid, self.bodies[job.name]
+        pb.resetBasePositionAndOrientation(scene, placed.position, yaw_quaternion(placed.yaw), physicsClientId=cid)
+        pb.resetJointState(scene, 0, placed.angle, placed.spin, physicsClientId=cid)
+        pb.resetBasePositionAndOrientation(job.body, PARK, (0, 0, 0, 1), physicsClientId=cid)
+        for j in (0, 1):
+            pb.resetJointState(job.body, j, 0.0, 0.0, physicsClientId=cid)
+
+    # -- stepping, recording, measuring ----------------------------------------------------------------
     def _finger_width(self, job: Job) -> float:
         obj = job.spec
         if obj.type == "pendulum":
@@ -486,21 +812,44 @@ class Executor:
             half = obj.size[0] / 2
         else:
             half = obj.size[1] / 2
-        return min(FINGER_OPEN, half)
+        return min(FINGER_OPEN, half + (GRIP_GAP if job.releases else 0.0))
 
     def _step(self) -> None:
         pb.stepSimulation(physicsClientId=self.cid)
+        self._after_step()
+
+    def _after_step(self) -> None:
+        """After each physics step: carried tools follow their hands, arms on their way get their next targets,
+        and every ``RECORD_EVERY`` steps the arms are recorded and measured."""
         self._t += self.dt
         self._k += 1
         for name, (arm, rel_pos, rel_orn) in self._carried.items():
             hand_pos, hand_orn = arm.hand()
             pos, orn = pb.multiplyTransforms(hand_pos.tolist(), hand_orn, rel_pos, rel_orn)
             pb.resetBasePositionAndOrientation(self._job(name).body, pos, orn, physicsClientId=self.cid)
+        for arm, targets, fingers in self._driving:
+            if targets:
+                arm.command(targets.pop(0), fingers.pop(0))
+                if not targets:  # it has backed away: the rod of what it held is measured again
+                    self.clearance.holding.pop(arm.name, None)
         if self._k % RECORD_EVERY == 0:
             self._record()
 
     def _job(self, name: str) -> Job:
         return next(j for j in self.jobs if j.name == name)
+
+    def _pose_rods(self, cid: int) -> None:
+        for job in self.jobs:
+            if job.kind != "pendulum":
+                continue
+            twin, rod = (job.body, job.rod[0]) if cid == self.cid else (job.plan_body, job.rod[1])
+            parked = pb.getBasePositionAndOrientation(twin, physicsClientId=cid)[0][0] > PARK[0] / 2
+            body, link = (self.bodies[job.name], 0) if parked else (twin, 1)
+            # in the physics client, the link states as the last step left them: recomputing the kinematics of a
+            # scene body moves its collision shapes ahead of the step and changes the contacts that follow
+            fresh = int(cid == self.plan_cid)
+            state = pb.getLinkState(body, link, computeForwardKinematics=fresh, physicsClientId=cid)
+            _pose_rod(cid, rod, np.array(state[4]), np.array(state[0]))
 
     def _record(self, force: bool = False) -> None:
         if force and self._times and math.isclose(self._times[-1], self._t):
@@ -516,6 +865,18 @@ class Executor:
                 else:
                     pos, orn = pb.getBasePositionAndOrientation(job.body, physicsClientId=self.cid)
                     self._obj_samples[job.name].append(np.r_[pos, orn])
+        self._pose_rods(self.cid)
+        near = FAR
+        for arm in self.arms:
+            near = near.closer(self.clearance.arm(arm.name))
+        for name, (arm, _, _) in self._carried.items():
+            job = self._job(name)
+            scene, support = self.clearance.tool(name, job.body, arm.name, job.supports)
+            near = near.closer(scene)
+            self._deepest = self._deepest.closer(support)  # resting on its support is no clearance lost
+        self._deepest = self._deepest.closer(near)
+        self._nearest = self._nearest.closer(near)
+        self._series.append(near.distance)
 
     def _hold(self, seconds: float) -> None:
         for _ in range(round(seconds / self.dt)):
@@ -525,30 +886,125 @@ class Executor:
         arm.command(arm.q, width)
         self._hold(GRIP_TIME)
 
-    def _move(self, arm: Arm, path: Callable[[float], tuple[np.ndarray, float]], job: Job | None = None) -> None:
+    # -- planning ---------------------------------------------------------------------------------------
+    def _sync_plan(self) -> None:
+        """The planning client's scene as the physics client has it now: moved objects, the bobs, the arms."""
+        for name, body in self.bodies.items():
+            job = next((j for j in self.jobs if j.name == name), None)
+            if body is None or (job is not None and job.kind == "pendulum"):
+                continue
+            pos, orn = pb.getBasePositionAndOrientation(job.body if job else body, physicsClientId=self.cid)
+            plan = job.plan_body if job else self._plan_bodies[name]
+            pb.resetBasePositionAndOrientation(plan, pos, orn, physicsClientId=self.plan_cid)
+        for job in self.jobs:
+            if job.kind == "pendulum":
+                for j, state in enumerate(pb.getJointStates(job.body, [0, 1], physicsClientId=self.cid)):
+                    pb.resetJointState(job.plan_body, j, state[0], 0.0, physicsClientId=self.plan_cid)
+        for arm in self.arms:
+            arm.pose_twin(arm.q, arm.fingers)
+        self._pose_rods(self.plan_cid)
+
+    def _check(
+        self,
+        arm: Arm,
+        q: np.ndarray,
+        follow: tuple[Job, tuple, tuple] | None = None,
+        stage: Callable[[], None] | None = None,
+        moving: Job | None = None,
+    ) -> Nearest:
+        """How close the twin of ``arm`` at ``q`` comes to the planning scene (and what it carries, ``follow``:
+        an object held rigidly at an offset from the hand; ``stage`` poses a held bob)."""
+        arm.pose_twin(q, arm.fingers)
+        if stage is not None:
+            stage()
+            self._pose_rods(self.plan_cid)
+        near = self.plan_clearance.arm(arm.name)
+        if stage is not None and moving is not None:  # the object it swings must miss the other arms too
+            for other in self.arms:
+                if other is not arm:
+                    near = near.closer(self.plan_clearance.arm(other.name, only=(moving.name,)))
+        if follow is not None:
+            job, rel_pos, rel_orn = follow
+            state = pb.getLinkState(arm.twin, 11, computeForwardKinematics=1, physicsClientId=self.plan_cid)
+            pos, orn = pb.multiplyTransforms(state[4], state[5], rel_pos, rel_orn)
+            pb.resetBasePositionAndOrientation(job.plan_body, pos, orn, physicsClientId=self.plan_cid)
+            scene, support = self.plan_clearance.tool(job.name, job.plan_body, arm.name, job.supports)
+            near = near.closer(scene)
+            if support.distance < -PENETRATION_TOLERANCE:
+                near = near.closer(replace(support, distance=min(support.distance, -MARGIN)))
+        return near
+
+    def _blocked(self, why: str, arm: Arm, job: Job | None, near: Nearest, searched: bool) -> NoPathError:
+        what = f" for {job.name!r}" if job is not None else ""
+        tail = (
+            f"; RRT-Connect found no way round within its budget ({RRT_BUDGET} extensions, {RRT_SECONDS:g} s)"
+            if searched
+            else "; this motion must follow its path (it moves the object as the action says)"
+        )
+        return NoPathError(
+            f"{self.task.source}: robot {arm.name!r} finds no collision-free path{what} ({why}): its "
+            f"{arm.link_name(near.link)} comes within {near.distance * 1000:.1f} mm of {near.obstacle} (a path keeps "
+            f"{MARGIN * 1000:.0f} mm){tail}. Move the robot (robots[k].position) or the obstacle"
+        )
+
+    def _move(
+        self,
+        arm: Arm,
+        path: Callable[[float], tuple[np.ndarray, float]],
+        job: Job | None = None,
+        *,
+        why: str,
+        free: bool = False,
+        follow: tuple[Job, tuple, tuple] | None = None,
+        stage: Callable[[float], None] | None = None,
+        residual: bool = False,
+    ) -> None:
         """Drive the hand along ``path`` (s in [0, 1] -> position, yaw) with a minimum-jerk timing.
 
-        Waypoints are solved by inverse kinematics, each from the one before; joint targets are interpolated
-        between them at every physics step and tracked by position control.
+        Waypoints are solved by inverse kinematics, each from the one before, and checked against the planning
+        scene; joint targets are interpolated between them at every physics step and tracked by position
+        control. A ``free`` motion whose path is blocked goes round by RRT-Connect in joint space to the same
+        end; any other blocked motion raises :class:`NoPathError`.
         """
+        self._sync_plan()
         samples = [path(s) for s in np.linspace(0.0, 1.0, 21)]
         length = sum(float(np.linalg.norm(b[0] - a[0])) for a, b in itertools.pairwise(samples))
-        turn = abs(samples[-1][1] - samples[0][1])
+        turn = sum(_angle(a[1], b[1]) for a, b in itertools.pairwise(samples))
         duration = max(MIN_MOVE, length / SPEED, turn / TURN)
         n_way = max(2, math.ceil(duration * WAYPOINT_RATE))
-        qs, seed, residual = [arm.q], arm.q, 0.0
+        qs, seed, res = [arm.q], arm.q, 0.0
+        blocked: Nearest | None = None
         for k in range(1, n_way + 1):
-            pos, yaw = path(_min_jerk(k / n_way))
-            seed, residual = arm.solve(pos, yaw, seed)
+            s = _min_jerk(k / n_way)
+            pos, yaw = path(s)
+            seed, res = arm.solve(pos, yaw, seed)
             qs.append(seed)
-        if job is not None:
-            self._residuals[job.name] = residual
-        n_steps = max(1, round(duration / self.dt))
-        fingers = arm.fingers
-        for i in range(1, n_steps + 1):
-            u = i / n_steps * n_way
-            k = min(int(u), n_way - 1)
-            arm.command(qs[k] + (u - k) * (qs[k + 1] - qs[k]), fingers)
+            if blocked is None:
+                near = self._check(arm, seed, follow, (lambda s=s: stage(s)) if stage is not None else None, job)
+                if near.distance < MARGIN:
+                    blocked = near
+        if residual and job is not None:
+            self._residuals[job.name] = res
+        if blocked is None:
+            n_steps = max(1, round(duration / self.dt))
+            fingers = arm.fingers
+            for i in range(1, n_steps + 1):
+                u = i / n_steps * n_way
+                k = min(int(u), n_way - 1)
+                arm.command(qs[k] + (u - k) * (qs[k + 1] - qs[k]), fingers)
+                self._step()
+            return
+        if not free:
+            raise self._blocked(why, arm, job, blocked, searched=False)
+        self._sync_plan()
+        route = rrt_connect(
+            arm.q, qs[-1], arm.lower, arm.upper, lambda q: self._check(arm, q, follow).distance >= MARGIN, self._rng
+        )
+        if route is None:
+            raise self._blocked(why, arm, job, blocked, searched=True)
+        self._replanned.append(f"{arm.name}: {why} (round {blocked.obstacle})")
+        for q in _timed(route, self.dt):
+            arm.command(q)
             self._step()
 
     def _line(self, arm: Arm, pos: np.ndarray, yaw: float) -> Callable[[float], tuple[np.ndarray, float]]:
@@ -557,6 +1013,20 @@ class Executor:
         y0 = _wrap_near(y0, yaw)
         return lambda s: (p0 + s * (pos - p0), y0 + s * (yaw - y0))
 
+    def _held(self, arm: Arm, job: Job, planned: bool = True) -> tuple[Job, tuple, tuple]:
+        """``job``'s object as ``arm``'s hand holds it now: the offset of its pose from the hand's, where the
+        joint targets put the hand (``planned``) or where the simulated hand is."""
+        if planned:
+            arm.pose_twin(arm.q, arm.fingers)
+            state = pb.getLinkState(arm.twin, 11, computeForwardKinematics=1, physicsClientId=self.plan_cid)
+            hand_pos, hand_orn = np.array(state[4]), state[5]
+        else:
+            hand_pos, hand_orn = arm.hand()
+        obj_pos, obj_orn = pb.getBasePositionAndOrientation(job.body, physicsClientId=self.cid)
+        inv = pb.invertTransform(hand_pos.tolist(), hand_orn)
+        return (job, *pb.multiplyTransforms(inv[0], inv[1], obj_pos, obj_orn))
+
+    # -- the three kinds of job -------------------------------------------------------------------------
     def _place_tool(self, job: Job, action: np.ndarray) -> None:
         arm = job.arm
         assert arm is not None
@@ -564,27 +1034,46 @@ class Executor:
         turn = yaw - job.spec.yaw
         grasp, hand0 = self._hand_target(job, target, turn, job.spec.yaw, start=True)
         up = UP * CLEARANCE
-        self._move(arm, self._line(arm, grasp + up, hand0))
-        self._move(arm, self._line(arm, grasp, hand0))
+        self._move(arm, self._line(arm, grasp + up, hand0), job, why="reaching above it", free=True)
+        self._take(arm, job)
+        self._move(arm, self._line(arm, grasp, hand0), job, why="lowering the hand onto it")
         self._grip(arm, self._finger_width(job))
-        hand_pos, hand_orn = arm.hand()
-        obj_pos, obj_orn = pb.getBasePositionAndOrientation(job.body, physicsClientId=self.cid)
-        inv = pb.invertTransform(hand_pos.tolist(), hand_orn)
-        self._carried[job.name] = (arm, *pb.multiplyTransforms(inv[0], inv[1], obj_pos, obj_orn))
-        self._move(arm, self._line(arm, grasp + up, hand0))
+        held, grip = self._held(arm, job), self._held(arm, job, planned=False)
+        self._carried[job.name] = (arm, grip[1], grip[2])
+        self._move(arm, self._line(arm, grasp + up, hand0), job, why="lifting it", follow=held)
         carry = self._object_path(job, action)
 
         def lifted(s: float) -> tuple[np.ndarray, float]:
             pos, y = carry(s)
             return self._hand_target(job, pos, turn, y, start=False)[0] + up, hand0 + (y - job.spec.yaw)
 
-        self._move(arm, lifted)
+        self._move(arm, lifted, job, why="carrying it", follow=held)
         end, hand1 = self._hand_target(job, target, turn, yaw, start=False)
-        self._move(arm, self._line(arm, end, hand1), job)
+        self._move(arm, self._line(arm, end, hand1), job, why="setting it down", follow=held, residual=True)
         self._hold(SETTLE)  # let the hand settle before letting go
         del self._carried[job.name]
         self._grip(arm, FINGER_OPEN)
-        self._move(arm, self._line(arm, end + UP * RETRACT, hand1))
+        self._move(arm, self._line(arm, end + UP * RETRACT, hand1), job, why="backing away from it")
+        self._let_go(arm, job)
+        self.clearance.holding.pop(arm.name, None)
+        self.plan_clearance.holding.pop(arm.name, None)
+        self._go_home(arm)
+
+    def _go_home(self, arm: Arm) -> None:
+        """Back to where the arm waits, folded out of the scene's way, in joint space (round what is in the way)."""
+        self._sync_plan()
+        home = self.homes[arm.name]
+        clear = lambda q: self._check(arm, q).distance >= MARGIN  # noqa: E731
+        if not clear(home):
+            raise self._blocked("folding away", arm, None, self._check(arm, home), searched=False)
+        route = rrt_connect(arm.q, home, arm.lower, arm.upper, clear, self._rng)
+        if route is None:
+            raise self._blocked("folding away", arm, None, self._check(arm, home), searched=True)
+        if len(route) > 2:
+            self._replanned.append(f"{arm.name}: folding away")
+        for q in _timed(route, self.dt):
+            arm.command(q)
+            self._step()
 
     def _carry_free(self, job: Job, action: np.ndarray) -> None:
         arm = job.arm
@@ -596,62 +1085,87 @@ class Executor:
             pos, y = carry(s)
             return self._hand_target(job, pos, turn, y, start=False)
 
-        self._move(arm, hand, job)
+        held = self._held(arm, job)
+        self._move(arm, hand, job, why="carrying it to its release", free=True, follow=held, residual=True)
+
+    def _toward(self, arm: Arm, pos: np.ndarray, orn: tuple[float, ...]) -> Callable[[float], tuple[np.ndarray, tuple]]:
+        """A straight path (turning the hand on the way) from where the arm's targets put it now to ``pos``, ``orn``."""
+        p0, o0 = arm.pose(arm.q)
+        a, b = np.array(o0), np.array(orn)
+        return lambda s: (p0 + s * (pos - p0), _slerp(a, b, s))
 
     def _raise_bob(self, job: Job, action: np.ndarray) -> int:
         arm = job.arm
         assert arm is not None
         turn, angle = self._pendulum_command(job, action)
-        hand0 = self._grasp_yaw(job, turn)
-        rest = self._bob(job, 0.0, 0.0)
-        self._move(arm, self._line(arm, rest + UP * CLEARANCE, hand0))
-        self._move(arm, self._line(arm, rest, hand0))
+        rest, side = self._bob(job, 0.0, 0.0), self._side(job, 0.0, 0.0)
+        back = -np.array(pb.getMatrixFromQuaternion(side)).reshape(3, 3)[:, 2]
+        self._move(arm, self._toward(arm, rest + back * CLEARANCE, side), job, why="reaching for it", free=True)
+        self._take(arm, job)
+        self._move(arm, self._toward(arm, rest, side), job, why="closing in on it")
         self._grip(arm, self._finger_width(job))
         constraint = arm.grasp(job.body, 1, point=True)
-        self._move(arm, lambda s: (self._bob(job, 0.0, s * angle), hand0))
-        self._move(arm, lambda s: (self._bob(job, s * turn, angle), hand0 + s * turn), job)
-        self._servo(job, self._bob(job, turn, angle), hand0 + turn)
+
+        def swing(turned: float, raised: float) -> None:
+            pb.resetJointState(job.plan_body, 0, turned, 0.0, physicsClientId=self.plan_cid)
+            pb.resetJointState(job.plan_body, 1, raised, 0.0, physicsClientId=self.plan_cid)
+
+        self._move(
+            arm, lambda s: (self._bob(job, 0.0, s * angle), self._side(job, 0.0, s * angle)), job,
+            why="raising it", stage=lambda s: swing(0.0, s * angle),
+        )  # fmt: skip
+        self._move(
+            arm, lambda s: (self._bob(job, s * turn, angle), self._side(job, s * turn, angle)), job,
+            why="turning its plane", stage=lambda s: swing(s * turn, angle), residual=True,
+        )  # fmt: skip
+        self._servo(job, turn, angle)
         return constraint
 
-    def _servo(self, job: Job, goal: np.ndarray, yaw: float) -> None:
+    def _servo(self, job: Job, turn: float, angle: float) -> None:
         """Close the loop on the bob itself: the arm sags a little under its weight and the grasp gives, so
         shift the hand by the bob's measured offset from where it should be, a few times, letting it settle."""
         arm = job.arm
         assert arm is not None
-        hand = goal.copy()
+        goal, orn = self._bob(job, turn, angle, along=0.0), self._side(job, turn, angle)
+        hand = self._bob(job, turn, angle)
         for _ in range(SERVO_ROUNDS):
             self._hold(SERVO_HOLD)
             bob = np.array(pb.getLinkState(job.body, 1, physicsClientId=self.cid)[0])
             hand += goal - bob
-            q, self._residuals[job.name] = arm.solve(hand, yaw, arm.q)
+            q, self._residuals[job.name] = arm.solve(hand, orn, arm.q)
             arm.command(q)
 
     def _retreat(self, arms: list[Arm]) -> None:
-        """Every releasing hand backs straight up out of the way, at once."""
+        """Every releasing hand backs straight away from what it let go (the way its palm faces), all at once,
+        while the scene runs on (re-planned round anything in the way); the targets are handed out step by step
+        in :meth:`_after_step`."""
+        self._sync_plan()
         for arm in arms:
-            arm.command(arm.q, FINGER_OPEN)
-        self._hold(GRIP_TIME)
-        plans = []
-        for arm in arms:
-            pos, yaw = arm.forward(arm.q)
-            plans.append((arm, pos, yaw))
-        duration = max(MIN_MOVE, RETRACT / SPEED)
-        n_way = max(2, math.ceil(duration * WAYPOINT_RATE))
-        paths = []
-        for arm, pos, yaw in plans:
-            qs, seed = [arm.q], arm.q
+            pos, orn = arm.pose(arm.q)
+            back = -np.array(pb.getMatrixFromQuaternion(orn)).reshape(3, 3)[:, 2]  # the way the palm faces
+            duration = max(MIN_MOVE, RETRACT / SPEED)
+            n_way = max(2, math.ceil(duration * WAYPOINT_RATE))
+            qs, seed, blocked = [arm.q], arm.q, None
             for k in range(1, n_way + 1):
-                seed, _ = arm.solve(pos + UP * (RETRACT * _min_jerk(k / n_way)), yaw, seed)
+                seed, _ = arm.solve(pos + back * (RETRACT * _min_jerk(k / n_way)), orn, seed)
                 qs.append(seed)
-            paths.append((arm, qs))
-        n_steps = max(1, round(duration / self.dt))
-        for i in range(1, n_steps + 1):
-            u = i / n_steps * n_way
-            k = min(int(u), n_way - 1)
-            for arm, qs in paths:
-                arm.command(qs[k] + (u - k) * (qs[k + 1] - qs[k]))
-            self._step()
-        self._record(force=True)
+                near = self._check(arm, seed)
+                blocked = blocked or (near if near.distance < MARGIN else None)
+            if blocked is None:
+                n_steps = max(1, round(duration / self.dt))
+                targets = []
+                for i in range(1, n_steps + 1):
+                    u = i / n_steps * n_way
+                    k = min(int(u), n_way - 1)
+                    targets.append(qs[k] + (u - k) * (qs[k + 1] - qs[k]))
+            else:
+                clear = lambda q, a=arm: self._check(a, q).distance >= MARGIN  # noqa: E731
+                route = rrt_connect(arm.q, qs[-1], arm.lower, arm.upper, clear, self._rng)
+                if route is None:
+                    raise self._blocked("backing away after the release", arm, None, blocked, searched=True)
+                self._replanned.append(f"{arm.name}: backing away after the release")
+                targets = _timed(route, self.dt)
+            self._driving.append((arm, targets, [FINGER_OPEN] * len(targets)))
 
     def _measure(self, job: Job, placed: Placed, action: np.ndarray) -> tuple[Placed, dict[int, float]]:
         """The object's state now (just before release) as a placement, and the action values it realises."""

@@ -1,31 +1,27 @@
-"""The ``pybullet-robot`` fine simulator: the task's arms carry out each action, then pybullet runs the scene."""
+"""The ``pybullet-robot`` fine simulator: the task's arms carry out each action in the scene's pybullet world."""
 
 from __future__ import annotations
-
-from dataclasses import replace
 
 import numpy as np
 
 from phyplan.core.simulator import Simulator
 from phyplan.core.task import Task
 from phyplan.core.types import Context, Outcome
-from phyplan.plugins.simulators.pybullet_sim import Engine
 from phyplan.robot.executor import Executor
 
 
 class RobotSimulator(Simulator):
     """Every rollout is executed by the task's Franka Panda arms (``robots:`` in the task file).
 
-    The arms are built once per task and branched per trial; the scene's physics after the release are the
-    ``pybullet`` simulator's, started from the state the arms left. Each outcome carries the realised action
-    (``Outcome.realised``) and the arms' motion (``Outcome.execution``) for the recording.
+    The arms and the scene share one pybullet world with contacts, built once per task and branched per trial;
+    after the release the scene runs on with the arms in it. Each outcome carries the realised action
+    (``Outcome.realised``) and the arms' motion and clearances (``Outcome.execution``) for the record.
     """
 
     id = "pybullet-robot"
     fidelity = "fine"
 
     def __init__(self) -> None:
-        self._engine: Engine | None = None
         self._executor: Executor | None = None
         self._key = ""
 
@@ -44,19 +40,9 @@ class RobotSimulator(Simulator):
 
     def _rollout(self, task: Task, context: Context, actions: np.ndarray) -> list[Outcome]:
         executor = self.executor(task)
-        if self._engine is None:
-            self._engine = Engine()
-        outcomes = []
-        for action in actions:
-            done = executor.execute(context, action)
-            outcome = self._engine.rollout(task, context, done.realised, placed=done.placed)
-            outcomes.append(replace(outcome, realised=done.realised, execution=done))
-        return outcomes
+        return [executor.trial(context, action) for action in actions]
 
     def close(self) -> None:
         if self._executor is not None:
             self._executor.close()
             self._executor = None
-        if self._engine is not None:
-            self._engine.close()
-            self._engine = None

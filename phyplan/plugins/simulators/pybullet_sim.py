@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 import multiprocessing
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from concurrent.futures import ProcessPoolExecutor
 from typing import TYPE_CHECKING, Any
 
@@ -247,9 +247,22 @@ class Engine:
 
         ``placed`` replaces the placement computed from the action: the state a robot left the scene in.
         """
+        placed, bodies = self.build_scene(task, context, action, placed)
+        return self.simulate(task, placed, bodies)
+
+    def simulate(
+        self,
+        task: Task,
+        placed: Mapping[str, Placed],
+        bodies: Mapping[str, int | None],
+        on_step: Callable[[], None] | None = None,
+    ) -> Outcome:
+        """Step the built scene (``bodies``, as ``placed``) from its current state until the piece lands.
+
+        ``on_step`` runs after every physics step: a robot acting in the same world (its times start here).
+        """
         cid, spec = self.cid, task.spec
         phys, scoring = spec.physics, spec.scoring
-        placed, bodies = self.build_scene(task, context, action, placed)
         piece = bodies[spec.piece]
         surfaces = [(name, bodies[name]) for name in scoring.landing_surfaces if bodies[name] is not None]
         movers = {
@@ -281,6 +294,8 @@ class Engine:
         moved, still, event, surface, k = False, 0, LandingEvent.TIMEOUT, None, n_max
         for step in range(1, n_max + 1):
             pb.stepSimulation(physicsClientId=cid)
+            if on_step is not None:
+                on_step()
             record(step)
             hit = next(
                 (name for name, b in surfaces if pb.getContactPoints(bodyA=piece, bodyB=b, physicsClientId=cid)), None

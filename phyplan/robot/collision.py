@@ -1,0 +1,211 @@
+"""Distances between the arms and the scene, and collision-free joint paths (RRT-Connect) between two poses.
+
+The same :class:`Clearance` measures the simulated arms in the physics client (what they really came near) and the
+arms' twins in the planning client (whether a planned waypoint keeps its margin). Distances come from pybullet's
+closest-point queries, which ignore collision filters: an arm is measured against every other body, except
+
+* its base against the body it stands on (its mount, found when the world is built), and
+* its hand and fingers against the object they hold (``holding``: its bodies): a gripper's pads are not modelled,
+  so the hand and that object do not collide; the hand lets go of it when it has backed away after the release
+  (a pendulum's rod stays exempt until then, as a hand above the bob straddles it).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Iterable, Mapping
+from dataclasses import dataclass
+
+import numpy as np
+import pybullet as pb
+
+from phyplan.core.errors import SimulationError
+
+HAND_LINKS = frozenset((7, 8, 9, 10, 11))  # the flange, the hand, both fingers and the grasp target
+QUERY = 0.05  # m: distances are measured up to this; a larger clearance reads as QUERY
+MARGIN = 0.005  # m: a planned waypoint keeps this far from every obstacle
+EDGE_STEP = 0.04  # rad: the largest joint change between two checked configurations of a joint path
+RRT_STEP = 0.3  # rad: how far one RRT-Connect extension reaches
+RRT_BUDGET = 3000  # RRT-Connect extensions before giving up
+RRT_SECONDS = 5.0  # and the wall-clock limit, s
+SHORTCUTS = 40  # attempts to shorten a found path
+CARRIED = -3  # the "link" of a carried tool in a Nearest
+
+
+@dataclass(frozen=True, slots=True)
+class Nearest:
+    """The closest approach found: the distance (negative: penetration), the arm, its link, and the obstacle."""
+
+    distance: float
+    arm: str = ""
+    link: int = -2
+    obstacle: str = ""
+
+    def closer(self, other: Nearest) -> Nearest:
+        return other if other.distance < self.distance else self
+
+
+FAR = Nearest(QUERY)
+
+
+class Clearance:
+    """The arms and the obstacles of one pybullet client, by name.
+
+    ``arms`` maps an arm's name to its body in this client; ``obstacles`` maps an object's name to its bodies
+    (a pendulum: its bob and rod); ``carried`` maps a carried tool's name to its body, measured against the scene.
+    """
+
+    def __init__(self, cid: int, arms: Mapping[str, int], obstacles: Mapping[str, Iterable[int]]):
+        self.cid = cid
+        self.arms = dict(arms)
+        self.obstacles = {name: tuple(bodies) for name, bodies in obstacles.items()}
+        self.mounts: dict[str, set[str]] = {name: set() for name in arms}
+        self.holding: dict[str, frozenset[int]] = {}  # arm -> the bodies its hand holds
+        self._link_counts: dict[int, int] = {}
+        # added to an arm's distances to what its hand holds: a planner may let the arm come closer to that
+        # object than its margin (a forearm over a tool it carries), though not into it
+        self.held_slack = 0.0
+        for arm, body in self.arms.items():
+            for name, bodies in self.obstacles.items():
+                if any(pb.getClosestPoints(body, b, 0.002, linkIndexA=-1, physicsClientId=cid) for b in bodies):
+                    self.mounts[arm].add(name)
+
+    def _points(self, a: int, b: int) -> list:
+        return pb.getClosestPoints(a, b, QUERY, physicsClientId=self.cid)
+
+    def _near(self, body: int) -> set[int]:
+        """The bodies whose bounding boxes come within ``QUERY`` of ``body``'s (a cheap first cut)."""
+        boxes = [pb.getAABB(body, link, physicsClientId=self.cid) for link in range(-1, self._links(body))]
+        lo = [min(b[0][i] for b in boxes) - QUERY for i in range(3)]
+        hi = [max(b[1][i] for b in boxes) + QUERY for i in range(3)]
+        found = pb.getOverlappingObjects(lo, hi, physicsClientId=self.cid) or ()
+        return {b for b, _ in found}
+
+    def _links(self, body: int) -> int:
+        if body not in self._link_counts:
+            self._link_counts[body] = pb.getNumJoints(body, physicsClientId=self.cid)
+        return self._link_counts[body]
+
+    def arm(self, name: str, only: Iterable[str] | None = None) -> Nearest:
+        """The closest approach of arm ``name`` to every obstacle and every other arm (or ``only`` those named)."""
+        body, held, best = self.arms[name], self.holding.get(name, frozenset()), FAR
+        wanted, near = set(only) if only is not None else None, self._near(body)
+        for obstacle, bodies in self.obstacles.items():
+            if wanted is not None and obstacle not in wanted:
+                continue
+            for b in bodies:
+                if b not in near:
+                    continue
+                for p in self._points(body, b):
+                    link = p[3]
+                    if (link == -1 and obstacle in self.mounts[name]) or (link in HAND_LINKS and b in held):
+                        continue
+                    d = p[8] + (self.held_slack if b in held else 0.0)
+                    if d < best.distance:
+                        best = Nearest(d, name, link, obstacle)
+        for other, b in self.arms.items():
+            if other != name and b in near and (wanted is None or f"robot {other!r}" in wanted):
+                for p in self._points(body, b):
+                    if p[8] < best.distance:
+                        best = Nearest(p[8], name, p[3], f"robot {other!r}")
+        return best
+
+    def tool(self, name: str, body: int, arm: str, supports: frozenset[str] = frozenset()) -> tuple[Nearest, Nearest]:
+        """The closest approach of carried tool ``name`` (``body``) to the scene and the other arms, and (apart) to
+        the ``supports`` it rests on, which it may touch but not enter."""
+        best, support, near = FAR, FAR, self._near(body)
+        for obstacle, bodies in self.obstacles.items():
+            if obstacle == name:
+                continue
+            for b in bodies:
+                if b not in near:
+                    continue
+                for p in self._points(body, b):
+                    found = Nearest(p[8], arm, CARRIED, f"{obstacle!r} (under the carried {name!r})")
+                    if obstacle in supports:
+                        support = support.closer(found)
+                    else:
+                        best = best.closer(found)
+        for other, b in self.arms.items():
+            if other != arm and b in near:
+                for p in self._points(body, b):
+                    best = best.closer(Nearest(p[8], arm, CARRIED, f"robot {other!r} (under the carried {name!r})"))
+        return best, support
+
+
+class NoPathError(SimulationError):
+    """No collision-free path was found for an arm within the planning budget."""
+
+
+def _interpolate(a: np.ndarray, b: np.ndarray) -> list[np.ndarray]:
+    n = max(1, math.ceil(float(np.abs(b - a).max()) / EDGE_STEP))
+    return [a + (b - a) * (k / n) for k in range(1, n + 1)]
+
+
+def rrt_connect(
+    start: np.ndarray,
+    goal: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    free: Callable[[np.ndarray], bool],
+    rng: np.random.Generator,
+) -> list[np.ndarray] | None:
+    """A collision-free joint path from ``start`` to ``goal`` (both included), or None within the budget.
+
+    Two trees grow toward random configurations and toward each other (Kuffner and LaValle's RRT-Connect); every
+    edge is checked at ``EDGE_STEP``; the path found is then shortened by random shortcuts.
+    """
+    if all(free(q) for q in _interpolate(start, goal)):
+        return [start, goal]
+    trees = [([start], [-1]), ([goal], [-1])]
+    deadline = time.perf_counter() + RRT_SECONDS
+
+    def extend(tree: tuple[list, list], target: np.ndarray) -> tuple[int, bool]:
+        """Step from the nearest node toward ``target``; the new node's index (or -1) and whether it got there."""
+        nodes, parents = tree
+        i = int(np.argmin([float(np.abs(n - target).max()) for n in nodes]))
+        delta = target - nodes[i]
+        far = float(np.abs(delta).max())
+        reached = far <= RRT_STEP
+        q = target if reached else nodes[i] + delta * (RRT_STEP / far)
+        if not all(free(p) for p in _interpolate(nodes[i], q)):
+            return -1, False
+        nodes.append(q)
+        parents.append(i)
+        return len(nodes) - 1, reached
+
+    def branch(tree: tuple[list, list], i: int) -> list[np.ndarray]:
+        nodes, parents = tree
+        out = []
+        while i >= 0:
+            out.append(nodes[i])
+            i = parents[i]
+        return out
+
+    for k in range(RRT_BUDGET):
+        if time.perf_counter() > deadline:
+            break
+        grow, other = trees[k % 2], trees[1 - k % 2]
+        i, _ = extend(grow, rng.uniform(lower, upper))
+        if i < 0:
+            continue
+        while True:  # connect: the other tree steps toward the new node until it is reached or blocked
+            j, reached = extend(other, grow[0][i])
+            if j < 0:
+                break
+            if reached:
+                a, b = branch(grow, i), branch(other, j)
+                path = a[::-1] + b[1:] if grow is trees[0] else b[::-1] + a[1:]
+                return _shortcut(path, free, rng)
+    return None
+
+
+def _shortcut(path: list[np.ndarray], free: Callable[[np.ndarray], bool], rng: np.random.Generator) -> list:
+    for _ in range(SHORTCUTS):
+        if len(path) <= 2:
+            break
+        i, j = sorted(rng.choice(len(path), 2, replace=False))
+        if j - i > 1 and all(free(q) for q in _interpolate(path[i], path[j])):
+            path = path[: i + 1] + path[j:]
+    return path
