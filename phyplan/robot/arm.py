@@ -12,6 +12,7 @@ import math
 import xml.etree.ElementTree as ElementTree
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import cache
 from pathlib import Path
 
 import numpy as np
@@ -84,6 +85,23 @@ def link_meshes() -> list[LinkMesh]:
     return out
 
 
+@cache
+def link_hulls() -> tuple[tuple[int, tuple[tuple[float, float, float], ...], tuple, tuple], ...]:
+    """Each meshed link's collision hull as pybullet makes it from the URDF's mesh: (link, hull vertices, mesh
+    origin xyz, origin quaternion), to build kinematic copies of the links in another world (read once)."""
+    cid = pb.connect(pb.DIRECT)
+    out = []
+    try:
+        for mesh in link_meshes():
+            shape = pb.createCollisionShape(pb.GEOM_MESH, fileName=str(mesh.path), physicsClientId=cid)
+            body = pb.createMultiBody(0, shape, physicsClientId=cid)
+            _, vertices = pb.getMeshData(body, -1, physicsClientId=cid)
+            out.append((mesh.link, tuple(tuple(v) for v in vertices), mesh.xyz, pb.getQuaternionFromEuler(mesh.rpy)))
+    finally:
+        pb.disconnect(physicsClientId=cid)
+    return tuple(out)
+
+
 class Arm:
     """A Panda in a physics client (driven) and its twin in a planning client (for inverse kinematics)."""
 
@@ -125,10 +143,13 @@ class Arm:
     def _set_twin(self, q: np.ndarray) -> None:
         for j, v in zip(ARM_JOINTS, q, strict=True):
             pb.resetJointState(self.twin, j, float(v), 0.0, physicsClientId=self.plan_cid)
+        for j in FINGER_JOINTS:  # inverse kinematics reads them too: the same answer whatever was checked before
+            pb.resetJointState(self.twin, j, FINGER_OPEN, 0.0, physicsClientId=self.plan_cid)
 
     def pose_twin(self, q: np.ndarray, fingers: float) -> None:
         """Put the planning twin at ``q`` with its fingers at ``fingers``, to check it against the scene there."""
-        self._set_twin(q)
+        for j, v in zip(ARM_JOINTS, q, strict=True):
+            pb.resetJointState(self.twin, j, float(v), 0.0, physicsClientId=self.plan_cid)
         for j in FINGER_JOINTS:
             pb.resetJointState(self.twin, j, fingers, 0.0, physicsClientId=self.plan_cid)
 

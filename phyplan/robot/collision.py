@@ -52,13 +52,16 @@ FAR = Nearest(QUERY)
 class Clearance:
     """The arms and the obstacles of one pybullet client, by name.
 
-    ``arms`` maps an arm's name to its body in this client; ``obstacles`` maps an object's name to its bodies
-    (a pendulum: its bob and rod); ``carried`` maps a carried tool's name to its body, measured against the scene.
+    ``arms`` maps an arm's name to its body in this client, or to the bodies that stand for its links (body ->
+    link index: kinematic copies of the links in another world); ``obstacles`` maps an object's name to its
+    bodies (a pendulum: its bob and rod).
     """
 
-    def __init__(self, cid: int, arms: Mapping[str, int], obstacles: Mapping[str, Iterable[int]]):
+    def __init__(self, cid: int, arms: Mapping[str, int | Mapping[int, int]], obstacles: Mapping[str, Iterable[int]]):
         self.cid = cid
-        self.arms = dict(arms)
+        self.parts = {
+            name: [(body, None)] if isinstance(body, int) else list(body.items()) for name, body in arms.items()
+        }
         self.obstacles = {name: tuple(bodies) for name, bodies in obstacles.items()}
         self.mounts: dict[str, set[str]] = {name: set() for name in arms}
         self.holding: dict[str, frozenset[int]] = {}  # arm -> the bodies its hand holds
@@ -66,10 +69,14 @@ class Clearance:
         # added to an arm's distances to what its hand holds: a planner may let the arm come closer to that
         # object than its margin (a forearm over a tool it carries), though not into it
         self.held_slack = 0.0
-        for arm, body in self.arms.items():
-            for name, bodies in self.obstacles.items():
-                if any(pb.getClosestPoints(body, b, 0.002, linkIndexA=-1, physicsClientId=cid) for b in bodies):
-                    self.mounts[arm].add(name)
+        for arm, parts in self.parts.items():
+            for body, link in parts:
+                if link not in (None, -1):
+                    continue
+                base = {"linkIndexA": -1} if link is None else {}
+                for name, bodies in self.obstacles.items():
+                    if any(pb.getClosestPoints(body, b, 0.002, physicsClientId=cid, **base) for b in bodies):
+                        self.mounts[arm].add(name)
 
     def _points(self, a: int, b: int) -> list:
         return pb.getClosestPoints(a, b, QUERY, physicsClientId=self.cid)
@@ -89,26 +96,26 @@ class Clearance:
 
     def arm(self, name: str, only: Iterable[str] | None = None) -> Nearest:
         """The closest approach of arm ``name`` to every obstacle and every other arm (or ``only`` those named)."""
-        body, held, best = self.arms[name], self.holding.get(name, frozenset()), FAR
-        wanted, near = set(only) if only is not None else None, self._near(body)
-        for obstacle, bodies in self.obstacles.items():
-            if wanted is not None and obstacle not in wanted:
-                continue
-            for b in bodies:
-                if b not in near:
+        held, best = self.holding.get(name, frozenset()), FAR
+        wanted = set(only) if only is not None else None
+        others = [(f"robot {o!r}", [b for b, _ in parts]) for o, parts in self.parts.items() if o != name]
+        targets = [(n, bodies, n in self.mounts[name]) for n, bodies in self.obstacles.items()]
+        targets += [(n, bodies, False) for n, bodies in others]
+        for body, fixed in self.parts[name]:
+            near = self._near(body)
+            for obstacle, bodies, mount in targets:
+                if wanted is not None and obstacle not in wanted:
                     continue
-                for p in self._points(body, b):
-                    link = p[3]
-                    if (link == -1 and obstacle in self.mounts[name]) or (link in HAND_LINKS and b in held):
+                for b in bodies:
+                    if b not in near:
                         continue
-                    d = p[8] + (self.held_slack if b in held else 0.0)
-                    if d < best.distance:
-                        best = Nearest(d, name, link, obstacle)
-        for other, b in self.arms.items():
-            if other != name and b in near and (wanted is None or f"robot {other!r}" in wanted):
-                for p in self._points(body, b):
-                    if p[8] < best.distance:
-                        best = Nearest(p[8], name, p[3], f"robot {other!r}")
+                    for p in self._points(body, b):
+                        link = p[3] if fixed is None else fixed
+                        if (link == -1 and mount) or (link in HAND_LINKS and b in held):
+                            continue
+                        d = p[8] + (self.held_slack if b in held else 0.0)
+                        if d < best.distance:
+                            best = Nearest(d, name, link, obstacle)
         return best
 
     def tool(self, name: str, body: int, arm: str, supports: frozenset[str] = frozenset()) -> tuple[Nearest, Nearest]:
@@ -127,10 +134,11 @@ class Clearance:
                         support = support.closer(found)
                     else:
                         best = best.closer(found)
-        for other, b in self.arms.items():
-            if other != arm and b in near:
-                for p in self._points(body, b):
-                    best = best.closer(Nearest(p[8], arm, CARRIED, f"robot {other!r} (under the carried {name!r})"))
+        for other, parts in self.parts.items():
+            for b, _ in parts if other != arm else ():
+                if b in near:
+                    for p in self._points(body, b):
+                        best = best.closer(Nearest(p[8], arm, CARRIED, f"robot {other!r} (under the carried {name!r})"))
         return best, support
 
 

@@ -47,7 +47,7 @@ from phyplan.core.space import ActionParam
 from phyplan.core.task import Task
 from phyplan.core.types import Context, Outcome
 from phyplan.plugins.simulators.pybullet_sim import Engine
-from phyplan.robot.arm import FINGER_OPEN, GRASP_LINK, REACH, Arm, top_down
+from phyplan.robot.arm import FINGER_OPEN, GRASP_LINK, LINKS, REACH, Arm, link_hulls, top_down
 from phyplan.robot.collision import (
     FAR,
     HAND_LINKS,
@@ -264,6 +264,7 @@ class Executor:
         self.jobs = self._jobs(task)
         self.cid = pb.connect(pb.DIRECT)
         self.plan_cid = pb.connect(pb.DIRECT)
+        self.flight = Engine()
         try:
             self._build()
         except BaseException:
@@ -275,6 +276,8 @@ class Executor:
             if getattr(self, attr, -1) >= 0:
                 pb.disconnect(physicsClientId=getattr(self, attr))
                 setattr(self, attr, -1)
+        if hasattr(self, "flight"):
+            self.flight.close()
 
     # -- what must be done --------------------------------------------------------------------------
     @staticmethod
@@ -349,6 +352,10 @@ class Executor:
         for arm in self.arms:
             arm.reset(self.homes[arm.name])
         self._choose_grasps()
+        for arm, job in itertools.product(self.arms, self.jobs):  # every grasp's pairs, explicitly on (see _take)
+            for link in range(-1, pb.getNumJoints(job.body, physicsClientId=self.cid)):
+                for hand in HAND_LINKS:
+                    pb.setCollisionFilterPair(arm.body, job.body, hand, link, 1, physicsClientId=self.cid)
         self.state = pb.saveState(physicsClientId=self.cid)
 
     def _choose_grasps(self) -> None:
@@ -424,6 +431,13 @@ class Executor:
             pb.changeDynamics(body, j, jointDamping=0.0, linearDamping=0.0, angularDamping=0.0, physicsClientId=cid)
         _Builder(cid)._dynamics(body, 1, obj)
         scene = self.bodies if cid == self.cid else None
+        for other, b in (scene or {}).items():
+            # what the task file sets touching the hanging bob (the piece it strikes) does not collide with it
+            # until the release: a resting contact at zero distance kicks a light piece at the first tremor
+            # of the hand; the flight world has every contact
+            if b is not None and other != job.name and pb.getClosestPoints(body, b, 1e-3, 1, physicsClientId=cid):
+                for link in range(-1, pb.getNumJoints(b, physicsClientId=cid)):
+                    pb.setCollisionFilterPair(body, b, 1, link, 0, physicsClientId=cid)
         for a, b in self.task.spec.ignore_collisions:  # the twin skips what the scene's pendulum skips
             other = b if a == job.name else a if b == job.name else None
             if other is None or scene is None or scene.get(other) is None:
@@ -626,7 +640,7 @@ class Executor:
         until the piece lands. The outcome's times start at the release; it carries the realised action and the
         :class:`Execution`."""
         cid, task = self.cid, self.task
-        pb.restoreState(self.state, physicsClientId=cid)
+        self._restore()
         commanded = place(task, context, action)
         self._set_context(commanded)
         self._t, self._k = 0.0, 0
@@ -639,6 +653,7 @@ class Executor:
         self._deepest, self._nearest, self._series = FAR, FAR, []
         self._replanned: list[str] = []
         self._driving: list[tuple[Arm, list[np.ndarray], list[float]]] = []
+        self._meter = self.clearance  # where the arms are measured: their world until the release, then the flight
         self._rng = np.random.default_rng(zlib.crc32(np.asarray(action, dtype=np.float64).tobytes()))
         for arm in self.arms:
             arm.reset(self.homes[arm.name])
@@ -682,18 +697,14 @@ class Executor:
         objects = {name: np.array(s) for name, s in self._obj_samples.items()}
         self._recording_objects = False
         releasing = [j for j in self.jobs if j.releases]
-        self._settle_resting(placed)
+        self._disturbed(placed)
         for job in releasing:  # no step passes from here to the rollout: the order is for the planning only
             self._let_go(job.arm, job)  # type: ignore[arg-type]
         self._retreat([j.arm for j in releasing if j.arm is not None])  # planned with the objects as released
         for job in releasing:
             pb.removeConstraint(constraints[job.name], physicsClientId=cid)
-            if job.kind == "pendulum":
-                self._lock_turntable(job, placed[job.name])
-        scene = {name: b for name, b in self.bodies.items()}
-        outcome = _Builder(cid).simulate(task, placed, scene, on_step=self._after_step)
-        while any(targets for _, targets, _ in self._driving):  # the piece landed before the arms were away
-            self._step()
+        self._park()
+        outcome = self._fly(context, placed, releasing)
         self._record(force=True)
         execution = Execution(
             realised=realised,
@@ -715,29 +726,84 @@ class Executor:
         )
         return replace(outcome, realised=realised, execution=execution)
 
-    def _settle_resting(self, placed: dict[str, Placed]) -> None:
-        """Set every free body the arms did not move back where the task file puts it, if it is still there
-        (within ``RESTING``) and at rest: over the seconds the arms take, the contact solver lets a resting body
-        sink some micrometres into what it stands on and its contacts carry impulses from step to step, and a
-        strike on a thin piece's rim turns that history into centimetres at the landing (waiting alone does so
-        in the ``pybullet`` simulator). Such a body gets fresh contacts, as in a world just built. A body the
-        arms disturbed is left as they left it."""
-        cid, moved, resting = self.cid, {j.name for j in self.jobs}, []
-        for name, p in placed.items():
+    def _restore(self) -> None:
+        """The world as built, with no contact left from the trial before: ``restoreState`` keeps the contact
+        manifolds (and their warm-started impulses) that the last trial ended with, which would make a trial
+        depend on the one before. So every body is first moved apart, far away, and the contacts are updated
+        (they all break), before the state is restored."""
+        cid = self.cid
+        pb.restoreState(self.state, physicsClientId=cid)
+        self._scatter(keep=())
+        pb.performCollisionDetection(physicsClientId=cid)
+        pb.restoreState(self.state, physicsClientId=cid)
+
+    def _scatter(self, keep: tuple[int, ...]) -> None:
+        """Move every body of the arms' world but ``keep`` far away and apart (a plane far below them all)."""
+        cid = self.cid
+        planes = {b for n, b in self.bodies.items() if b is not None and self.placed0[n].spec.type == "plane"}
+        for i in range(pb.getNumBodies(physicsClientId=cid)):
+            body = pb.getBodyUniqueId(i, physicsClientId=cid)
+            if body not in keep:
+                far = (0.0, 0.0, -1e4) if body in planes else (PARK[0] + 10.0 * i, 0.0, 1e3)
+                pb.resetBasePositionAndOrientation(body, far, (0, 0, 0, 1), physicsClientId=cid)
+
+    def _disturbed(self, placed: dict[str, Placed]) -> None:
+        """Every free body the arms did not move is where the task file puts it (as ``placed`` has it) unless
+        they disturbed it: moved it by more than ``RESTING`` or set it moving. Then its state is measured."""
+        moved = {j.name for j in self.jobs}
+        for name, p in list(placed.items()):
             body = self.bodies[name]
             if body is None or name in moved or getattr(p.spec, "fixed", True) or p.spec.type == "pendulum":
                 continue
-            pos, _ = pb.getBasePositionAndOrientation(body, physicsClientId=cid)
-            vel = pb.getBaseVelocity(body, physicsClientId=cid)[0]
-            if np.linalg.norm(np.subtract(pos, p.position)) < RESTING and np.linalg.norm(vel) < REST_SPEED:
-                resting.append((body, p))
-                pb.resetBasePositionAndOrientation(body, PARK, (0, 0, 0, 1), physicsClientId=cid)
-        if not resting:
-            return
-        pb.performCollisionDetection(physicsClientId=cid)  # their old contacts (and warm-started impulses) go
-        for body, p in resting:
-            pb.resetBasePositionAndOrientation(body, p.position, yaw_quaternion(p.yaw), physicsClientId=cid)
-            pb.resetBaseVelocity(body, [0, 0, 0], [0, 0, 0], physicsClientId=cid)
+            pos, orn = pb.getBasePositionAndOrientation(body, physicsClientId=self.cid)
+            vel = pb.getBaseVelocity(body, physicsClientId=self.cid)[0]
+            if np.linalg.norm(np.subtract(pos, p.position)) > RESTING or np.linalg.norm(vel) > REST_SPEED:
+                placed[name] = replace(p, position=tuple(pos), yaw=_yaw_of(orn), velocity=tuple(vel))
+
+    def _park(self) -> None:
+        """Take everything but the arms out of the arms' world (the scene flies on in the flight world)."""
+        self._scatter(keep=tuple(a.body for a in self.arms))
+
+    def _fly(self, context: Context, placed: dict[str, Placed], releasing: list[Job]) -> Outcome:
+        """Run the scene from the release in the flight world, with every arm in it link by link, each a
+        kinematic body that follows the simulated arm step by step; measure the arms there."""
+        flight = self.flight
+        cid = flight.cid
+        placed, bodies = flight.build_scene(self.task, context, None, placed)
+        links = {link: i for i, link in enumerate(LINKS)}
+        parts: dict[str, dict[int, int]] = {}
+        for arm in self.arms:
+            poses, parts[arm.name] = arm.link_poses(), {}
+            for link, vertices, xyz, quat in link_hulls():
+                shape = pb.createCollisionShape(
+                    pb.GEOM_MESH, vertices=vertices, collisionFramePosition=xyz, collisionFrameOrientation=quat,
+                    physicsClientId=cid,
+                )  # fmt: skip
+                at = poses[links[link]]
+                body = pb.createMultiBody(0, shape, basePosition=at[:3], baseOrientation=at[3:], physicsClientId=cid)
+                parts[arm.name][body] = link
+        obstacles = {name: [b] for name, b in bodies.items() if b is not None}
+        rods = {}
+        for job in self.jobs:
+            if job.kind == "pendulum":
+                rods[job.name] = _rod(cid, job.spec.length)
+                obstacles[job.name].append(rods[job.name])
+        meter = Clearance(cid, parts, obstacles)
+        for job in releasing:
+            if job.name in rods and job.arm is not None:
+                meter.holding[job.arm.name] = frozenset({rods[job.name]})
+        self._meter, self._rods = meter, [(rods[n], bodies[n]) for n in rods]
+
+        def step() -> None:
+            pb.stepSimulation(physicsClientId=self.cid)
+            self._after_step()
+            for arm in self.arms:
+                poses = arm.link_poses()
+                for body, link in parts[arm.name].items():
+                    pose = poses[links[link]]
+                    pb.resetBasePositionAndOrientation(body, pose[:3], pose[3:], physicsClientId=cid)
+
+        return flight.simulate(self.task, placed, bodies, on_step=step)
 
     def _set_context(self, placed: dict[str, Placed]) -> None:
         """The context's goal where it was drawn and its hidden parameters on their objects, in both clients."""
@@ -768,7 +834,8 @@ class Executor:
 
     # -- holding and letting go ----------------------------------------------------------------------
     def _take(self, arm: Arm, job: Job) -> None:
-        """From here on ``arm``'s hand holds ``job``'s object: they do not collide and are not measured."""
+        """From here on ``arm``'s hand holds ``job``'s object: they do not collide and are not measured. (The
+        pairs were set on explicitly when the world was built, so that every trial sees the same filters.)"""
         self.clearance.holding[arm.name] = frozenset((job.body, job.rod[0]))
         self.plan_clearance.holding[arm.name] = frozenset((job.plan_body, job.rod[1]))
         for link in range(-1, pb.getNumJoints(job.body, physicsClientId=self.cid)):
@@ -779,27 +846,13 @@ class Executor:
 
     def _let_go(self, arm: Arm, job: Job) -> None:
         """The object is free of the hand: it collides with it again and is measured (but a pendulum's rod,
-        until the hand is away)."""
+        until the hand is away). The scene's own pendulum, which takes over at the release, always collides."""
         rods = frozenset(b for b in job.rod if b >= 0)
         self.clearance.holding[arm.name] = rods & {job.rod[0]}
         self.plan_clearance.holding[arm.name] = rods & {job.rod[1]}
-        body = self.bodies[job.name] if job.kind == "pendulum" else job.body
         for pair in [p for p in self._unfiltered if p[0] == arm.body and p[1] == job.body]:
             pb.setCollisionFilterPair(*pair, 1, physicsClientId=self.cid)
             self._unfiltered.remove(pair)
-        if body != job.body:  # the scene's pendulum took over from the turntable twin
-            for link in range(-1, pb.getNumJoints(body, physicsClientId=self.cid)):
-                for hand in HAND_LINKS:
-                    pb.setCollisionFilterPair(arm.body, body, hand, link, 1, physicsClientId=self.cid)
-
-    def _lock_turntable(self, job: Job, placed: Placed) -> None:
-        """Hand the turntable twin's state to the scene's fixed-plane pendulum and take the twin out of the world."""
-        cid, scene = self.cid, self.bodies[job.name]
-        pb.resetBasePositionAndOrientation(scene, placed.position, yaw_quaternion(placed.yaw), physicsClientId=cid)
-        pb.resetJointState(scene, 0, placed.angle, placed.spin, physicsClientId=cid)
-        pb.resetBasePositionAndOrientation(job.body, PARK, (0, 0, 0, 1), physicsClientId=cid)
-        for j in (0, 1):
-            pb.resetJointState(job.body, j, 0.0, 0.0, physicsClientId=cid)
 
     # -- stepping, recording, measuring ----------------------------------------------------------------
     def _finger_width(self, job: Job) -> float:
@@ -831,7 +884,7 @@ class Executor:
             if targets:
                 arm.command(targets.pop(0), fingers.pop(0))
                 if not targets:  # it has backed away: the rod of what it held is measured again
-                    self.clearance.holding.pop(arm.name, None)
+                    self._meter.holding.pop(arm.name, None)
         if self._k % RECORD_EVERY == 0:
             self._record()
 
@@ -839,16 +892,17 @@ class Executor:
         return next(j for j in self.jobs if j.name == name)
 
     def _pose_rods(self, cid: int) -> None:
-        for job in self.jobs:
-            if job.kind != "pendulum":
-                continue
-            twin, rod = (job.body, job.rod[0]) if cid == self.cid else (job.plan_body, job.rod[1])
-            parked = pb.getBasePositionAndOrientation(twin, physicsClientId=cid)[0][0] > PARK[0] / 2
-            body, link = (self.bodies[job.name], 0) if parked else (twin, 1)
-            # in the physics client, the link states as the last step left them: recomputing the kinematics of a
+        """Each rod between its pendulum's pivot and bob: the turntable twins' (in the arms' or the planning
+        client) or, in the flight, the scene's pendulums'."""
+        if cid == self.flight.cid:
+            rods = [(rod, body, 0) for rod, body in self._rods]
+        else:
+            twins = [(j, j.body if cid == self.cid else j.plan_body) for j in self.jobs if j.kind == "pendulum"]
+            rods = [(j.rod[0] if cid == self.cid else j.rod[1], twin, 1) for j, twin in twins]
+        for rod, body, link in rods:
+            # in a stepped world, the link states as the last step left them: recomputing the kinematics of a
             # scene body moves its collision shapes ahead of the step and changes the contacts that follow
-            fresh = int(cid == self.plan_cid)
-            state = pb.getLinkState(body, link, computeForwardKinematics=fresh, physicsClientId=cid)
+            state = pb.getLinkState(body, link, computeForwardKinematics=int(cid == self.plan_cid), physicsClientId=cid)
             _pose_rod(cid, rod, np.array(state[4]), np.array(state[0]))
 
     def _record(self, force: bool = False) -> None:
@@ -865,13 +919,13 @@ class Executor:
                 else:
                     pos, orn = pb.getBasePositionAndOrientation(job.body, physicsClientId=self.cid)
                     self._obj_samples[job.name].append(np.r_[pos, orn])
-        self._pose_rods(self.cid)
+        self._pose_rods(self._meter.cid)
         near = FAR
         for arm in self.arms:
-            near = near.closer(self.clearance.arm(arm.name))
+            near = near.closer(self._meter.arm(arm.name))
         for name, (arm, _, _) in self._carried.items():
             job = self._job(name)
-            scene, support = self.clearance.tool(name, job.body, arm.name, job.supports)
+            scene, support = self._meter.tool(name, job.body, arm.name, job.supports)
             near = near.closer(scene)
             self._deepest = self._deepest.closer(support)  # resting on its support is no clearance lost
         self._deepest = self._deepest.closer(near)
