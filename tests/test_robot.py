@@ -21,8 +21,9 @@ from phyplan.core.recording import recording_path
 from phyplan.core.results import read_results
 from phyplan.core.runner import RunConfig, run
 from phyplan.core.taskspec import RobotSpec
-from phyplan.robot.arm import HOME, Arm
-from phyplan.robot.executor import Executor
+from phyplan.robot.arm import HOME, LINKS, Arm
+from phyplan.robot.collision import FAR, NoPathError
+from phyplan.robot.executor import CLEARANCE, TUCK, Executor
 from phyplan.robot.simulator import RobotSimulator
 
 from .conftest import BUILTIN_TASKS
@@ -197,6 +198,8 @@ def test_robot_smoke_run(tmp_path, capsys, task_id):
     (record,) = read_results(out)
     assert set(record.realised_action) == set(record.action)
     assert all(abs(record.realised_action[k] - v) < 0.02 for k, v in record.action.items())
+    assert 0 <= record.max_penetration_m <= 0.005  # measured for every robot trial, in results.jsonl
+    assert 0 < record.min_clearance_m <= 0.05
     path = recording_path(out, 0, 0)
     verify = subprocess.run(["rerun", "rrd", "verify", str(path)], capture_output=True, text=True)
     assert verify.returncode == 0, verify.stderr
@@ -206,6 +209,7 @@ def test_robot_smoke_run(tmp_path, capsys, task_id):
     for robot in task.spec.robots:
         for link in ("panda_link0", "panda_link4", "panda_hand", "panda_leftfinger"):
             assert f"/world/robots/{robot.name}/{link}" in entities
+    assert "/metrics/robot_clearance_m" in entities and "/log/robots" in entities  # and in the recording
 
     def sim_times(entity):
         chunks = reader.stream().filter(content=entity).to_chunks()
@@ -222,3 +226,104 @@ def test_robot_smoke_run(tmp_path, capsys, task_id):
     assert arm.min() == 0 and len(arm) > 50  # the arm moves from the start
     assert piece.min() == 0  # the piece is drawn where it waits from the start,
     assert arm.max() >= piece.max() > 0  # and the arms stay in the world until it lands, on the same timeline
+
+
+# -- one world with contacts: detours, the rod, the flight, no path ---------------------------------------------
+def _task_with(tmp_path, task_id, *objects, name="scene.yaml"):
+    """``task_id``'s task file with extra fixed boxes: (name, size, position) each."""
+    data = yaml.safe_load(Path(load_task(task_id).source).read_text())
+    for box, size, position in objects:
+        data["objects"].append(
+            {"name": box, "type": "box", "size": list(size), "position": [float(v) for v in position], "fixed": True}
+        )
+    path = tmp_path / name
+    path.write_text(yaml.safe_dump(data))
+    return load_task(path)
+
+
+def test_an_obstacle_on_the_straight_path_makes_the_arm_go_round_it(tmp_path, sim):
+    base, action = load_task("bounce"), np.array([0.4, 1.0])
+    wedge = base.spec.object("wedge")
+    above = np.array(wedge.position) + Executor._grasp_point(wedge) + [0.0, 0.0, CLEARANCE]
+    cid, plan_cid = pb.connect(pb.DIRECT), pb.connect(pb.DIRECT)
+    try:  # on the straight line from the folded wedge arm's hand to above the wedge
+        start = Arm(base.spec.robots[0], cid, plan_cid).pose(np.array(TUCK))[0]
+    finally:
+        pb.disconnect(cid)
+        pb.disconnect(plan_cid)
+    crate = start + 0.4 * (above - start)
+    task = _task_with(tmp_path, "bounce", ("crate", (0.06, 0.06, 0.06), crate))
+    executor = Executor(task)
+    try:
+        context = task.context(0, 0)
+        outcome = executor.trial(context, action)
+        done = outcome.execution
+        assert "wedge_arm: reaching above it (round crate)" in done.replanned
+        assert done.max_penetration_m <= 0.005
+        (direct,) = sim.rollout(task, context, action)
+        assert np.hypot(*np.subtract(outcome.landing, direct.landing)[:2]) < 0.01
+    finally:
+        executor.close()
+
+
+def test_an_arm_whose_straight_path_crosses_the_rod_goes_round_it(tasks):
+    executor = Executor(tasks["launch"])
+    try:
+        executor.trial(tasks["launch"].context(0, 0), np.array([0.5, 0.8]))  # a trial, to leave the world as after one
+        executor._restore()
+        executor._t, executor._k, executor._carried, executor._driving = 0.0, 0, {}, []
+        executor._times, executor._series, executor._replanned = [], [], []
+        executor._arm_samples = {a.name: [] for a in executor.arms}
+        executor._recording_objects, executor._deepest, executor._nearest = False, FAR, FAR
+        executor._meter, executor._rng = executor.clearance, np.random.default_rng(0)
+        arm = executor.arms[0]
+        arm.reset(np.array(TUCK))
+        pendulum = tasks["launch"].spec.object("pendulum")
+        middle = np.array(pendulum.pivot) - [0.0, 0.0, pendulum.length / 2]  # halfway down the rod
+        across = np.array([middle[1] - arm.base_position[1], arm.base_position[0] - middle[0], 0.0])
+        across /= np.linalg.norm(across)  # level, square to the way from the arm's base to the rod
+        yaw = arm.neutral_yaw(middle)
+        executor._joint_move(arm, arm.reach(middle + 0.12 * across, yaw)[0], "to one side of the rod")
+        line = executor._line(arm, middle - 0.12 * across, yaw)
+        # the straight line puts the hand through the rod: some waypoint's twin touches the pendulum
+        executor._sync_plan()
+        hits = [executor._check(arm, arm.solve(*line(s), arm.q)[0]) for s in np.linspace(0.3, 0.9, 13)]
+        assert min(h.distance for h in hits) < 0 and "pendulum" in {h.obstacle for h in hits}
+        executor._move(arm, line, why="passing the rod", free=True)
+        assert executor._replanned == ["arm: passing the rod (round pendulum)"]
+        assert executor._deepest.distance > -0.005  # measured on the simulated arm, against the rod too
+    finally:
+        executor.close()
+
+
+@pytest.mark.parametrize("task_id", ["launch", "bounce"])
+def test_the_retreating_arm_does_not_disturb_the_flight(tasks, sim, robot_sim, task_id):
+    task = tasks[task_id]
+    rng = np.random.default_rng(7)
+    for c in range(3):
+        context, action = task.context(1, c), task.action_space.sample(rng)
+        (by_arm,) = robot_sim.rollout(task, context, action)
+        (direct,) = sim.rollout(task, context, action)
+        done = by_arm.execution
+        assert np.hypot(*np.subtract(by_arm.landing, direct.landing)[:2]) < 0.01
+        # the releasing arm was still moving in the world after the release: it backed away during the flight
+        releasing = {j.arm.name for j in robot_sim.executor(task).jobs if j.releases}
+        track = next(t for t in done.arms if t.name in releasing)
+        after = done.times >= done.release_time
+        hand = track.poses[after, LINKS.index(8), :3]
+        assert np.linalg.norm(hand[-1] - hand[0]) > 0.1
+        assert done.max_penetration_m <= 0.005 and done.min_clearance_m > 0
+
+
+def test_a_task_whose_arm_finds_no_path_gets_a_clear_error(tmp_path):
+    # a crate over the wedge: the hand cannot get above the wedge to take it
+    task = _task_with(tmp_path, "bounce", ("crate", (0.4, 0.4, 0.3), (0.0, 0.0, 0.45)), name="boxed.yaml")
+    executor = Executor(task)
+    try:
+        with pytest.raises(NoPathError) as err:
+            executor.trial(task.context(0, 0), np.array([0.4, 1.0]))
+        text = str(err.value)
+        for part in (str(task.source), "robot 'wedge_arm'", "for 'wedge'", "crate", "Move the robot"):
+            assert part in text
+    finally:
+        executor.close()

@@ -160,6 +160,8 @@ def play(
             adapt_seconds=t3 - t2,
             notes=planner.report.notes if planner.report is not None else "",
             realised_action=task.action_space.to_dict(outcome.realised) if outcome.realised is not None else None,
+            max_penetration_m=getattr(outcome.execution, "max_penetration_m", None),
+            min_clearance_m=getattr(outcome.execution, "min_clearance_m", None),
         )
         history.append((score.reward, record.regret))
         records.append(record)

@@ -124,6 +124,8 @@ class TrialRecord:
     adapt_seconds: float = 0.0  # observe(): learning from the outcome (GP refit, latent inference)
     notes: str = ""  # what the planner reported while planning (e.g. a fallback), empty if nothing
     realised_action: dict[str, float] | None = None  # the action as the robot carried it out (``--robot``)
+    max_penetration_m: float | None = None  # ``--robot``: the deepest an arm or carried tool went into anything
+    min_clearance_m: float | None = None  # ``--robot``: the closest it came to anything (measured up to 5 cm)
 
     def to_json(self) -> dict[str, Any]:
         return asdict(self)

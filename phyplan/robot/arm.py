@@ -158,7 +158,7 @@ class Arm:
         return state[4], state[5]
 
     def solve(
-        self, position: np.ndarray, yaw: float | Sequence[float], seed: np.ndarray, rounds: int = 6
+        self, position: np.ndarray, yaw: float | Sequence[float], seed: np.ndarray, rounds: int = 20
     ) -> tuple[np.ndarray, float]:
         """Joint angles that put the grasp target at ``position``, hand pointing down at ``yaw`` (or in the
         orientation ``yaw``, a quaternion x, y, z, w).

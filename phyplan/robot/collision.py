@@ -146,7 +146,8 @@ class NoPathError(SimulationError):
     """No collision-free path was found for an arm within the planning budget."""
 
 
-def _interpolate(a: np.ndarray, b: np.ndarray) -> list[np.ndarray]:
+def joint_line(a: np.ndarray, b: np.ndarray) -> list[np.ndarray]:
+    """The configurations from ``a`` (excluded) to ``b`` along a straight joint-space line, ``EDGE_STEP`` apart."""
     n = max(1, math.ceil(float(np.abs(b - a).max()) / EDGE_STEP))
     return [a + (b - a) * (k / n) for k in range(1, n + 1)]
 
@@ -164,7 +165,7 @@ def rrt_connect(
     Two trees grow toward random configurations and toward each other (Kuffner and LaValle's RRT-Connect); every
     edge is checked at ``EDGE_STEP``; the path found is then shortened by random shortcuts.
     """
-    if all(free(q) for q in _interpolate(start, goal)):
+    if all(free(q) for q in joint_line(start, goal)):
         return [start, goal]
     trees = [([start], [-1]), ([goal], [-1])]
     deadline = time.perf_counter() + RRT_SECONDS
@@ -177,7 +178,7 @@ def rrt_connect(
         far = float(np.abs(delta).max())
         reached = far <= RRT_STEP
         q = target if reached else nodes[i] + delta * (RRT_STEP / far)
-        if not all(free(p) for p in _interpolate(nodes[i], q)):
+        if not all(free(p) for p in joint_line(nodes[i], q)):
             return -1, False
         nodes.append(q)
         parents.append(i)
@@ -214,6 +215,6 @@ def _shortcut(path: list[np.ndarray], free: Callable[[np.ndarray], bool], rng: n
         if len(path) <= 2:
             break
         i, j = sorted(rng.choice(len(path), 2, replace=False))
-        if j - i > 1 and all(free(q) for q in _interpolate(path[i], path[j])):
+        if j - i > 1 and all(free(q) for q in joint_line(path[i], path[j])):
             path = path[: i + 1] + path[j:]
     return path

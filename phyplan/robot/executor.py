@@ -58,6 +58,7 @@ from phyplan.robot.collision import (
     Clearance,
     Nearest,
     NoPathError,
+    joint_line,
     rrt_connect,
 )
 
@@ -65,7 +66,7 @@ SPEED = 0.5  # m/s of the hand along a path
 TURN = 2.5  # rad/s of the hand's yaw
 JOINT_SPEED = 1.5  # rad/s of the fastest joint along a joint-space path
 MIN_MOVE = 0.25  # s: the shortest motion
-WAYPOINT_RATE = 30.0  # Hz: inverse-kinematics waypoints; joint targets are interpolated between them
+WAYPOINT_RATE = 60.0  # Hz: inverse-kinematics waypoints; joint targets are interpolated between them
 CLEARANCE = 0.08  # m: approach and lift height above a grasp
 RETRACT = 0.15  # m: how far a hand backs away upward after letting go
 SETTLE = 0.3  # s: holding still before the release
@@ -75,6 +76,7 @@ SERVO_ROUNDS = 3  # corrections of a held bob's position before the release
 SERVO_HOLD = 0.1  # s: settling before each correction
 RECORD_EVERY = 4  # physics steps between recorded (and measured) samples
 REACH_TOLERANCE = 1e-3  # m: an inverse-kinematics residual above this is out of reach
+PATH_TOLERANCE = 0.02  # m: a hand that misses a waypoint of a path it must follow by more (its end by a quarter) cannot
 ROD_RADIUS = 0.004  # m: the pendulum's rod, an obstacle to the arms (it has no mass and does not touch the scene)
 PENETRATION_TOLERANCE = 0.002  # m: a carried tool may read this far into what it is set down on (a mesh margin)
 RESTING = 5e-4  # m: a free body this close to its place when the piece is released was not disturbed
@@ -173,7 +175,8 @@ class Job:
     rod: tuple[int, int] = (-1, -1)  # a pendulum's rod in the physics and the planning client
     supports: frozenset[str] = frozenset()  # the objects a tool rests on (touching them is no collision)
     rod_grasp: float = 0.0  # a pendulum: how far up its rod from the bob's centre the hand holds it, m
-    flip: int = 1  # a pendulum: which way round the hand holds it (the gripper is symmetric)
+    flip: int = 1  # a pendulum: which way round the hand holds it (the gripper is symmetric), this trial
+    grasp_flip: int = 1  # and as chosen when the world was built
     grasp_offset: np.ndarray = field(default_factory=lambda: np.zeros(3))  # grasp point in the object's frame
 
     @property
@@ -369,11 +372,12 @@ class Executor:
                 job.rod_grasp, job.flip = float(along), flip
                 near = self._grasp_clearance(job)
                 if near.distance >= GRASP_MARGIN:  # the samples span the actions; a path goes between them
+                    job.grasp_flip = flip
                     break
                 worst = worst if worst.distance > near.distance else near
             else:
                 assert job.arm is not None
-                raise self._blocked("taking hold of it anywhere on its rod", job.arm, job, worst, searched=False)
+                raise self._blocked("taking hold of it", job.arm, job, worst, "grasp")
         self._sync_plan()
 
     def _grasp_clearance(self, job: Job) -> Nearest:
@@ -640,6 +644,8 @@ class Executor:
         until the piece lands. The outcome's times start at the release; it carries the realised action and the
         :class:`Execution`."""
         cid, task = self.cid, self.task
+        for i in reversed(range(pb.getNumConstraints(physicsClientId=cid))):  # a trial that raised left its grasps
+            pb.removeConstraint(pb.getConstraintUniqueId(i, physicsClientId=cid), physicsClientId=cid)
         self._restore()
         commanded = place(task, context, action)
         self._set_context(commanded)
@@ -988,17 +994,20 @@ class Executor:
                 near = near.closer(replace(support, distance=min(support.distance, -MARGIN)))
         return near
 
-    def _blocked(self, why: str, arm: Arm, job: Job | None, near: Nearest, searched: bool) -> NoPathError:
+    def _blocked(self, why: str, arm: Arm, job: Job | None, near: Nearest, reason: str) -> NoPathError:
+        """The error for a motion with no collision-free path: ``reason`` is "follow" (it must keep to its path),
+        "end" (where it ends is blocked), "search" (RRT-Connect found no way round) or "grasp"."""
         what = f" for {job.name!r}" if job is not None else ""
-        tail = (
-            f"; RRT-Connect found no way round within its budget ({RRT_BUDGET} extensions, {RRT_SECONDS:g} s)"
-            if searched
-            else "; this motion must follow its path (it moves the object as the action says)"
-        )
+        tail = {
+            "follow": "this motion must follow its path (it moves the object as the action says)",
+            "end": "that is where the motion ends, so no detour helps",
+            "search": f"RRT-Connect found no way round within its budget ({RRT_BUDGET} extensions, {RRT_SECONDS:g} s)",
+            "grasp": "no point of its rod, either way round, is clear for every sampled action",
+        }[reason]
         return NoPathError(
             f"{self.task.source}: robot {arm.name!r} finds no collision-free path{what} ({why}): its "
             f"{arm.link_name(near.link)} comes within {near.distance * 1000:.1f} mm of {near.obstacle} (a path keeps "
-            f"{MARGIN * 1000:.0f} mm){tail}. Move the robot (robots[k].position) or the obstacle"
+            f"{MARGIN * 1000:.0f} mm); {tail}. Move the robot (robots[k].position) or the obstacle"
         )
 
     def _move(
@@ -1026,12 +1035,13 @@ class Executor:
         turn = sum(_angle(a[1], b[1]) for a, b in itertools.pairwise(samples))
         duration = max(MIN_MOVE, length / SPEED, turn / TURN)
         n_way = max(2, math.ceil(duration * WAYPOINT_RATE))
-        qs, seed, res = [arm.q], arm.q, 0.0
+        qs, seed, res, worst_residual = [arm.q], arm.q, 0.0, 0.0
         blocked: Nearest | None = None
         for k in range(1, n_way + 1):
             s = _min_jerk(k / n_way)
             pos, yaw = path(s)
             seed, res = arm.solve(pos, yaw, seed)
+            worst_residual = max(worst_residual, res)
             qs.append(seed)
             if blocked is None:
                 near = self._check(arm, seed, follow, (lambda s=s: stage(s)) if stage is not None else None, job)
@@ -1039,6 +1049,14 @@ class Executor:
                     blocked = near
         if residual and job is not None:
             self._residuals[job.name] = res
+        if not free and (worst_residual > PATH_TOLERANCE or res > PATH_TOLERANCE / 4):
+            what = f" for {job.name!r}" if job is not None else ""
+            raise NoPathError(
+                f"{self.task.source}: robot {arm.name!r} cannot follow its path{what} ({why}): its hand misses a "
+                f"waypoint by {worst_residual * 1000:.1f} mm and the end by {res * 1000:.1f} mm (the most is "
+                f"{PATH_TOLERANCE * 1000:.0f} mm and {PATH_TOLERANCE / 4 * 1000:.0f} mm). Move the robot "
+                "(robots[k].position) closer"
+            )
         if blocked is None:
             n_steps = max(1, round(duration / self.dt))
             fingers = arm.fingers
@@ -1048,14 +1066,15 @@ class Executor:
                 arm.command(qs[k] + (u - k) * (qs[k + 1] - qs[k]), fingers)
                 self._step()
             return
-        if not free:
-            raise self._blocked(why, arm, job, blocked, searched=False)
+        end = self._check(arm, qs[-1], follow, (lambda: stage(1.0)) if stage is not None else None, job)
+        if not free or end.distance < MARGIN:  # a path that must be followed, or an end no detour reaches
+            raise self._blocked(why, arm, job, end if free else blocked, "end" if free else "follow")
         self._sync_plan()
         route = rrt_connect(
             arm.q, qs[-1], arm.lower, arm.upper, lambda q: self._check(arm, q, follow).distance >= MARGIN, self._rng
         )
         if route is None:
-            raise self._blocked(why, arm, job, blocked, searched=True)
+            raise self._blocked(why, arm, job, blocked, "search")
         self._replanned.append(f"{arm.name}: {why} (round {blocked.obstacle})")
         for q in _timed(route, self.dt):
             arm.command(q)
@@ -1114,17 +1133,24 @@ class Executor:
         self._go_home(arm)
 
     def _go_home(self, arm: Arm) -> None:
-        """Back to where the arm waits, folded out of the scene's way, in joint space (round what is in the way)."""
+        """Back to where the arm waits, folded out of the scene's way."""
+        self._joint_move(arm, self.homes[arm.name], "folding away")
+
+    def _joint_move(self, arm: Arm, goal: np.ndarray, why: str, job: Job | None = None) -> None:
+        """To the joint angles ``goal``: along the straight joint-space line if it keeps ``MARGIN`` from
+        everything, else round what is in the way by RRT-Connect."""
         self._sync_plan()
-        home = self.homes[arm.name]
-        clear = lambda q: self._check(arm, q).distance >= MARGIN  # noqa: E731
-        if not clear(home):
-            raise self._blocked("folding away", arm, None, self._check(arm, home), searched=False)
-        route = rrt_connect(arm.q, home, arm.lower, arm.upper, clear, self._rng)
-        if route is None:
-            raise self._blocked("folding away", arm, None, self._check(arm, home), searched=True)
-        if len(route) > 2:
-            self._replanned.append(f"{arm.name}: folding away")
+        end = self._check(arm, goal)
+        if end.distance < MARGIN:
+            raise self._blocked(why, arm, job, end, "end")
+        blocked = next((n for n in (self._check(arm, q) for q in joint_line(arm.q, goal)) if n.distance < MARGIN), None)
+        route: list[np.ndarray] | None = [arm.q, goal]
+        if blocked is not None:
+            clear = lambda q: self._check(arm, q).distance >= MARGIN  # noqa: E731
+            route = rrt_connect(arm.q, goal, arm.lower, arm.upper, clear, self._rng)
+            if route is None:
+                raise self._blocked(why, arm, job, blocked, "search")
+            self._replanned.append(f"{arm.name}: {why} (round {blocked.obstacle})")
         for q in _timed(route, self.dt):
             arm.command(q)
             self._step()
@@ -1152,9 +1178,9 @@ class Executor:
         arm = job.arm
         assert arm is not None
         turn, angle = self._pendulum_command(job, action)
+        approach = self._choose_flip(job, turn, angle)
         rest, side = self._bob(job, 0.0, 0.0), self._side(job, 0.0, 0.0)
-        back = -np.array(pb.getMatrixFromQuaternion(side)).reshape(3, 3)[:, 2]
-        self._move(arm, self._toward(arm, rest + back * CLEARANCE, side), job, why="reaching for it", free=True)
+        self._joint_move(arm, approach, "reaching for it", job)
         self._take(arm, job)
         self._move(arm, self._toward(arm, rest, side), job, why="closing in on it")
         self._grip(arm, self._finger_width(job))
@@ -1174,6 +1200,39 @@ class Executor:
         )  # fmt: skip
         self._servo(job, turn, angle)
         return constraint
+
+    def _choose_flip(self, job: Job, turn: float, angle: float) -> np.ndarray:
+        """Which way round the hand holds the rod for this action, and the arm's joint angles where it
+        approaches: the way chosen when the world was built, unless the arm follows the whole grasp, raise and
+        turn of this action (each pose solved from the one before, as it moves) closer or clearer the other way
+        round."""
+        arm = job.arm
+        assert arm is not None
+        self._sync_plan()
+        scores, starts = {}, {}
+        for flip in (job.grasp_flip, -job.grasp_flip):
+            job.flip, worst, missed = flip, math.inf, 0.0
+            side = self._side(job, 0.0, 0.0)
+            back = -np.array(pb.getMatrixFromQuaternion(side)).reshape(3, 3)[:, 2]
+            seed, residual = arm.reach(self._bob(job, 0.0, 0.0) + back * CLEARANCE, side)
+            starts[flip] = seed
+            self.plan_clearance.holding[arm.name] = frozenset((job.plan_body, job.rod[1]))
+            poses = [(0.0, 0.0, back * CLEARANCE * (1 - s)) for s in np.linspace(0.0, 1.0, 6)]
+            poses += [(0.0, s * angle, 0.0) for s in np.linspace(0.0, 1.0, 9)]
+            poses += [(s * turn, angle, 0.0) for s in np.linspace(0.0, 1.0, 17)]
+            for t, a, off in poses:
+                seed, residual = arm.solve(self._bob(job, t, a) + off, self._side(job, t, a), seed)
+                for j, v in enumerate((t, a)):
+                    pb.resetJointState(job.plan_body, j, v, 0.0, physicsClientId=self.plan_cid)
+                worst = min(worst, self._check(arm, seed, stage=lambda: None, moving=job).distance)
+                missed = max(missed, residual - REACH_TOLERANCE)
+            self.plan_clearance.holding.pop(arm.name, None)
+            scores[flip] = (-max(missed, 0.0), min(worst, GRASP_MARGIN))
+            if scores[flip] == (0.0, GRASP_MARGIN):
+                break
+        job.flip = max(scores, key=lambda f: scores[f])
+        self._sync_plan()
+        return starts[job.flip]
 
     def _servo(self, job: Job, turn: float, angle: float) -> None:
         """Close the loop on the bob itself: the arm sags a little under its weight and the grasp gives, so
@@ -1216,7 +1275,7 @@ class Executor:
                 clear = lambda q, a=arm: self._check(a, q).distance >= MARGIN  # noqa: E731
                 route = rrt_connect(arm.q, qs[-1], arm.lower, arm.upper, clear, self._rng)
                 if route is None:
-                    raise self._blocked("backing away after the release", arm, None, blocked, searched=True)
+                    raise self._blocked("backing away after the release", arm, None, blocked, "search")
                 self._replanned.append(f"{arm.name}: backing away after the release")
                 targets = _timed(route, self.dt)
             self._driving.append((arm, targets, [FINGER_OPEN] * len(targets)))

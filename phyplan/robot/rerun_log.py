@@ -2,7 +2,9 @@
 
 Each link of each arm is an entity ``world/robots/<arm>/<link>`` holding its mesh (the URDF's collision mesh,
 ``package://`` resolved to pybullet_data, a few hundred kB per arm) and the link frame's world pose over
-``sim_time``. Time runs from the start of the arms' motion; the scene's rollout begins at the release.
+``sim_time``. Time runs from the start of the arms' motion; the scene's rollout begins at the release. The arms'
+clearance over the trial is a scalar series (``metrics/robot_clearance_m``, capped at the 5 cm it is measured to),
+and the deepest penetration, the closest approach and any re-planned motion are one line of the trial's log.
 """
 
 from __future__ import annotations
@@ -13,13 +15,16 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pybullet as pb
 
-from phyplan.core.recording import PIECE, SCENE
+from phyplan.core.recording import LOG, METRICS, PIECE, SCENE
 from phyplan.robot.arm import LINKS, LinkMesh, link_meshes
 
 if TYPE_CHECKING:
     from phyplan.robot.executor import Execution
 
 ROBOTS = "world/robots"
+CLEARANCE = f"{METRICS}/robot_clearance_m"  # the smallest distance between an arm (or carried tool) and anything
+ROBOT_LOG = f"{LOG}/robots"
+PENETRATION_NOTE = 0.005  # m: a trial whose arms went deeper than this is logged as a warning
 _WHITE, _GREY = (235, 235, 235, 255), (70, 70, 70, 255)
 
 
@@ -61,6 +66,22 @@ def log_execution(rec: Any, execution: Execution) -> None:
                 indexes=[times],
                 columns=rr.Transform3D.columns(translation=track.poses[:, i, :3], quaternion=track.poses[:, i, 3:]),
             )
+    if len(execution.clearance) == len(execution.times):  # how close the arms came to anything, over the trial
+        rec.send_columns(
+            CLEARANCE, indexes=[times], columns=rr.Scalars.columns(scalars=np.minimum(execution.clearance, 1.0))
+        )
+    rec.log(
+        ROBOT_LOG,
+        rr.TextLog(
+            f"robots: max penetration {execution.max_penetration_m * 1000:.2f} mm"
+            + (f" ({execution.deepest})" if execution.deepest else "")
+            + f", min clearance {execution.min_clearance_m * 1000:.1f} mm"
+            + (f" ({execution.nearest})" if execution.nearest else "")
+            + (f"; re-planned: {'; '.join(execution.replanned)}" if execution.replanned else ""),
+            level=rr.TextLogLevel.INFO if execution.max_penetration_m <= PENETRATION_NOTE else rr.TextLogLevel.WARN,
+        ),
+        static=True,
+    )
     object_times = rr.TimeColumn("sim_time", duration=execution.object_times)
     if execution.piece not in execution.objects:  # the piece waits where it stands until the release
         rec.send_columns(
