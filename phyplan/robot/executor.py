@@ -11,15 +11,18 @@ Every action parameter sets a mode of an object, and the arms realise it by what
 * a **pendulum**'s bob (``yaw``, ``release_angle``) is grasped at rest, raised to the angle in its plane,
   swung round to the plane's yaw on its mount, held still and released.
 
-The world holds the scene as the fine simulator builds it, the arms and, per pendulum the arms move, a twin on a
-turntable (a vertical joint through the yaw parameter's pivot), with contacts on throughout. It is built once per
-task and branched per trial with ``saveState``/``restoreState``; the context's goal and hidden parameters are set
-on the restored world. A carried tool follows the hand and collides; the ball and the bob are held by grasp
-constraints and released by removing them. At the release the turntable locks: the turntable twin hands its state
-to the scene's own fixed-plane pendulum in the same place, so the physics after the release are those of the
-scene the ``pybullet`` simulator builds, while the releasing arms back away in the same world and the other arms
-stand where they are. The action the arms realised, read from the moved objects at release, is what the planner
-learns from.
+The arms' world holds the scene as the fine simulator builds it, the arms and, per pendulum the arms move, a
+twin on a turntable (a vertical joint through the yaw parameter's pivot), with contacts on throughout. It is
+built once per task and branched per trial with ``saveState``/``restoreState`` (after dropping every contact, so
+that no trial depends on the one before); the context's goal and hidden parameters are set on the restored
+world. A carried tool follows the hand and collides; the ball and the bob (held from the side, on its rod) are
+held by grasp constraints and released by removing them once the fingers have opened. From the release to the
+landing the scene runs in a *flight world* rebuilt from the released state, as the ``pybullet`` simulator builds
+it, with every arm link in it as a kinematic convex hull that follows the simulated arm step by step: the
+releasing arms back away and the others stand where they are, and the piece touches them if it flies into
+them. (One reused world is not bitwise reproducible: ``restoreState`` keeps contact manifolds and the
+broadphase's history.) The action the arms realised, read from the moved objects at release, is what the
+planner learns from.
 
 Every motion is planned against a copy of the scene in a planning client (:mod:`phyplan.robot.collision`): its
 waypoints keep ``MARGIN`` from everything; a blocked free motion (reaching toward an object, backing away) is
@@ -66,7 +69,8 @@ SPEED = 0.5  # m/s of the hand along a path
 TURN = 2.5  # rad/s of the hand's yaw
 JOINT_SPEED = 1.5  # rad/s of the fastest joint along a joint-space path
 MIN_MOVE = 0.25  # s: the shortest motion
-WAYPOINT_RATE = 60.0  # Hz: inverse-kinematics waypoints; joint targets are interpolated between them
+WAYPOINT_RATE = 30.0  # Hz: inverse-kinematics waypoints; joint targets are interpolated between them
+FOLLOW_RATE = 60.0  # Hz: and along a path that must be followed (each pose solved from one close by)
 CLEARANCE = 0.08  # m: approach and lift height above a grasp
 RETRACT = 0.15  # m: how far a hand backs away upward after letting go
 SETTLE = 0.3  # s: holding still before the release
@@ -241,17 +245,16 @@ def _rod(cid: int, length: float) -> int:
     return body
 
 
-def _pose_rod(cid: int, rod: int, pivot: np.ndarray, bob: np.ndarray) -> None:
-    axis = pivot - bob
-    length = float(np.linalg.norm(axis))
-    centre = (pivot + bob) / 2
-    if length < 1e-9:
-        orn = (0.0, 0.0, 0.0, 1.0)
-    else:  # the capsule's axis is its local z
-        z = axis / length
-        w = np.cross([0.0, 0.0, 1.0], z)
-        orn = tuple(np.r_[w, 1.0 + z[2]] / np.linalg.norm(np.r_[w, 1.0 + z[2]])) if z[2] > -1 + 1e-9 else (1, 0, 0, 0)
-    pb.resetBasePositionAndOrientation(rod, centre.tolist(), orn, physicsClientId=cid)
+def _pose_rod(cid: int, rod: int, pivot: tuple[float, ...], bob: tuple[float, ...]) -> None:
+    """Put the capsule ``rod`` (its axis its local z) between ``pivot`` and ``bob``: the rotation taking z to
+    the unit axis (x, y, z) is the quaternion (-y, x, 0, 1 + z), normalised."""
+    ax, ay, az = (p - b for p, b in zip(pivot, bob, strict=True))
+    length = math.sqrt(ax * ax + ay * ay + az * az) or 1.0
+    x, y, z = ax / length, ay / length, az / length
+    norm = math.sqrt(x * x + y * y + (1.0 + z) ** 2)
+    orn = (-y / norm, x / norm, 0.0, (1.0 + z) / norm) if norm > 1e-9 else (1.0, 0.0, 0.0, 0.0)
+    centre = [(p + b) / 2 for p, b in zip(pivot, bob, strict=True)]
+    pb.resetBasePositionAndOrientation(rod, centre, orn, physicsClientId=cid)
 
 
 class Executor:
@@ -909,7 +912,7 @@ class Executor:
             # in a stepped world, the link states as the last step left them: recomputing the kinematics of a
             # scene body moves its collision shapes ahead of the step and changes the contacts that follow
             state = pb.getLinkState(body, link, computeForwardKinematics=int(cid == self.plan_cid), physicsClientId=cid)
-            _pose_rod(cid, rod, np.array(state[4]), np.array(state[0]))
+            _pose_rod(cid, rod, state[4], state[0])
 
     def _record(self, force: bool = False) -> None:
         if force and self._times and math.isclose(self._times[-1], self._t):
@@ -1034,7 +1037,7 @@ class Executor:
         length = sum(float(np.linalg.norm(b[0] - a[0])) for a, b in itertools.pairwise(samples))
         turn = sum(_angle(a[1], b[1]) for a, b in itertools.pairwise(samples))
         duration = max(MIN_MOVE, length / SPEED, turn / TURN)
-        n_way = max(2, math.ceil(duration * WAYPOINT_RATE))
+        n_way = max(2, math.ceil(duration * (WAYPOINT_RATE if free else FOLLOW_RATE)))
         qs, seed, res, worst_residual = [arm.q], arm.q, 0.0, 0.0
         blocked: Nearest | None = None
         for k in range(1, n_way + 1):
