@@ -67,7 +67,7 @@ from phyplan.robot.collision import (
 
 SPEED = 0.5  # m/s of the hand along a path
 TURN = 2.5  # rad/s of the hand's yaw
-JOINT_SPEED = 1.5  # rad/s of the fastest joint along a joint-space path
+JOINT_SPEED = 2.0  # rad/s of the fastest joint along a joint-space path
 MIN_MOVE = 0.25  # s: the shortest motion
 WAYPOINT_RATE = 30.0  # Hz: inverse-kinematics waypoints; joint targets are interpolated between them
 FOLLOW_RATE = 60.0  # Hz: and along a path that must be followed (each pose solved from one close by)
