@@ -163,6 +163,8 @@ def play(
             notes=planner.report.notes if planner.report is not None else "",
             realised_action=task.action_space.to_dict(outcome.realised) if outcome.realised is not None else None,
             estimates=dict(planner.report.latents) if planner.report is not None else {},
+            max_penetration_m=getattr(outcome.execution, "max_penetration_m", None),
+            min_clearance_m=getattr(outcome.execution, "min_clearance_m", None),
         )
         log.debug(
             "context %d trial %d: reward %.4f regret %.4f %s, plan %.3f s, sim %.3f s",

@@ -125,6 +125,8 @@ class TrialRecord:
     notes: str = ""  # what the planner reported while planning (e.g. a fallback), empty if nothing
     realised_action: dict[str, float] | None = None  # the action as the robot carried it out (``--robot``)
     estimates: dict[str, float] = field(default_factory=dict)  # the planner's latent estimates it planned with
+    max_penetration_m: float | None = None  # ``--robot``: the deepest an arm or carried tool went into anything
+    min_clearance_m: float | None = None  # ``--robot``: the closest it came to anything (measured up to 5 cm)
 
     def to_json(self) -> dict[str, Any]:
         return asdict(self)
