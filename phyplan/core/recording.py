@@ -50,6 +50,7 @@ PLANNER = "planner"  # what a planner considered that has no place in the 3D wor
 METRICS = "metrics"
 LOG = "log"
 BLUEPRINT_FILE = "blueprint.rbl"
+FLUSH_SECONDS = 20.0  # far above any trial's write time; reached only when Rerun's file writer has died
 ASSETS_FILE = "assets.rrd"
 
 # The viewer's time-series panels: metrics of like scales share one, so that a count of model evaluations (~10²)
@@ -275,15 +276,17 @@ class TrialRecorder:
             ),
         )
         try:
-            rec.flush()  # Rerun raises RuntimeError here when its file writer failed (a full disk)
-        except RuntimeError as exc:
+            # Rerun raises here when its file writer failed (a full disk); a writer that died mid-file can leave
+            # the flush (and a disconnect, which flushes too) waiting for ever, so the wait is bounded and a failed
+            # stream is dropped without a disconnect
+            rec.flush(timeout_sec=FLUSH_SECONDS)
+        except (RuntimeError, TimeoutError) as exc:
             temporary.unlink(missing_ok=True)
             raise ResultsError(
                 f"{path}: cannot write the recording ({exc}; is the disk full?); the trial's result is saved, and "
                 "--resume writes the recording again"
             ) from None
-        finally:
-            rec.disconnect()
+        rec.disconnect()
         publish_recording(temporary, path)
         self._write_blueprint()
         return path
