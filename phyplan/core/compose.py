@@ -28,6 +28,7 @@ class Body:
     spec: Any
     position: np.ndarray  # (B, 3)
     yaw: np.ndarray  # (B,)
+    velocity: np.ndarray  # (B, 3) initial velocity (the file's ``velocity`` or a vx/vy/vz action)
     angle: np.ndarray  # (B,) a pendulum's release angle
     spin: np.ndarray  # (B,) a pendulum's release angular velocity
 
@@ -46,11 +47,14 @@ class World:
                 spec=placed[0].spec,
                 position=np.array([p.position for p in placed], dtype=np.float64),
                 yaw=np.array([p.yaw for p in placed]),
+                velocity=np.array([p.velocity for p in placed], dtype=np.float64).reshape(len(placed), 3),
                 angle=np.array([p.angle for p in placed]),
                 spin=np.array([p.spin for p in placed]),
             )
         self.piece = self.bodies[task.spec.piece]
         self.gravity = task.spec.physics.gravity
+        self.max_time = task.spec.physics.max_time
+        self.landing_surfaces = set(task.spec.scoring.landing_surfaces)
         self.surfaces = [
             n
             for n, b in self.bodies.items()
@@ -59,6 +63,18 @@ class World:
 
     def of_type(self, kind: str) -> list[str]:
         return [n for n, b in self.bodies.items() if b.spec.type == kind]
+
+    def nearest_pendulum(self, rows: np.ndarray) -> np.ndarray:
+        """Per row, the pendulum that meets the piece: of those released (swung out or spinning), the one whose bob
+        at the bottom of its swing is nearest the piece (a pendulum left hanging still strikes nothing)."""
+        names = self.of_type("pendulum")
+        gaps = []
+        for name in names:
+            b = self.bodies[name]
+            bottom = b.position[rows] - np.array([0.0, 0.0, b.spec.length])
+            still = (b.angle[rows] == 0) & (b.spin[rows] == 0)
+            gaps.append(np.linalg.norm(bottom - self.piece.position[rows], axis=1) + np.where(still, 1e6, 0.0))
+        return np.array(names, dtype=object)[np.argmin(np.stack(gaps), axis=0)]
 
     def piece_radius(self) -> float:
         """Distance from the piece's centre to its bottom."""
@@ -150,9 +166,14 @@ class PieceBatch:
     event: np.ndarray  # (B,) LandingEvent values
     surface: np.ndarray  # (B,) landing surface for CONTACT
     striker: np.ndarray  # (B, 3) velocity of a tool that strikes the piece (swing -> hit)
-    striker_body: str = ""
+    striker_body: np.ndarray  # (B,) the striking tool's name ('' if none)
+    handed_on: np.ndarray  # (B,) bool: the chain ended with the piece in flight and free flight carried it on
     record: bool = False
+    target: str | None = None  # the object the current chain entry names (``{skill: swing, object: pend_y}``)
     segments: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = field(default_factory=list)  # times, pos, vel
+    #: (skill, input) -> per-row lowest and highest value the skill was queried at (NaN: not queried)
+    span: dict[tuple[str, str], tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
+    ranges: dict[tuple[str, str], tuple[float, float]] = field(default_factory=dict)  # the skills' training ranges
 
     @classmethod
     def start(cls, world: World, record: bool = False) -> PieceBatch:
@@ -162,7 +183,7 @@ class PieceBatch:
         rows = np.arange(n)
         return cls(
             position=position,
-            velocity=np.array([list(getattr(piece.spec, "velocity", (0, 0, 0)))] * n, dtype=np.float64),
+            velocity=piece.velocity.copy(),
             time=np.zeros(n),
             support=world.support(position[:, :2], position[:, 2], rows, world.piece_radius()),
             contact=np.full(n, "", dtype=object),
@@ -170,8 +191,41 @@ class PieceBatch:
             event=np.full(n, LandingEvent.TIMEOUT.value, dtype=object),
             surface=np.full(n, "", dtype=object),
             striker=np.zeros((n, 3)),
+            striker_body=np.full(n, "", dtype=object),
+            handed_on=np.zeros(n, dtype=bool),
             record=record,
         )
+
+    def query(self, skill: Any, owner: np.ndarray, x: np.ndarray) -> np.ndarray:
+        """``skill.predict(x)`` for query rows that belong to batch rows ``owner`` (one per row of ``x``).
+
+        Every query is logged in :attr:`span`; where one lies outside the skill's training range the skill's own
+        extrapolation answers it, and :meth:`out_of_range` reports it. Nothing is clamped.
+        """
+        n = len(self.time)
+        for j, name in enumerate(skill.inputs):
+            key = (skill.id, name)
+            if key not in self.span:
+                self.span[key] = (np.full(n, np.nan), np.full(n, np.nan))
+                if name in skill.input_ranges:
+                    self.ranges[key] = tuple(float(v) for v in skill.input_ranges[name])
+            lo, hi = self.span[key]
+            np.fmin.at(lo, owner, x[:, j])
+            np.fmax.at(hi, owner, x[:, j])
+        return skill.predict(x)
+
+    def out_of_range(self, row: int, tol: float = 1e-6) -> list[dict[str, Any]]:
+        """The queries of ``row`` outside a skill's training range: skill, input, value (the farthest), range."""
+        out = []
+        for (skill, name), (lo, hi) in self.span.items():
+            if (skill, name) not in self.ranges or np.isnan(lo[row]):
+                continue
+            a, b = self.ranges[(skill, name)]
+            below, above = a - lo[row], hi[row] - b
+            if max(below, above) > tol * max(1.0, abs(a), abs(b)):
+                value = float(lo[row]) if below >= above else float(hi[row])
+                out.append({"skill": skill, "input": name, "value": value, "range": [a, b]})
+        return out
 
     def land(self, rows: np.ndarray, position: np.ndarray, event: LandingEvent, surface: np.ndarray | str = "") -> None:
         """Mark ``rows`` as landed at ``position``."""

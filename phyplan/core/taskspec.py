@@ -356,6 +356,27 @@ class CameraSpec(_Strict):
         return self
 
 
+class SkillStep(_Strict):
+    """One entry of the skill chain: a skill id, and optionally the object it models (``{skill: swing, object:
+    pend_y}``). Without ``object`` the skill acts on the object the piece meets (see docs/composition.md)."""
+
+    skill: PluginId
+    object: Name | None = None
+
+    @model_validator(mode="before")
+    @classmethod
+    def _from_id(cls, value: Any) -> Any:
+        return {"skill": value} if isinstance(value, str) else value
+
+
+#: the object types a chain entry's ``object`` may name, by skill
+STEP_OBJECTS: dict[str, tuple[str, ...]] = {
+    "swing": ("pendulum",),
+    "bounce": ("wedge",),
+    "slide": ("box", "cylinder", "plane"),
+}
+
+
 class TaskSpec(_Strict):
     """A whole task: scene, piece, goal, actions, context and latent distributions, skill chain, scoring.
 
@@ -376,10 +397,15 @@ class TaskSpec(_Strict):
     context: ContextSpec
     latents: list[LatentSpec] = []
     ignore_collisions: list[tuple[Name, Name]] = []
-    skills: list[PluginId] = []
+    skills: list[SkillStep] = []
     scoring: ScoringSpec
     robots: list[RobotSpec] = []
     cameras: list[CameraSpec] = []
+
+    @property
+    def skill_ids(self) -> list[str]:
+        """The chain's skill ids, in order."""
+        return [step.skill for step in self.skills]
 
     def object(self, name: str) -> Any:
         """The object spec called ``name``."""
@@ -430,8 +456,20 @@ def _cross_check(spec: TaskSpec) -> list[tuple[str, str]]:
                     f"{act.mode!r} is not a mode of a {obj.type}; expected one of {list(MODES[obj.type])}",
                 )
             )
+        elif obj is not None and act.mode.startswith("v") and act.object != spec.piece:
+            problems.append(
+                (
+                    f"actions[{i}].mode",
+                    f"{act.mode!r} sets an initial velocity, which only the piece ({spec.piece!r}) may have: no skill "
+                    f"models a moving {obj.type}; set a position or yaw of {act.object!r} instead",
+                )
+            )
     if not spec.actions:
         problems.append(("actions", "expected at least one action parameter"))
+    for i, step in enumerate(spec.skills):
+        if step.object is not None:
+            allowed = STEP_OBJECTS.get(step.skill, OBJECT_TYPES)
+            ref(f"skills[{i}].object", step.object, allowed)
     for i, lat in enumerate(spec.latents):
         obj = ref(f"latents[{i}].object", lat.object, tuple(t for t in OBJECT_TYPES if t != "plane"))
         if obj is not None and getattr(obj, lat.property, None) is None:

@@ -180,14 +180,15 @@ class NetworkSkill(Skill):
         return super().forward(x)
 
     def predict(self, x: np.ndarray) -> np.ndarray:
-        """Batched prediction on a numpy array, with inputs held to the training range (for skill chains).
+        """Batched prediction on a numpy array (for skill chains), silent outside the training range.
 
-        A chain asks about states it cannot choose (e.g. the speed a hit produced); rather than extrapolate, the
-        queries are clamped to the range the skill was trained on, which :meth:`in_range` can tell beforehand.
+        A chain asks about states it cannot choose (e.g. the speed a hit produced); outside the training range
+        the skill's own extrapolation answers (its hard-constrained ansatz keeps that close to the physics), and
+        the chain logs such queries (:meth:`phyplan.core.compose.PieceBatch.query`); :meth:`in_range` tells them
+        beforehand. Nothing is clamped.
         """
-        lo, hi = self._lo.numpy(), self._hi.numpy()
         with torch.inference_mode():
-            y = self._forward(torch.as_tensor(np.clip(x, lo, hi), dtype=torch.float32))
+            y = self._forward(torch.as_tensor(x, dtype=torch.float32))
         return y.numpy().astype(np.float64)
 
     def _outside(self, x: torch.Tensor) -> torch.Tensor:

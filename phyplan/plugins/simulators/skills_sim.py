@@ -46,22 +46,35 @@ class SkillsSimulator(Simulator):
             self._skills[skill_id] = make_skill(skill_id, **{k: v for k, v in options.items() if k in takes})
         return self._skills[skill_id]
 
-    def _run(self, task: Task, context: Context, actions: np.ndarray, record: bool) -> tuple[World, PieceBatch]:
+    def chain(
+        self, task: Task, context: Context, actions: np.ndarray, record: bool = False
+    ) -> tuple[World, PieceBatch]:
+        """Run the skill chain on checked ``actions``: the scene and the final state of every piece, with the log of
+        the skills' queries (:attr:`PieceBatch.span`, :meth:`PieceBatch.out_of_range`) and which pieces the chain
+        left in flight (:attr:`PieceBatch.handed_on`: free flight carried them on to a surface)."""
         if not task.spec.skills:
             raise SimulationError(
                 f"task {task.id!r} declares no skill chain (`skills:`); the coarse simulator needs one"
             )
         world = World(task, context, actions)
         batch = PieceBatch.start(world, record=record)
-        for skill in [self.skill(s) for s in task.spec.skills]:
+        for step in task.spec.skills:
             rows = np.nonzero(~batch.done)[0]
             if len(rows) == 0:
                 break
-            skill.compose(world, batch, rows)
+            batch.target = step.object
+            self.skill(step.skill).compose(world, batch, rows)
+        batch.target = None
+        flying = np.nonzero(~batch.done & (batch.support == "") & (batch.contact == ""))[0]
+        if len(flying) and "throw" in get_registry().ids("skill"):
+            # the chain ended in mid-air (e.g. a slide off the table's edge): free flight carries the piece on
+            batch.handed_on[flying] = True
+            self.skill("throw").compose(world, batch, flying)
         rest = np.nonzero(~batch.done)[0]
-        if len(rest):  # the chain ended in mid-air or on a surface it had no skill for
-            event = np.where(batch.contact[rest] != "", LandingEvent.CONTACT.value, LandingEvent.TIMEOUT.value)
-            batch.land(rest, batch.position[rest], LandingEvent.CONTACT, batch.contact[rest])
+        if len(rest):  # on a surface no skill of the chain moved it on, or on a wedge it had no bounce for
+            event = np.where(batch.support[rest] != "", LandingEvent.REST.value, LandingEvent.CONTACT.value)
+            surface = np.where(batch.contact[rest] != "", batch.contact[rest], batch.support[rest])
+            batch.land(rest, batch.position[rest], LandingEvent.CONTACT, surface)
             batch.event[rest] = event
         late = batch.time > task.spec.physics.max_time  # the fine simulator would have stopped it there
         batch.time[late] = task.spec.physics.max_time
@@ -69,10 +82,10 @@ class SkillsSimulator(Simulator):
         return world, batch
 
     def landings(self, task: Task, context: Context, actions: Any) -> np.ndarray:
-        return self._run(task, context, task.check_actions(actions), record=False)[1].position.copy()
+        return self.chain(task, context, task.check_actions(actions))[1].position.copy()
 
     def _rollout(self, task: Task, context: Context, actions: np.ndarray) -> list[Outcome]:
-        world, batch = self._run(task, context, actions, record=True)
+        world, batch = self.chain(task, context, actions, record=True)
         outcomes = []
         for i in range(len(actions)):
             start = world.piece.position[i]
@@ -98,7 +111,7 @@ class SkillsSimulator(Simulator):
         models (see :meth:`phyplan.core.Skill.infer`), and the estimates of latent (object, property) pairs are kept."""
         world = World(task, context, task.check_actions(action))
         found: dict[tuple[str, str], float] = {}
-        for skill_id in dict.fromkeys(task.spec.skills):
+        for skill_id in dict.fromkeys(task.spec.skill_ids):
             found.update(self.skill(skill_id).infer(world, outcome.piece))
         return {
             lat.name: float(np.clip(found[(lat.object, lat.property)], lat.low, lat.high))

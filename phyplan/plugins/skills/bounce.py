@@ -132,6 +132,8 @@ class Bounce(NetworkSkill):
     def compose(self, world: Any, batch: Any, rows: np.ndarray) -> None:
         """A piece that struck a wedge (the previous flight ended on its incline) leaves it with a new velocity."""
         rows = rows[[c != "" and world.bodies[c].spec.type == "wedge" for c in batch.contact[rows]]]
+        if batch.target:  # the chain entry names the wedge: a piece that met another one is left for the chain's end
+            rows = rows[batch.contact[rows] == batch.target]
         for name in set(batch.contact[rows]):
             on = rows[batch.contact[rows] == name]
             body, piece = world.bodies[name], world.piece.spec
@@ -151,6 +153,6 @@ class Bounce(NetworkSkill):
                 ],
                 axis=1,
             )
-            y = self.predict(x)
+            y = batch.query(self, on, x)
             batch.velocity[on] = np.concatenate([y[:, :1] * downhill + lateral, y[:, 1:2]], axis=1)
             batch.contact[on] = ""

@@ -170,17 +170,23 @@ class Hit(NetworkSkill):
         return Dataset.of([np.array(rows)], [np.array(outs)], [np.arange(len(rows))], rollouts_, seed, r, cls.inputs)
 
     def compose(self, world: Any, batch: Any, rows: np.ndarray) -> None:
-        """The striking tool (from the previous skill) sets the piece moving along its own velocity."""
+        """The striking tool (from the previous skill, per row) sets the piece moving along its own velocity."""
         from phyplan.core.errors import SimulationError
 
-        if not batch.striker_body:
+        if not (batch.striker_body[rows] != "").all():
             raise SimulationError("skill 'hit' needs a striking tool before it in the chain (e.g. swing)")
-        bob, piece = world.bodies[batch.striker_body].spec, world.piece.spec
-        strike = batch.striker[rows]
-        u = np.linalg.norm(strike, axis=1)
-        moving = u > 1e-9
-        direction = np.where(moving[:, None], strike / np.maximum(u, 1e-9)[:, None], 0.0)
-        e = piece.restitution * bob.restitution
-        x = np.stack([u, np.full(len(rows), bob.bob_mass), np.full(len(rows), piece.mass), np.full(len(rows), e)], 1)
-        v_piece = np.where(moving, self.predict(x)[:, 0], 0.0)
-        batch.velocity[rows] = v_piece[:, None] * direction
+        piece = world.piece.spec
+        for name in dict.fromkeys(batch.striker_body[rows]):
+            on = rows[batch.striker_body[rows] == name]
+            bob = world.bodies[name].spec
+            strike = batch.striker[on]
+            u = np.linalg.norm(strike, axis=1)
+            moving = u > 1e-9
+            direction = np.where(moving[:, None], strike / np.maximum(u, 1e-9)[:, None], 0.0)
+            n = len(on)
+            e = piece.restitution * bob.restitution
+            x = np.stack([u, np.full(n, bob.bob_mass), np.full(n, piece.mass), np.full(n, e)], 1)
+            v_piece = np.zeros(n)
+            if moving.any():
+                v_piece[moving] = batch.query(self, on[moving], x[moving])[:, 0]
+            batch.velocity[on] = v_piece[:, None] * direction

@@ -23,6 +23,7 @@ from phyplan.pinn.data import observed, rollouts, scene, uniform
 SAMPLES = 20
 START_X = -15.0
 TAU_MAX = 1.25  # past the ideal stop (τ = 1) by more than the fine simulator's one-step lag
+STOPPED = 1e-3  # m/s: a piece this slow is at rest
 
 
 class Slide(NetworkSkill):
@@ -105,20 +106,30 @@ class Slide(NetworkSkill):
     def compose(self, world: Any, batch: Any, rows: np.ndarray) -> None:
         """The piece slides on its support, and on to any support of the same height it crosses onto, until it
         stops (a landing at rest) or leaves the last one's edge (in flight, for the next skill)."""
+        t = np.linspace(*self.input_ranges["t"], 65)
+        active = rows[batch.support[rows] != ""]
+        if batch.target:  # the chain entry names the surface: pieces on another one are left for the chain's end
+            active = active[batch.support[active] == batch.target]
+        g = self.gravity
+        self.gravity = world.gravity  # the network works in τ = t·μg/v0: any gravity, one set of weights
+        try:
+            self._slide(world, batch, active, t)
+        finally:
+            self.gravity = g
+
+    def _slide(self, world: Any, batch: Any, active: np.ndarray, t: np.ndarray) -> None:
         from phyplan.core.types import LandingEvent
 
         radius, piece = world.piece_radius(), world.piece.spec
         reach = world.piece_reach()
-        t = np.linspace(*self.input_ranges["t"], 65)
         m = len(t)
-        active = rows[batch.support[rows] != ""]
-        for _ in range(8):  # at most this many hand-overs between supports
+        for _ in range(8 + int(np.ceil(world.max_time / t[-1]))):  # hand-overs between supports, pieces of a slide
             if len(active) == 0:
                 break
             v = batch.velocity[active]
             v0 = np.linalg.norm(v[:, :2], axis=1)
-            slow = v0 < self.input_ranges["v0"][0]
-            if slow.any():  # too slow to slide: at rest where it is
+            slow = v0 < STOPPED
+            if slow.any():  # at rest where it is
                 batch.land(active[slow], batch.position[active[slow]], LandingEvent.REST)
                 active, v, v0 = active[~slow], v[~slow], v0[~slow]
             if len(active) == 0:
@@ -131,7 +142,8 @@ class Slide(NetworkSkill):
                 on = batch.support[active] == support
                 edge[on] = world.exit_distance(support, p[on, :2], heading[on], active[on])
             n = len(active)
-            y = self.predict(np.stack([np.tile(t, n), np.repeat(v0, m), np.repeat(mu, m)], axis=1)).reshape(n, m, 2)
+            x = np.stack([np.tile(t, n), np.repeat(v0, m), np.repeat(mu, m)], axis=1)
+            y = batch.query(self, np.repeat(active, m), x).reshape(n, m, 2)
             s, speed = y[..., 0], y[..., 1]
             crosses = (s >= edge[:, None]) & (np.arange(m)[None, :] > 0)
             k = np.where(crosses.any(axis=1), crosses.argmax(axis=1), -1)
@@ -140,7 +152,9 @@ class Slide(NetworkSkill):
             frac = np.where(k > 0, (edge - s[r, kk - 1]) / np.maximum(s[r, kk] - s[r, kk - 1], 1e-12), 1.0)
             dist = np.where(k > 0, edge, s[:, -1])
             v_end = np.where(k > 0, speed[r, kk - 1] + frac * (speed[r, kk] - speed[r, kk - 1]), 0.0)
-            t_end = np.where(k > 0, t[kk - 1] + frac * (t[1] - t[0]), t[-1])
+            rest = speed <= STOPPED
+            t_rest = np.where(rest.any(axis=1), t[rest.argmax(axis=1)], t[-1])
+            t_end = np.where(k > 0, t[kk - 1] + frac * (t[1] - t[0]), t_rest)
             end_k = np.where(k > 0, kk, m - 1)
             mask = np.arange(m)[None, :] <= end_k[:, None]
             along = np.minimum(s, dist[:, None])
@@ -158,8 +172,14 @@ class Slide(NetworkSkill):
             end = p.copy()
             end[:, :2] += dist[:, None] * heading
             batch.time[active] += t_end
-            stopped = k < 0
+            stopped = (k < 0) & (speed[:, -1] < STOPPED)
+            still = (k < 0) & ~stopped  # slid past the skill's time range: the next piece starts here, same support
             batch.land(active[stopped], end[stopped], LandingEvent.REST)
+            batch.position[active[still]] = end[still]
+            batch.velocity[active[still]] = np.concatenate(
+                [speed[still, -1:] * heading[still], np.zeros((int(still.sum()), 1))], axis=1
+            )
+            stopped |= still
             moving = active[~stopped]
             batch.position[moving] = end[~stopped]
             batch.velocity[moving] = np.concatenate(
@@ -174,7 +194,7 @@ class Slide(NetworkSkill):
                 found = world.support(look[:, :2], look[:, 2], moving, radius)
                 nxt = np.where((nxt == "") & (found != current), found, nxt)
             batch.support[moving] = nxt
-            active = moving[nxt != ""]
+            active = np.concatenate([active[still], moving[nxt != ""]])
 
     def infer(self, world: Any, track: Any) -> dict[tuple[str, str], float]:
         """The friction of each surface the piece was seen sliding on: (v0, mu) fitted to its distance over time,

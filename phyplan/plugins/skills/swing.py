@@ -131,29 +131,57 @@ class Swing(NetworkSkill):
         return Dataset.of(xs, ys, ids, rollouts_, seed)
 
     def compose(self, world: Any, batch: Any, rows: np.ndarray) -> None:
-        """The scene's pendulum swings from its release to the bottom, where it strikes the piece."""
-        from phyplan.core.compose import first_crossing
+        """A pendulum swings from its release to the bottom, where it strikes the piece.
+
+        The pendulum is the one the chain entry names (``{skill: swing, object: ...}``), else, per action, the one
+        whose bob at the bottom of its swing is nearest the piece. A swing longer than the skill's time range is
+        chained piecewise from the state at its end (the pendulum's equation does not depend on time).
+        """
         from phyplan.core.errors import SimulationError
 
         names = world.of_type("pendulum")
         if not names:
             raise SimulationError("skill 'swing' needs a pendulum in the scene")
-        body = world.bodies[names[0]]
-        length = body.spec.length
-        t = np.linspace(*self.input_ranges["t"], 41)
-        theta0, omega0 = body.angle[rows], body.spin[rows]
+        which = np.full(len(rows), batch.target, dtype=object) if batch.target else world.nearest_pendulum(rows)
+        for name in dict.fromkeys(which):
+            self._swing(world, batch, rows[which == name], name)
+
+    def _swing(self, world: Any, batch: Any, rows: np.ndarray, name: str) -> None:
+        body = world.bodies[name]
+        length, g = body.spec.length, self.gravity
+        self.gravity = world.gravity  # the network works in τ = t·√(g/L): any gravity, one set of weights
+        try:
+            t = np.linspace(*self.input_ranges["t"], 41)
+            theta, omega = body.angle[rows].astype(np.float64), body.spin[rows].astype(np.float64)
+            side = np.where(theta > 0, 1.0, np.where(theta < 0, -1.0, 0.0))
+            hit_omega = np.where(side == 0, omega, np.nan)  # released at the bottom: it strikes at once
+            elapsed = np.zeros(len(rows))
+            for _ in range(int(np.ceil(world.max_time / t[-1]))):
+                go = np.nonzero(np.isnan(hit_omega))[0]
+                if len(go) == 0:
+                    break
+                n, m = len(go), len(t)
+                x = np.stack(
+                    [np.tile(t, n), np.repeat(theta[go], m), np.repeat(omega[go], m), np.full(n * m, length)], 1
+                )
+                y = batch.query(self, np.repeat(rows[go], m), x).reshape(n, m, 2)
+                gap = y[..., 0] * side[go, None]
+                below = gap <= 0
+                below[:, 0] = False
+                k = np.where(below.any(axis=1), below.argmax(axis=1), -1)
+                r = np.arange(n)
+                kk = np.maximum(k, 1)
+                frac = np.clip(gap[r, kk - 1] / np.maximum(gap[r, kk - 1] - gap[r, kk], 1e-12), 0.0, 1.0)
+                reached = k > 0
+                w = y[r, kk - 1, 1] + frac * (y[r, kk, 1] - y[r, kk - 1, 1])
+                hit_omega[go[reached]] = w[reached]
+                elapsed[go] += np.where(reached, t[kk - 1] + frac * (t[1] - t[0]), t[-1])
+                theta[go], omega[go] = y[:, -1, 0], y[:, -1, 1]  # rows that go on start from here
+        finally:
+            self.gravity = g
+        reached = ~np.isnan(hit_omega)
         n = len(rows)
-        x = np.stack(
-            [np.tile(t, n), np.repeat(theta0, len(t)), np.repeat(omega0, len(t)), np.full(n * len(t), length)], 1
-        )
-        y = self.predict(x).reshape(n, len(t), 2)
-        side = np.where(theta0 >= 0, 1.0, -1.0)[:, None]
-        k, frac = first_crossing(y[..., 0] * side, np.zeros((n, len(t))))
-        reached = k > 0
-        kk = np.maximum(k, 1)
-        r = np.arange(n)
-        omega = y[r, kk - 1, 1] + frac * (y[r, kk, 1] - y[r, kk - 1, 1])
         heading = np.stack([np.cos(body.yaw[rows]), np.sin(body.yaw[rows]), np.zeros(n)], axis=1)
-        batch.striker[rows] = np.where(reached[:, None], length * omega[:, None] * heading, 0.0)
-        batch.striker_body = names[0]
-        batch.time[rows] += np.where(reached, t[kk - 1] + frac * (t[1] - t[0]), t[-1])
+        batch.striker[rows] = np.where(reached[:, None], length * np.nan_to_num(hit_omega)[:, None] * heading, 0.0)
+        batch.striker_body[rows] = name
+        batch.time[rows] += elapsed

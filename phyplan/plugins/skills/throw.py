@@ -16,6 +16,8 @@ from typing import Any, ClassVar
 import numpy as np
 import torch
 
+from phyplan.core.compose import first_crossing
+from phyplan.core.types import LandingEvent
 from phyplan.pinn import Dataset, NetworkSkill
 from phyplan.pinn.data import rollouts, scene, uniform
 
@@ -82,55 +84,78 @@ class Throw(NetworkSkill):
         return Dataset.of(xs, ys, ids, rollouts_, seed)
 
     def compose(self, world: Any, batch: Any, rows: np.ndarray) -> None:
-        """Flight until the piece meets a surface: a landing surface ends the rollout, a wedge hands over to bounce.
+        """Flight until the piece meets a surface: a landing surface ends the rollout, a wedge hands over to bounce,
+        any other surface (a ledge, a table) becomes the piece's support for the next skill.
 
-        A piece that starts on a support (a ball on its pillar) first glides to the support's edge.
+        A piece that starts on a support (a ball on its pillar) first glides to the support's edge. A flight longer
+        than the skill's time range is chained piecewise (free flight does not depend on time), and any gravity is
+        served by rescaling time: under g' = s·g a flight is the trained one at time s·t, its displacements / s.
         """
-        from phyplan.core.compose import first_crossing
-        from phyplan.core.types import LandingEvent
-
         radius = world.piece_radius()
         p, v = batch.position[rows].copy(), batch.velocity[rows].copy()
         speed = np.linalg.norm(v[:, :2], axis=1)
         heading = np.where(speed[:, None] > 1e-9, v[:, :2] / np.maximum(speed, 1e-9)[:, None], 0.0)
         for support in set(batch.support[rows]) - {""}:
-            on = (batch.support[rows] == support) & (speed > 1e-9)
+            on = (batch.support[rows] == support) & (speed > 1e-9) & (v[:, 2] <= 1e-9)
             d = world.exit_distance(support, p[on, :2], heading[on], rows[on])
             p[on, :2] += heading[on] * d[:, None]
             batch.time[rows[on]] += d / speed[on]
         batch.support[rows] = ""
-        t = np.linspace(*self.input_ranges["t"], 65)
-        n, m = len(rows), len(t)
-        x = np.stack([np.tile(t, n), np.repeat(speed, m), np.repeat(v[:, 2], m)], axis=1)
-        y = self.predict(x).reshape(n, m, 4)
-        pos = np.concatenate([p[:, None, :2] + y[..., :1] * heading[:, None, :], p[:, None, 2:] + y[..., 1:2]], axis=2)
-        vel = np.concatenate([y[..., 2:3] * heading[:, None, :], y[..., 3:4]], axis=2)
-        best_k, best_f = np.full(n, -1), np.zeros(n)
-        best_obj = np.full(n, "", dtype=object)
-        for name in world.surfaces:
-            k, f = first_crossing(pos[..., 2], world.contact_height(name, pos[..., :2], rows, radius))
-            sooner = (k > 0) & ((best_k < 0) | (k + f < best_k + best_f))
-            best_k[sooner], best_f[sooner], best_obj[sooner] = k[sooner], f[sooner], name
-        r = np.arange(n)
-        kk = np.maximum(best_k, 1)
-        f = np.where(best_k > 0, best_f, 1.0)[:, None]
-        end_k = np.where(best_k > 0, kk, m - 1)
-        at = np.where(best_k[:, None] > 0, pos[r, kk - 1] + f * (pos[r, kk] - pos[r, kk - 1]), pos[r, -1])
-        v_at = np.where(best_k[:, None] > 0, vel[r, kk - 1] + f * (vel[r, kk] - vel[r, kk - 1]), vel[r, -1])
-        mask = np.arange(m)[None, :] <= end_k[:, None]
-        batch.add_segment(
-            rows,
-            np.where(mask, batch.time[rows, None] + t, np.nan),
-            np.where(mask[..., None], pos, np.nan),
-            np.where(mask[..., None], vel, np.nan),
-        )
-        batch.time[rows] += np.where(best_k > 0, t[kk - 1] + f[:, 0] * (t[1] - t[0]), t[-1])
-        batch.position[rows], batch.velocity[rows] = at, v_at
-        wedge = np.array([o != "" and world.bodies[o].spec.type == "wedge" for o in best_obj], dtype=bool)
-        batch.contact[rows] = np.where(wedge, best_obj, "")
-        ends = ~wedge
-        if ends.any():
-            landed = rows[ends]
-            event = np.where(best_k[ends] > 0, LandingEvent.CONTACT.value, LandingEvent.TIMEOUT.value)
-            batch.land(landed, at[ends], LandingEvent.CONTACT, best_obj[ends])
-            batch.event[landed] = event
+        batch.contact[rows] = ""
+        scale = world.gravity / self.gravity
+        tau = np.linspace(*self.input_ranges["t"], 65)
+        t = tau / scale
+        m = len(tau)
+        vz = v[:, 2].copy()
+        go = np.arange(len(rows))
+        while len(go):
+            n = len(go)
+            x = np.stack([np.tile(tau, n), np.repeat(speed[go], m), np.repeat(vz[go], m)], axis=1)
+            y = batch.query(self, np.repeat(rows[go], m), x).reshape(n, m, 4)
+            pos = np.concatenate(
+                [p[go, None, :2] + y[..., :1] / scale * heading[go, None, :], p[go, None, 2:] + y[..., 1:2] / scale],
+                axis=2,
+            )
+            vel = np.concatenate([y[..., 2:3] * heading[go, None, :], y[..., 3:4]], axis=2)
+            best_k, best_f = np.full(n, -1), np.zeros(n)
+            best_obj = np.full(n, "", dtype=object)
+            for name in world.surfaces:
+                k, f = first_crossing(pos[..., 2], world.contact_height(name, pos[..., :2], rows[go], radius))
+                sooner = (k > 0) & ((best_k < 0) | (k + f < best_k + best_f))
+                best_k[sooner], best_f[sooner], best_obj[sooner] = k[sooner], f[sooner], name
+            r = np.arange(n)
+            kk = np.maximum(best_k, 1)
+            f = np.where(best_k > 0, best_f, 1.0)[:, None]
+            met = best_k > 0
+            end_k = np.where(met, kk, m - 1)
+            at = np.where(met[:, None], pos[r, kk - 1] + f * (pos[r, kk] - pos[r, kk - 1]), pos[r, -1])
+            v_at = np.where(met[:, None], vel[r, kk - 1] + f * (vel[r, kk] - vel[r, kk - 1]), vel[r, -1])
+            mask = np.arange(m)[None, :] <= end_k[:, None]
+            batch.add_segment(
+                rows[go],
+                np.where(mask, batch.time[rows[go], None] + t, np.nan),
+                np.where(mask[..., None], pos, np.nan),
+                np.where(mask[..., None], vel, np.nan),
+            )
+            batch.time[rows[go]] += np.where(met, t[kk - 1] + f[:, 0] * (t[1] - t[0]), t[-1])
+            batch.position[rows[go]], batch.velocity[rows[go]] = at, v_at
+            late = ~met & (batch.time[rows[go]] >= world.max_time)
+            if late.any():
+                batch.land(rows[go[late]], at[late], LandingEvent.TIMEOUT)
+            self._meet(world, batch, rows[go[met]], best_obj[met])
+            on = ~met & ~late  # still in flight: the next piece of the flight starts where this one ended
+            p[go[on]], speed[go[on]], vz[go[on]] = at[on], np.linalg.norm(v_at[on, :2], axis=1), v_at[on, 2]
+            go = go[on]
+
+    @staticmethod
+    def _meet(world: Any, batch: Any, rows: np.ndarray, objects: np.ndarray) -> None:
+        """The pieces in ``rows`` reached ``objects``: land, strike a wedge, or come down on a support."""
+        for name in dict.fromkeys(objects):
+            on = rows[objects == name]
+            if world.bodies[name].spec.type == "wedge":
+                batch.contact[on] = name
+            elif name in world.landing_surfaces:
+                batch.land(on, batch.position[on], LandingEvent.CONTACT, name)
+            else:  # a ledge or table: it carries on from there along the surface (slide), or rests on it
+                batch.support[on] = name
+                batch.velocity[on, 2] = 0.0
