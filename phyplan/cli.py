@@ -121,6 +121,11 @@ def _run(task: str, planner: str, args: argparse.Namespace, out: Path) -> list:
 def cmd_run(args: argparse.Namespace) -> int:
     records = _run(args.task, args.planner, args, Path(args.out))
     _print_summary(records, f"{args.task} · planner {args.planner} · seed {args.seed} · results in {args.out}")
+    from phyplan.core.chain import out_of_range_summary
+
+    line = out_of_range_summary(r.predicted for r in records)
+    if line:
+        print(line)
     if not args.no_log:
         print(f"replay: phyplan replay {args.out}")
     return 0

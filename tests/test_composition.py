@@ -3,6 +3,7 @@ skills bind to the objects that act; nothing is clamped or cut off; gravity reac
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -250,3 +251,26 @@ def test_a_chain_ending_in_slide_hands_a_piece_that_leaves_the_table_on_to_free_
     assert batch.handed_on.tolist() == [True, False]
     assert batch.position[0, 2] < 0.05  # on the floor, not frozen at the table's edge (x = 0.4)
     assert np.abs(batch.position[:, :2] - f[:, :2]).max() < 0.03, (batch.position, f)
+
+
+def test_each_trial_record_holds_the_chains_prediction_and_its_out_of_range_queries(tmp_path, capsys):
+    import yaml
+
+    from phyplan.cli import main
+
+    t = drop(7.0)
+    path = tmp_path / "drop.yaml"
+    path.write_text(yaml.safe_dump(t.spec.model_dump(mode="json")))
+    assert main(["run", str(path), "--planner", "random", "--out", str(tmp_path / "out"), "--contexts", "1",
+                 "--trials", "2"]) == 0  # fmt: skip
+    lines = [json.loads(line) for line in (tmp_path / "out" / "results.jsonl").read_text().splitlines()]
+    for rec in lines:
+        p = rec["predicted"]
+        assert np.hypot(*np.subtract(p["landing"][:2], rec["landing"][:2])) < 0.03
+        assert p["event"] == "contact" and p["reward"] == pytest.approx(rec["reward"], abs=0.1)
+        assert {q["input"] for q in p["out_of_range"]} == {"vz0"}
+    assert "outside their training range in 2 of 2 trials (extrapolated): throw.vz0" in capsys.readouterr().out
+    import rerun as rr
+
+    store = rr.chunk.RrdReader(tmp_path / "out" / "recordings" / "context-000" / "trial-01.rrd").store()
+    assert "/world/plan/chain_landing" in set(store.schema().entity_paths())

@@ -31,6 +31,7 @@ LANDING = "world/landing"
 GOAL = "world/goal"
 CANDIDATES = "world/plan/candidates"
 PREDICTED = "world/plan/predicted"
+CHAIN_LANDING = "world/plan/chain_landing"  # the skill chain's predicted landing of the executed action
 PERCEIVED = "world/perceived"  # what the planner's camera made of the world, beside the truth
 CAMERA = "camera"  # the planner's camera frames: rgb, depth, detected boxes
 PLANNER = "planner"  # what a planner considered that has no place in the 3D world
@@ -81,6 +82,7 @@ class TrialRecorder:
         history: Sequence[tuple[float, float]],
         report: PlanReport | None = None,
         plan_seconds: float | None = None,
+        predicted: dict[str, Any] | None = None,
     ) -> Path:
         """Write ``trial``'s recording; ``history`` is (reward, regret) for trials 0..trial of the context."""
         import rerun as rr
@@ -117,6 +119,21 @@ class TrialRecorder:
         rec.set_time("trial", sequence=trial)
         if plan_seconds is not None:
             rec.log(f"{METRICS}/plan_seconds", rr.Scalars(plan_seconds))
+        if predicted and "landing" in predicted:  # the skill chain's prediction of this action (the trial record's)
+            rec.log(
+                CHAIN_LANDING,
+                rr.Points3D([predicted["landing"]], radii=0.01, colors=[[240, 200, 0]], labels=["skill chain"]),
+            )
+            rec.log(f"{METRICS}/chain_predicted_reward", rr.Scalars(predicted["reward"]))
+            for q in predicted["out_of_range"]:
+                rec.log(
+                    LOG,
+                    rr.TextLog(
+                        f"skill {q['skill']}: {q['input']} = {q['value']:.4g} outside its training range "
+                        f"{q['range']} (extrapolated)",
+                        level=rr.TextLogLevel.WARN,
+                    ),
+                )
         if report is not None:
             self._log_report(rec, report, context)
             if report.perception:

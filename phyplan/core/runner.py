@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from phyplan.core.chain import model_context, predict
 from phyplan.core.errors import PhyPlanError, ResultsError
 from phyplan.core.factory import load_task, make_planner, make_simulator
 from phyplan.core.planner import Planner
@@ -138,6 +139,9 @@ def play(
         score = task.score(context, outcome)
         planner.observe(Observation(_carried_out(action, outcome), outcome, score))
         t3 = time.perf_counter()
+        # the skill chain's prediction of the executed action, with the planner's latent estimates from before the trial
+        estimates = planner.report.latents if planner.report is not None else None
+        predicted = predict(task, model_context(task, context, estimates), action)
         best = max([score.reward] + [r for r, _ in history])
         solved = solved or score.success
         record = TrialRecord(
@@ -160,6 +164,7 @@ def play(
             adapt_seconds=t3 - t2,
             notes=planner.report.notes if planner.report is not None else "",
             realised_action=task.action_space.to_dict(outcome.realised) if outcome.realised is not None else None,
+            predicted=predicted,
         )
         history.append((score.reward, record.regret))
         records.append(record)
@@ -227,6 +232,7 @@ def _run(
                 trial.history,
                 trial.report,
                 record.plan_seconds,
+                predicted=record.predicted,
             )
 
         for c in range(config.contexts):

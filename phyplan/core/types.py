@@ -124,6 +124,8 @@ class TrialRecord:
     adapt_seconds: float = 0.0  # observe(): learning from the outcome (GP refit, latent inference)
     notes: str = ""  # what the planner reported while planning (e.g. a fallback), empty if nothing
     realised_action: dict[str, float] | None = None  # the action as the robot carried it out (``--robot``)
+    # the skill chain's prediction of the action before the trial: landing, event, reward, out_of_range, handed_on
+    predicted: dict[str, Any] | None = None
 
     def to_json(self) -> dict[str, Any]:
         return asdict(self)
