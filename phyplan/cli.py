@@ -57,22 +57,28 @@ def cmd_plugins(args: argparse.Namespace) -> int:
 
 
 def cmd_check(args: argparse.Namespace) -> int:
+    from phyplan.core.chaincheck import analyse
     from phyplan.core.factory import load_task
 
     failed = 0
     for name in args.files:
         try:
             task = load_task(name)
+            report = analyse(task, name, samples=args.samples, fidelity_n=args.fidelity)
         except PhyPlanError as exc:
             print(exc, file=sys.stderr)
             failed += 1
             continue
         spec = task.spec
+        verdict = f"{len(report.errors)} error(s) in the skill chain" if report.errors else "ok"
         print(
-            f"{name}: ok — task {task.id!r}: {len(spec.objects)} objects, actions "
+            f"{name}: {verdict} — task {task.id!r}: {len(spec.objects)} objects, actions "
             f"{list(task.action_space.names)}, latents {[lat.name for lat in spec.latents]}, "
-            f"skills {spec.skills}"
+            f"skills {spec.skill_ids}"
         )
+        for line in report.lines():
+            print(line, file=sys.stderr if line.lstrip().startswith("error") else sys.stdout)
+        failed += bool(report.errors)
     return 1 if failed else 0
 
 
@@ -337,6 +343,10 @@ def parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("check", help="validate task files")
     p.add_argument("files", nargs="+", help="task files (or task plugin ids)")
+    p.add_argument("--samples", type=int, default=512, help="actions sampled through the skill chain (default 512)")
+    p.add_argument(
+        "--fidelity", type=int, default=0, metavar="N", help="also compare N random actions in the coarse and fine sims"
+    )
     p.set_defaults(func=cmd_check)
 
     p = sub.add_parser("run", help="run a planner on a task")

@@ -168,12 +168,14 @@ class PieceBatch:
     striker: np.ndarray  # (B, 3) velocity of a tool that strikes the piece (swing -> hit)
     striker_body: np.ndarray  # (B,) the striking tool's name ('' if none)
     handed_on: np.ndarray  # (B,) bool: the chain ended with the piece in flight and free flight carried it on
+    left: np.ndarray  # (B,) bool: the chain ended with the piece on a surface or wedge no later skill handled
     record: bool = False
     target: str | None = None  # the object the current chain entry names (``{skill: swing, object: pend_y}``)
     segments: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = field(default_factory=list)  # times, pos, vel
     #: (skill, input) -> per-row lowest and highest value the skill was queried at (NaN: not queried)
     span: dict[tuple[str, str], tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
     ranges: dict[tuple[str, str], tuple[float, float]] = field(default_factory=dict)  # the skills' training ranges
+    acted: list[np.ndarray] = field(default_factory=list)  # per chain entry, (B,) bool: it moved the piece
 
     @classmethod
     def start(cls, world: World, record: bool = False) -> PieceBatch:
@@ -193,8 +195,19 @@ class PieceBatch:
             striker=np.zeros((n, 3)),
             striker_body=np.full(n, "", dtype=object),
             handed_on=np.zeros(n, dtype=bool),
+            left=np.zeros(n, dtype=bool),
             record=record,
         )
+
+    def state(self) -> tuple[np.ndarray, np.ndarray]:
+        """Each piece's state (numbers, names), for :meth:`changed`."""
+        numbers = np.concatenate([self.position, self.velocity, self.striker, self.time[:, None]], axis=1)
+        return numbers, np.stack([self.support, self.contact, self.done.astype(str)], axis=1)
+
+    def changed(self, before: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+        """(B,) True where a piece's state differs from ``before`` (a :meth:`state`)."""
+        numbers, names = self.state()
+        return (numbers != before[0]).any(axis=1) | (names != before[1]).any(axis=1)
 
     def query(self, skill: Any, owner: np.ndarray, x: np.ndarray) -> np.ndarray:
         """``skill.predict(x)`` for query rows that belong to batch rows ``owner`` (one per row of ``x``).

@@ -34,6 +34,12 @@ class Skill(ABC):
     input_ranges: ClassVar[dict[str, tuple[float, float]]] = {}
     #: inputs that are hidden physical parameters, which :meth:`estimate_latents` can recover
     latents: ClassVar[tuple[str, ...]] = ()
+    #: for chaining: the scene must hold an object of one of these types (e.g. a pendulum to swing)
+    needs: ClassVar[tuple[str, ...]] = ()
+    #: for chaining: one of these skills must come earlier in the chain (e.g. a swing before a hit)
+    follows: ClassVar[tuple[str, ...]] = ()
+    #: (object type, property) pairs that :meth:`infer` estimates from an observed track
+    infers: ClassVar[tuple[tuple[str, str], ...]] = ()
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """Evaluate a batch; raises PhyPlanError on a wrong shape or a non-finite prediction."""

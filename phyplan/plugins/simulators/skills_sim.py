@@ -60,10 +60,11 @@ class SkillsSimulator(Simulator):
         batch = PieceBatch.start(world, record=record)
         for step in task.spec.skills:
             rows = np.nonzero(~batch.done)[0]
-            if len(rows) == 0:
-                break
-            batch.target = step.object
-            self.skill(step.skill).compose(world, batch, rows)
+            before = batch.state()
+            if len(rows):
+                batch.target = step.object
+                self.skill(step.skill).compose(world, batch, rows)
+            batch.acted.append(batch.changed(before))
         batch.target = None
         flying = np.nonzero(~batch.done & (batch.support == "") & (batch.contact == ""))[0]
         if len(flying) and "throw" in get_registry().ids("skill"):
@@ -71,6 +72,7 @@ class SkillsSimulator(Simulator):
             batch.handed_on[flying] = True
             self.skill("throw").compose(world, batch, flying)
         rest = np.nonzero(~batch.done)[0]
+        batch.left[rest] = True
         if len(rest):  # on a surface no skill of the chain moved it on, or on a wedge it had no bounce for
             event = np.where(batch.support[rest] != "", LandingEvent.REST.value, LandingEvent.CONTACT.value)
             surface = np.where(batch.contact[rest] != "", batch.contact[rest], batch.support[rest])

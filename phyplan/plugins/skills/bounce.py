@@ -53,6 +53,7 @@ class Bounce(NetworkSkill):
     id = "bounce"
     inputs = ("v_in", "vh_in", "alpha", "e", "mu")
     outputs = ("vh_out", "vz_out")
+    needs = ("wedge",)
     input_ranges: ClassVar[dict[str, tuple[float, float]]] = {
         "v_in": (1.0, 5.5),
         "vh_in": (-1.0, 1.0),

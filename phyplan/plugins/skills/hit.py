@@ -76,6 +76,7 @@ class Hit(NetworkSkill):
     id = "hit"
     inputs = ("u", "m_bob", "m_piece", "e")
     outputs = ("v_piece", "v_bob")
+    follows = ("swing",)
     input_ranges: ClassVar[dict[str, tuple[float, float]]] = {
         "u": (0.3, 3.0),
         "m_bob": (0.1, 2.0),

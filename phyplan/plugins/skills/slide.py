@@ -32,6 +32,8 @@ class Slide(NetworkSkill):
     outputs = ("s", "v")
     time_input = "t"
     latents = ("mu",)
+    needs = ("box", "cylinder", "plane")
+    infers = (("box", "friction"), ("cylinder", "friction"), ("plane", "friction"))
     input_ranges: ClassVar[dict[str, tuple[float, float]]] = {"t": (0.0, 4.0), "v0": (0.2, 5.5), "mu": (0.1, 0.5)}
     extrapolation_ranges: ClassVar[dict[str, tuple[float, float]]] = {"v0": (5.5, 6.5), "mu": (0.5, 0.6)}
     weights_dir = Path(__file__).parent / "weights"

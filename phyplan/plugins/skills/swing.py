@@ -30,6 +30,7 @@ class Swing(NetworkSkill):
     inputs = ("t", "theta0", "omega0", "length")
     outputs = ("theta", "omega")
     time_input = "t"
+    needs = ("pendulum",)
     input_ranges: ClassVar[dict[str, tuple[float, float]]] = {
         "t": (0.0, 0.6),
         "theta0": (-math.pi / 2, math.pi / 2),

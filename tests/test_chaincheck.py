@@ -1,0 +1,101 @@
+"""`phyplan check` analyses the skill chain: chain vs scene, query ranges, latents no skill infers, fidelity."""
+
+from __future__ import annotations
+
+import copy
+
+import pytest
+import yaml
+
+from phyplan.cli import main
+from phyplan.core import load_task
+from phyplan.core.chaincheck import analyse
+
+
+def builtin(name: str) -> dict:
+    return load_task(name).spec.model_dump(mode="json")
+
+
+def write(tmp_path, data: dict, name: str = "task.yaml"):
+    path = tmp_path / name
+    path.write_text(yaml.safe_dump(data))
+    return str(path)
+
+
+def test_the_builtin_tasks_pass_without_errors():
+    for name in ("launch", "slide", "bounce", "bridge"):
+        report = analyse(load_task(name), samples=128)
+        assert not report.errors, report.lines()
+        assert {(r.skill, r.input) for r in report.ranges} >= {("throw", "vh0")} or name == "slide"
+
+
+def test_a_chain_that_does_not_fit_the_scene_is_an_error_naming_file_and_path(tmp_path, capsys):
+    data = builtin("bounce")
+    data["skills"] = ["swing", "hit", "throw"]
+    path = write(tmp_path, data)
+    assert main(["check", path]) == 1
+    err = capsys.readouterr().err
+    assert f"error: {path}: skills[0]: skill 'swing' needs an object of type pendulum" in err
+
+
+def test_a_hit_without_a_swing_before_it_is_an_error(tmp_path, capsys):
+    data = builtin("launch")
+    data["skills"] = ["hit", "throw"]
+    assert main(["check", write(tmp_path, data)]) == 1
+    assert "skills[0]: skill 'hit' must come after swing" in capsys.readouterr().err
+
+
+def test_a_skill_that_never_acts_is_an_error(tmp_path, capsys):
+    data = builtin("bounce")
+    data["objects"][1]["position"] = [3.0, 3.0, 0.1]  # the wedge, far from where the ball falls
+    assert main(["check", write(tmp_path, data)]) == 1
+    assert "skills[1]: skill 'bounce' never acts on the piece" in capsys.readouterr().err
+
+
+def test_a_latent_no_skill_infers_is_named(tmp_path, capsys):
+    data = builtin("bounce")
+    data["latents"] = [{"name": "wedge_e", "object": "wedge", "property": "restitution", "low": 0.6, "high": 1.0}]
+    assert main(["check", write(tmp_path, data)]) == 0
+    out = capsys.readouterr().out
+    assert "warning:" in out and "latents[0]: no skill of the chain" in out and "only the GP will adapt to it" in out
+
+
+def test_queries_outside_a_training_range_are_reported_with_the_cover_command(tmp_path, capsys):
+    data = builtin("launch")
+    pend = data["objects"][3]
+    pend["length"], pend["pivot"] = 1.3, [0.035, 0, 0.42 + 1.3]
+    path = write(tmp_path, data)
+    assert main(["check", path]) == 0
+    out = capsys.readouterr().out
+    assert "skill 'swing' is queried at length = 1.3..1.3, outside its training range 0.2..1" in out
+    assert f"phyplan skills train --cover {path}" in out
+    assert "length 1.3..1.3 [0.2..1] 100% OUTSIDE" in out
+
+
+def test_a_chain_that_ends_in_flight_is_flagged(tmp_path):
+    report = analyse(load_task("slide"), samples=128)
+    assert any("ends with the piece in flight" in f.message for f in report.warnings)
+
+
+def test_fidelity_compares_random_actions_in_both_simulators(capsys):
+    assert main(["check", "launch", "--fidelity", "6", "--samples", "64"]) == 0
+    out = capsys.readouterr().out
+    assert "fidelity over 6 random actions (coarse vs fine landing): median" in out
+    report = analyse(load_task("launch"), samples=64, fidelity_n=6)
+    f = report.fidelity
+    assert len(f["errors"]) == 6 and 0 < f["median"] <= f["p90"] <= f["worst"] < 0.1
+    assert set(f["worst_action"]) == {"phi", "theta"}
+
+
+def test_analysis_is_deterministic():
+    a = analyse(load_task("bridge"), samples=64)
+    b = analyse(load_task("bridge"), samples=64)
+    assert a.lines() == b.lines()
+
+
+@pytest.mark.parametrize("field", ["skills"])
+def test_schema_errors_still_come_first(tmp_path, capsys, field):
+    data = copy.deepcopy(builtin("launch"))
+    data[field] = [{"skill": "swing", "object": "nowhere"}, "hit", "throw"]
+    assert main(["check", write(tmp_path, data)]) == 1
+    assert "skills[0].object: no object named 'nowhere'" in capsys.readouterr().err
