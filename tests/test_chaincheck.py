@@ -54,7 +54,7 @@ def test_a_skill_that_never_acts_is_an_error(tmp_path, capsys):
 
 def test_a_latent_no_skill_infers_is_named(tmp_path, capsys):
     data = builtin("bounce")
-    data["latents"] = [{"name": "wedge_e", "object": "wedge", "property": "restitution", "low": 0.6, "high": 1.0}]
+    data["latents"] = [{"name": "wedge_mu", "object": "wedge", "property": "friction", "low": 0.0, "high": 0.3}]
     assert main(["check", write(tmp_path, data)]) == 0
     out = capsys.readouterr().out
     assert "warning:" in out and "latents[0]: no skill of the chain" in out and "only the GP will adapt to it" in out

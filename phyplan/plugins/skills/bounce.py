@@ -54,6 +54,7 @@ class Bounce(NetworkSkill):
     inputs = ("v_in", "vh_in", "alpha", "e", "mu")
     outputs = ("vh_out", "vz_out")
     needs = ("wedge",)
+    infers = (("wedge", "restitution"),)
     input_ranges: ClassVar[dict[str, tuple[float, float]]] = {
         "v_in": (1.0, 5.5),
         "vh_in": (-1.0, 1.0),
@@ -137,23 +138,62 @@ class Bounce(NetworkSkill):
             rows = rows[batch.contact[rows] == batch.target]
         for name in set(batch.contact[rows]):
             on = rows[batch.contact[rows] == name]
-            body, piece = world.bodies[name], world.piece.spec
-            yaw = body.yaw[on]
-            downhill = np.stack([np.sin(yaw), -np.cos(yaw)], axis=1)  # R(yaw)·(0, -1)
-            v = batch.velocity[on]
-            vh = (v[:, :2] * downhill).sum(axis=1)
-            lateral = v[:, :2] - vh[:, None] * downhill
-            n = len(on)
-            x = np.stack(
-                [
-                    -v[:, 2],
-                    vh,
-                    np.full(n, body.spec.incline),
-                    np.full(n, piece.restitution * body.spec.restitution),
-                    np.full(n, piece.friction * body.spec.friction),
-                ],
-                axis=1,
-            )
+            x, downhill, lateral = self._inputs(world, name, world.bodies[name].yaw[on], batch.velocity[on])
             y = batch.query(self, on, x)
             batch.velocity[on] = np.concatenate([y[:, :1] * downhill + lateral, y[:, 1:2]], axis=1)
             batch.contact[on] = ""
+
+    @staticmethod
+    def _inputs(
+        world: Any, name: str, yaw: np.ndarray, before: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The skill's inputs for velocities ``before`` (R, 3) striking wedge ``name`` turned to ``yaw`` (R,), its
+        downhill directions (R, 2) and the velocities' lateral parts (R, 2)."""
+        body, piece = world.bodies[name], world.piece.spec
+        downhill = np.stack([np.sin(yaw), -np.cos(yaw)], axis=1)  # R(yaw)·(0, -1)
+        vh = (before[:, :2] * downhill).sum(axis=1)
+        n = len(before)
+        x = np.stack(
+            [
+                -before[:, 2],
+                vh,
+                np.full(n, body.spec.incline),
+                np.full(n, piece.restitution * body.spec.restitution),
+                np.full(n, piece.friction * body.spec.friction),
+            ],
+            axis=1,
+        )
+        return x, downhill, before[:, :2] - vh[:, None] * downhill
+
+    def infer(self, world: Any, track: Track) -> dict[tuple[str, str], float]:
+        """The restitution of the wedge the piece was seen to strike: e fitted to the velocities just before and
+        after the first impact on it (from the track's velocities), divided by the piece's own restitution
+        (pybullet multiplies the two)."""
+        g = world.gravity
+        v, t = track.velocities, track.times
+        if len(t) < 6:
+            return {}
+        dt = np.diff(t)[:, None]
+        jump = np.linalg.norm(np.diff(v, axis=0) - np.array([0.0, 0.0, -g]) * dt, axis=1)
+        speed = np.linalg.norm(v[:-1], axis=1)
+        hits = np.nonzero(jump > 0.02 * np.maximum(speed, 0.5))[0]
+        if len(hits) == 0 or hits[0] + 4 >= len(v):
+            return {}
+        k = int(hits[0])
+        before = v[k]
+        after = v[k + 4] + np.array([0.0, 0.0, g * float(t[k + 4] - t[k + 1])])
+        where = track.positions[k]
+        radius = world.piece_radius()
+        for name in world.of_type("wedge"):
+            h = world.contact_height(name, where[None, None, :2], np.array([0]), radius)[0, 0]
+            if np.isnan(h) or abs(h - where[2]) > 0.03:
+                continue
+            x, downhill, _ = self._inputs(world, name, world.bodies[name].yaw[:1], before[None])
+            observed = {
+                "vh_out": torch.tensor([float(after[:2] @ downhill[0])]),
+                "vz_out": torch.tensor([float(after[2])]),
+            }
+            est = self.estimate_latents(torch.as_tensor(x, dtype=torch.float32), observed, {"e": (0.05, 1.2)})
+            piece_e = world.piece.spec.restitution
+            return {(name, "restitution"): est["e"] / max(piece_e, 1e-9)}
+        return {}

@@ -77,6 +77,7 @@ class Hit(NetworkSkill):
     inputs = ("u", "m_bob", "m_piece", "e")
     outputs = ("v_piece", "v_bob")
     follows = ("swing",)
+    infers = (("sphere", "mass"), ("cylinder", "mass"), ("box", "mass"))  # the piece's
     input_ranges: ClassVar[dict[str, tuple[float, float]]] = {
         "u": (0.3, 3.0),
         "m_bob": (0.1, 2.0),
@@ -191,3 +192,24 @@ class Hit(NetworkSkill):
             if moving.any():
                 v_piece[moving] = batch.query(self, on[moving], x[moving])[:, 0]
             batch.velocity[on] = v_piece[:, None] * direction
+
+    def infer(self, world: Any, track: Track) -> dict[tuple[str, str], float]:
+        """The piece's mass, from its speed just after the strike: the bob's speed u at the bottom of its swing
+        follows from its release by energy (a frictionless pendulum), and m_piece is fitted so that the skill
+        predicts the observed speed. Nothing if the track shows no strike of a piece at rest."""
+        if not world.of_type("pendulum"):
+            return {}
+        v = np.linalg.norm(track.velocities[:, :2], axis=1)
+        moving = np.nonzero(v > 1e-3)[0]
+        if len(moving) == 0 or moving[0] == 0:
+            return {}
+        k = int(moving[0])
+        v_piece = float(v[k : k + 12].max())  # as the training data measured it: the fastest just after the strike
+        name = world.nearest_pendulum(np.array([0]))[0]
+        body = world.bodies[name]
+        length, theta, omega = body.spec.length, float(body.angle[0]), float(body.spin[0])
+        u = math.sqrt((length * omega) ** 2 + 2 * world.gravity * length * (1 - math.cos(theta)))
+        piece = world.piece.spec
+        x = torch.tensor([[u, body.spec.bob_mass, 0.0, piece.restitution * body.spec.restitution]])
+        est = self.estimate_latents(x, {"v_piece": torch.tensor([v_piece])}, {"m_piece": (1e-5, 0.1)})
+        return {(world.task.spec.piece, "mass"): est["m_piece"]}
