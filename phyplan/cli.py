@@ -197,6 +197,8 @@ def cmd_skills_train(args: argparse.Namespace) -> int:
     from phyplan.core.factory import make_simulator
 
     source = "perception" if args.perception else "truth"
+    if args.cover:
+        return _train_cover(args)
     simulator = make_simulator("pybullet-perceived") if args.perception else None
     try:
         print(f"{'skill':<8} {'variant':<8} {'rollouts':>8} {'seconds':>8} {'val rel L2':>11}")
@@ -208,14 +210,44 @@ def cmd_skills_train(args: argparse.Namespace) -> int:
     return 0
 
 
-def _train_variants(cls: type, args: argparse.Namespace, source: str, simulator: Any) -> None:
+def _train_cover(args: argparse.Namespace) -> int:
+    """``skills train --cover TASK``: retrain the task's skills over input ranges that cover its queries, into the
+    task's weights folder (where a run of the task finds them) or ``--out``."""
+    from phyplan.core.chaincheck import cover_ranges
+    from phyplan.core.factory import load_task
+    from phyplan.plugins.simulators.skills_sim import weights_folder
+
+    if args.perception:
+        raise PhyPlanError("--cover trains on the fine simulator's ground truth; drop --perception")
+    task = load_task(args.cover)
+    folder = Path(args.out) if args.out else weights_folder(task)
+    if folder is None:
+        raise PhyPlanError(f"{args.cover}: not a task file; give --out DIR")
+    wanted = cover_ranges(task)
+    if args.skill:
+        wanted = {k: v for k, v in wanted.items() if k in args.skill}
+    if not wanted:
+        print(f"{args.cover}: every skill of the chain is queried inside its training range; nothing to train")
+        return 0
+    args.out = str(folder)
+    print(f"{'skill':<8} {'variant':<8} {'rollouts':>8} {'seconds':>8} {'val rel L2':>11}  ranges (into {folder})")
+    for cls in _network_skills(list(wanted)):
+        _train_variants(cls, args, "truth", None, ranges=wanted[cls.id])
+    if args.out != str(weights_folder(task)):
+        print(f"a run of the task uses them with `skill_weights: {folder}` in the task file")
+    return 0
+
+
+def _train_variants(
+    cls: type, args: argparse.Namespace, source: str, simulator: Any, ranges: dict | None = None
+) -> None:
     """One skill's data (from ``simulator``: None for the ground truth), then each asked-for variant trained on it."""
     from tqdm import tqdm
 
     from phyplan.pinn import relative_l2, train_skill, validation_data
 
     validation, _ = validation_data(cls)  # held-out ground truth, also for perception-trained weights
-    data = cls.generate(args.rollouts or cls.default_rollouts, args.seed, simulator=simulator)
+    data = cls.generate(args.rollouts or cls.default_rollouts, args.seed, ranges, simulator=simulator)
     for variant in _variants(cls, args.variant):
         with tqdm(
             total=args.steps + args.lbfgs_steps, desc=f"{cls.id} {variant}", unit="step", disable=None, leave=False
@@ -231,10 +263,12 @@ def _train_variants(cls: type, args: argparse.Namespace, source: str, simulator:
             )  # fmt: skip
         out = Path(args.out) / f"{cls.id}-{variant}.pt" if args.out else cls.shipped_weights(variant, source)
         skill.training = {**skill.training, "data_source": source}
+        if ranges:  # what the data covered, beyond the declared training range
+            skill.training["ranges"] = {k: list(ranges.get(k, v)) for k, v in cls.input_ranges.items()}
         skill.save(out)
         print(
             f"{cls.id:<8} {variant:<8} {skill.training['rollouts']:>8} {skill.training['seconds']:>8.1f} "
-            f"{relative_l2(skill, validation):>11.2e}"
+            f"{relative_l2(skill, validation):>11.2e}" + (f"  {ranges}" if ranges else "")
         )
 
 
@@ -380,6 +414,12 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--lbfgs-steps", type=int, default=500, help="L-BFGS iterations after Adam (default 500)")
     p.add_argument("--seed", type=int, default=0, help="seed of the data and the initialisation")
     p.add_argument("--out", help="write weights here (default: the package's shipped weights)")
+    p.add_argument(
+        "--cover",
+        metavar="TASK",
+        help="widen the training ranges of the skills TASK's chain queries outside them; the weights go to the task's "
+        "weights folder (TASK's skill_weights, default <TASK stem>.skills beside it), where runs of TASK find them",
+    )
     p.add_argument(
         "--perception",
         action="store_true",

@@ -99,3 +99,34 @@ def test_schema_errors_still_come_first(tmp_path, capsys, field):
     data[field] = [{"skill": "swing", "object": "nowhere"}, "hit", "throw"]
     assert main(["check", write(tmp_path, data)]) == 1
     assert "skills[0].object: no object named 'nowhere'" in capsys.readouterr().err
+
+
+def long_pendulum(tmp_path) -> str:
+    data = builtin("launch")
+    pend = data["objects"][3]
+    pend["length"], pend["pivot"] = 1.3, [0.035, 0, 0.42 + 1.3]
+    return write(tmp_path, data, "long.yaml")
+
+
+def test_cover_ranges_widen_what_the_task_queries_outside_the_training_range(tmp_path):
+    from phyplan.core.chaincheck import cover_ranges
+
+    ranges = cover_ranges(load_task(long_pendulum(tmp_path)))
+    lo, hi = ranges["swing"]["length"]
+    assert lo == 0.2 and hi > 1.3
+    assert "t" not in ranges["swing"]  # long swings are chained piecewise, never trained longer
+
+
+def test_skills_train_cover_writes_weights_that_a_run_of_the_task_uses(tmp_path, capsys):
+    from phyplan.plugins.simulators.skills_sim import SkillsSimulator
+
+    path = long_pendulum(tmp_path)
+    argv = ["skills", "train", "--cover", path, "--skill", "swing", "--variant", "pinn", "--rollouts", "6",
+            "--steps", "5", "--lbfgs-steps", "2"]  # fmt: skip
+    assert main(argv) == 0
+    assert (tmp_path / "long.skills" / "swing-pinn.pt").is_file()
+    task = load_task(path)
+    swing = SkillsSimulator().skill("swing", task)
+    assert swing.trained_ranges["length"][1] > 1.3 and swing.input_ranges["length"] == (0.2, 1.0)
+    report = analyse(task, samples=64)
+    assert not any(r.skill == "swing" and r.input == "length" and r.outside for r in report.ranges)

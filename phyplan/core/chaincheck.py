@@ -296,3 +296,22 @@ def analyse(
     if fidelity_n > 0 and not report.errors:
         report.fidelity = fidelity(task, fidelity_n, seed)
     return report
+
+
+def cover_ranges(task: Task, margin: float = 0.1, samples: int = 512) -> dict[str, dict[str, tuple[float, float]]]:
+    """Per learned skill of the chain, the input ranges that cover where the task queries it: each input's training
+    range widened to the sampled queries plus ``margin`` of their spread. Time inputs are left alone (long
+    flights, slides and swings are chained piecewise); skills queried inside their ranges are left out."""
+    from phyplan.core.registry import get_registry
+
+    report = ChainReport(task.source)
+    _sampled(task, report, samples, 8, 0)
+    out: dict[str, dict[str, tuple[float, float]]] = {}
+    for r in report.ranges:
+        cls = get_registry().load("skill", r.skill)
+        if r.outside == 0 or r.input == getattr(cls, "time_input", None) or not hasattr(cls, "generate"):
+            continue
+        pad = margin * max(r.high - r.low, 1e-3)
+        a, b = r.trained
+        out.setdefault(r.skill, {})[r.input] = (min(a, r.low - pad), max(b, r.high + pad))
+    return out

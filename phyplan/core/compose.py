@@ -220,8 +220,9 @@ class PieceBatch:
             key = (skill.id, name)
             if key not in self.span:
                 self.span[key] = (np.full(n, np.nan), np.full(n, np.nan))
-                if name in skill.input_ranges:
-                    self.ranges[key] = tuple(float(v) for v in skill.input_ranges[name])
+                trained = getattr(skill, "trained_ranges", skill.input_ranges)
+                if name in trained:
+                    self.ranges[key] = tuple(float(v) for v in trained[name])
             lo, hi = self.span[key]
             np.fmin.at(lo, owner, x[:, j])
             np.fmax.at(hi, owner, x[:, j])

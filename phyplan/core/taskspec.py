@@ -398,6 +398,9 @@ class TaskSpec(_Strict):
     latents: list[LatentSpec] = []
     ignore_collisions: list[tuple[Name, Name]] = []
     skills: list[SkillStep] = []
+    #: a folder of skill weights (relative to the task file) used instead of the shipped ones where it holds a skill's
+    #: file; default ``<task file stem>.skills`` beside the task file, where `phyplan skills train --cover` writes
+    skill_weights: str | None = None
     scoring: ScoringSpec
     robots: list[RobotSpec] = []
     cameras: list[CameraSpec] = []

@@ -191,6 +191,13 @@ class NetworkSkill(Skill):
             y = self._forward(torch.as_tensor(x, dtype=torch.float32))
         return y.numpy().astype(np.float64)
 
+    @property
+    def trained_ranges(self) -> dict[str, tuple[float, float]]:
+        """The input ranges the training data covered: ``input_ranges``, or wider for weights trained with
+        ``phyplan skills train --cover`` (which records them in the weights' ``training.ranges``)."""
+        wider = self.training.get("ranges") or {}
+        return {k: tuple(wider.get(k, v)) for k, v in self.input_ranges.items()}  # type: ignore[misc]
+
     def _outside(self, x: torch.Tensor) -> torch.Tensor:
         return (x < self._lo - 1e-6) | (x > self._hi + 1e-6)
 

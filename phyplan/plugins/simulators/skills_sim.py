@@ -9,6 +9,7 @@ them uses the task file's nominal values.
 from __future__ import annotations
 
 import inspect
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -36,15 +37,21 @@ class SkillsSimulator(Simulator):
         if data not in DATA_SOURCES:
             raise ValueError(f"data must be one of {list(DATA_SOURCES)}, not {data!r}")
         self.variant, self.data = variant, data
-        self._skills: dict[str, Skill] = {}
+        self._skills: dict[tuple[str, str], Skill] = {}
 
-    def skill(self, skill_id: str) -> Skill:
-        if skill_id not in self._skills:
+    def skill(self, skill_id: str, task: Task | None = None) -> Skill:
+        """The skill ``skill_id``, with the weights the task's weights folder holds for it (see
+        :func:`task_weights`), else the shipped ones."""
+        found = task_weights(task, skill_id, self.variant) if task is not None else None
+        key = (skill_id, str(found) if found else "")
+        if key not in self._skills:
             cls = get_registry().load("skill", skill_id)
             takes = inspect.signature(cls.__init__).parameters  # learned skills take both
-            options = {"variant": self.variant, "data": self.data}
-            self._skills[skill_id] = make_skill(skill_id, **{k: v for k, v in options.items() if k in takes})
-        return self._skills[skill_id]
+            options: dict[str, Any] = {"variant": self.variant, "data": self.data}
+            if found is not None:
+                options["weights"] = found
+            self._skills[key] = make_skill(skill_id, **{k: v for k, v in options.items() if k in takes})
+        return self._skills[key]
 
     def chain(
         self, task: Task, context: Context, actions: np.ndarray, record: bool = False
@@ -63,14 +70,14 @@ class SkillsSimulator(Simulator):
             before = batch.state()
             if len(rows):
                 batch.target = step.object
-                self.skill(step.skill).compose(world, batch, rows)
+                self.skill(step.skill, task).compose(world, batch, rows)
             batch.acted.append(batch.changed(before))
         batch.target = None
         flying = np.nonzero(~batch.done & (batch.support == "") & (batch.contact == ""))[0]
         if len(flying) and "throw" in get_registry().ids("skill"):
             # the chain ended in mid-air (e.g. a slide off the table's edge): free flight carries the piece on
             batch.handed_on[flying] = True
-            self.skill("throw").compose(world, batch, flying)
+            self.skill("throw", task).compose(world, batch, flying)
         rest = np.nonzero(~batch.done)[0]
         batch.left[rest] = True
         if len(rest):  # on a surface no skill of the chain moved it on, or on a wedge it had no bounce for
@@ -114,9 +121,30 @@ class SkillsSimulator(Simulator):
         world = World(task, context, task.check_actions(action))
         found: dict[tuple[str, str], float] = {}
         for skill_id in dict.fromkeys(task.spec.skill_ids):
-            found.update(self.skill(skill_id).infer(world, outcome.piece))
+            found.update(self.skill(skill_id, task).infer(world, outcome.piece))
         return {
             lat.name: float(np.clip(found[(lat.object, lat.property)], lat.low, lat.high))
             for lat in task.spec.latents
             if (lat.object, lat.property) in found
         }
+
+
+def weights_folder(task: Task) -> Path | None:
+    """Where a task's own skill weights live: its file's ``skill_weights`` folder, else ``<file stem>.skills`` beside
+    the task file (None for a task not read from a file)."""
+    source = Path(task.source)
+    if not source.is_file():
+        return None
+    return source.parent / (task.spec.skill_weights or f"{source.stem}.skills")
+
+
+def task_weights(task: Task, skill_id: str, variant: str) -> Path | None:
+    """The weights file of ``skill_id`` in the task's weights folder, if it holds one (the search path of
+    ``phyplan skills train --cover``); a ``skill_weights`` folder the file names must exist."""
+    folder = weights_folder(task)
+    if folder is None:
+        return None
+    if task.spec.skill_weights and not folder.is_dir():
+        raise SimulationError(f"{task.source}: skill_weights: no folder {folder}")
+    path = folder / f"{skill_id}-{variant}.pt"
+    return path if path.is_file() else None
