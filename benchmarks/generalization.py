@@ -165,7 +165,7 @@ def new_compositions() -> list[Variant]:
     for height in (0.3, 1.0, 2.0):  # a ball thrown from a ledge by its initial velocity
         ball = {**BALL, "position": [0, 0, height]}
         acts = [_act("vx", "ball", "vx", 0.3, 2.5), _act("vz", "ball", "vz", -1.0, 2.0)]
-        goal = {"regions": [{"x": [0.4, 1.6], "y": [-0.05, 0.05]}]}
+        goal = {"regions": [{"x": [0.4, 1.6], "y": [-0.001, 0.001]}]}  # in the plane the actions reach
         out.append(_task(f"throw_h{int(height * 10)}", [ball, GOAL_BOX], acts, ["throw"], goal, ["floor", "goal"]))
     ball = {**BALL, "position": [0, 0, 0.5]}  # aimed in the plane: vx and vy
     acts = [_act("vx", "ball", "vx", -2.0, 2.0), _act("vy", "ball", "vy", -2.0, 2.0)]
@@ -177,7 +177,7 @@ def new_compositions() -> list[Variant]:
     acts = [_act("vx", "ball", "vx", 1.0, 3.5), _act("vz", "ball", "vz", 0.0, 2.0)]
     out.append(
         _task("throw_ledge", [{**BALL, "position": [0, 0, 0.5]}, ledge, goal_patch], acts, ["throw"],
-              {"regions": [{"x": [0.9, 1.6], "y": [-0.02, 0.02]}]}, ["floor", "ledge"])
+              {"regions": [{"x": [0.9, 1.6], "y": [-0.001, 0.001]}]}, ["floor", "ledge"])
     )  # fmt: skip
     # a puck pushed across a table (vx, vy), the goal patch on the table; chain [slide, throw]
     table = {"name": "table", "type": "box", "size": [2.0, 2.0, 0.2], "position": [0.8, 0, 0.1], "fixed": True,
@@ -197,14 +197,14 @@ def new_compositions() -> list[Variant]:
     pend_x = {**pend, "name": "pend_x", "pivot": [0.035, 0, 0.62]}
     pend_y = {**pend, "name": "pend_y", "pivot": [0, 0.035, 0.62], "yaw": math.pi / 2}
     acts = [_act("theta_y", "pend_y", "release_angle", math.pi / 12, math.pi / 2)]
-    goal = {"regions": [{"x": [-0.03, 0.03], "y": [-0.6, -0.25]}]}
+    goal = {"regions": [{"x": [-0.001, 0.001], "y": [-0.6, -0.25]}]}
     out.append(
         _task("two_pendulums_y", [pillar, light, pend_x, pend_y, GOAL_BOX], acts,
               [{"skill": "swing", "object": "pend_y"}, "hit", "throw"], goal, ["floor", "goal"])
     )  # fmt: skip
     acts = [_act("theta_x", "pend_x", "release_angle", math.pi / 12, math.pi / 2),
             _act("theta_y", "pend_y", "release_angle", 0.0, 0.0001)]  # fmt: skip
-    goal = {"regions": [{"x": [-0.6, -0.25], "y": [-0.03, 0.03]}]}
+    goal = {"regions": [{"x": [-0.6, -0.25], "y": [-0.001, 0.001]}]}
     out.append(
         _task("two_pendulums_x", [pillar, light, pend_x, pend_y, GOAL_BOX], acts, ["swing", "hit", "throw"], goal,
               ["floor", "goal"])
@@ -239,6 +239,25 @@ def variants() -> list[Variant]:
     return [(d["name"], d) for d in out]
 
 
+def reachable(task, contexts: int, seed: int, n: int = 256) -> float:
+    """Mean over contexts of the regret of the best of ``n`` random actions in the fine simulator: how close to the
+    goal the task lets the piece come at all (goal regions a variant cannot reach leave regret no planner removes)."""
+    from phyplan.core.factory import make_simulator
+
+    sim = make_simulator("pybullet")
+    rng = np.random.default_rng([seed, 0x5EAC])
+    try:
+        out = []
+        for c in range(contexts):
+            context = task.context(seed, c)
+            landing = sim.landings(task, context, task.action_space.sample(rng, n))
+            d = np.hypot(landing[:, 0] - context.goal[0], landing[:, 1] - context.goal[1])
+            out.append(float(d.min() / context.init_distance))
+        return float(np.mean(out))
+    finally:
+        sim.close()
+
+
 def regret_at(records: list, k: int) -> float:
     return float(np.mean([r.regret for r in records if r.trial == k - 1]))
 
@@ -260,8 +279,8 @@ def main(argv: list[str] | None = None) -> int:
     folder.mkdir(parents=True, exist_ok=True)
     chosen = [(n, d) for n, d in variants() if not args.only or any(s in n for s in args.only)]
     print(f"{len(chosen)} variants in {folder}; {args.contexts} contexts x {args.trials} trials, seed {args.seed}")
-    head = f"{'variant':<26} {'check':<9} {'fid med':>7} {'p90':>6} {'pp r@1':>7} {'pp r@5':>7} {'rnd r@1':>7} "
-    head += f"{'rnd r@5':>7} {'pp solv':>7} {'rnd solv':>8}  note"
+    head = f"{'variant':<26} {'check':<9} {'fid med':>7} {'p90':>6} {'reach':>6} {'pp r@1':>7} {'pp r@5':>7} "
+    head += f"{'rnd r@1':>7} {'rnd r@5':>7} {'pp solv':>7} {'rnd solv':>8}  note"
     print(head)
     rows = []
     for name, data in chosen:
@@ -297,13 +316,15 @@ def main(argv: list[str] | None = None) -> int:
             "r1": regret_at(res["random"], 1),
             "r5": regret_at(res["random"], args.trials),
             "pps": solved_within(res["phyplan"], args.trials),
+            "reach": reachable(task, args.contexts, args.seed),
             "rs": solved_within(res["random"], args.trials),
             "warnings": len(report.warnings),
         }
         rows.append(row)
         note = f"{row['warnings']} warning(s)" if row["warnings"] else ""
         print(
-            f"{name:<26} {'accepted':<9} {100 * row['median']:>5.1f}cm {100 * row['p90']:>4.1f}cm {row['pp1']:>7.3f} "
+            f"{name:<26} {'accepted':<9} {100 * row['median']:>5.1f}cm {100 * row['p90']:>4.1f}cm {row['reach']:>6.3f} "
+            f"{row['pp1']:>7.3f} "
             f"{row['pp5']:>7.3f} {row['r1']:>7.3f} {row['r5']:>7.3f} {row['pps']:>7.0%} {row['rs']:>8.0%}  {note} "
             f"({time.perf_counter() - t0:.0f} s)",
             flush=True,
@@ -321,6 +342,10 @@ def main(argv: list[str] | None = None) -> int:
     )
     for label, test in (
         ("regret@5 <= 0.05", lambda r: r["pp5"] <= 0.05),
+        (
+            "regret@5 <= 0.05 above the reachable regret (best of 256 random fine actions)",
+            lambda r: r["pp5"] <= r["reach"] + 0.05,
+        ),
         ("median <= 3 cm", lambda r: r["median"] <= 0.03),
         ("p90 <= 8 cm", lambda r: r["p90"] <= 0.08),
     ):
