@@ -120,8 +120,12 @@ class SkillsSimulator(Simulator):
         models (see :meth:`phyplan.core.Skill.infer`), and the estimates of latent (object, property) pairs are kept."""
         world = World(task, context, task.check_actions(action))
         found: dict[tuple[str, str], float] = {}
+        wanted = {(task.spec.object(lat.object).type, lat.property) for lat in task.spec.latents}
         for skill_id in dict.fromkeys(task.spec.skill_ids):
-            found.update(self.skill(skill_id, task).infer(world, outcome.piece))
+            skill = self.skill(skill_id, task)
+            if skill.infers and not wanted & set(skill.infers):
+                continue  # it declares what it infers, and the task hides none of that
+            found.update(skill.infer(world, outcome.piece))
         return {
             lat.name: float(np.clip(found[(lat.object, lat.property)], lat.low, lat.high))
             for lat in task.spec.latents
