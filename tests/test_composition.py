@@ -156,10 +156,20 @@ def test_the_schema_refuses_velocity_modes_on_objects_other_than_the_piece():
         task(objects, [act("v", "table", "vx", 0, 1)], ["throw"], ["floor"])
 
 
+def test_the_schema_refuses_actions_on_a_sphere_that_is_not_the_piece():
+    objects = [{"name": "ball_b", **PIECES["sphere"], "mass": 0.03, "position": [1, 0, 0.5]},
+               {"name": "piece", **PIECES["sphere"], "mass": 0.03, "position": [0, 0, 0.5]}]  # fmt: skip
+    with pytest.raises(TaskFileError, match=r"actions\[0\]\.object.*a sphere that is not the piece"):
+        task(objects, [act("x", "ball_b", "x", 0, 1)], ["throw"], ["floor"])
+
+
 def test_every_schema_mode_has_a_scene_here():
     covered = {(kind.split()[-1].strip("()") if kind.startswith("piece") else kind, m) for kind, m, _, _ in scenes()}
+    covered |= {(kind.split()[0], m.removeprefix("table.")) for kind, m, _, _ in scenes() if "(" in kind}
     piece_modes = {(k, m) for k in PIECES for m in MODES[k]}
     assert piece_modes <= covered
+    # an object other than the piece: a box or cylinder takes positions and yaw (velocities are the piece's alone)
+    assert {(k, m) for k in ("box", "cylinder") for m in ("x", "y", "z", "yaw")} <= covered
     assert {("wedge", m) for m in MODES["wedge"]} <= covered
     assert {("pendulum", m) for m in MODES["pendulum"]} <= covered
 

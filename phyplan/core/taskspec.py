@@ -459,6 +459,15 @@ def _cross_check(spec: TaskSpec) -> list[tuple[str, str]]:
                     f"{act.mode!r} is not a mode of a {obj.type}; expected one of {list(MODES[obj.type])}",
                 )
             )
+        elif obj is not None and obj.type == "sphere" and act.object != spec.piece:
+            problems.append(
+                (
+                    f"actions[{i}].object",
+                    f"{act.object!r} is a sphere that is not the piece: no skill models a ball the piece meets, so "
+                    "an action on it would move nothing in the coarse simulator; act on the piece, a box, cylinder, "
+                    "wedge or pendulum",
+                )
+            )
         elif obj is not None and act.mode.startswith("v") and act.object != spec.piece:
             problems.append(
                 (
