@@ -284,3 +284,16 @@ def test_each_trial_record_holds_the_chains_prediction_and_its_out_of_range_quer
 
     store = rr.chunk.RrdReader(tmp_path / "out" / "recordings" / "context-000" / "trial-01.rrd").store()
     assert "/world/plan/chain_landing" in set(store.schema().entity_paths())
+
+
+def test_a_moon_slide_stops_where_the_fine_simulator_says(coarse, sim):
+    t, _ = slide()
+    data = t.spec.model_dump()
+    data["physics"]["gravity"] = 1.62
+    moon = Task(validate_task_dict(data, "<test>"))
+    actions = moon.check_actions([[0.6, 0.0, 0.0, 0.0], [1.2, 0.3, 0.0, 0.0]])  # 0.37 m and off the edge
+    _, batch = coarse.chain(moon, moon.context(0, 0), actions)
+    f = sim.landings(moon, moon.context(0, 0), actions)
+    assert batch.event.tolist() == ["rest", "contact"]
+    assert np.abs(batch.position[:, :2] - f[:, :2]).max() < 0.03, (batch.position, f)
+    assert not any(q["input"] in ("t", "mu") for q in batch.out_of_range(0))  # rescaled time, not a rescaled μ

@@ -112,20 +112,19 @@ class Slide(NetworkSkill):
         active = rows[batch.support[rows] != ""]
         if batch.target:  # the chain entry names the surface: pieces on another one are left for the chain's end
             active = active[batch.support[active] == batch.target]
-        g = self.gravity
-        self.gravity = world.gravity  # the network works in τ = t·μg/v0: any gravity, one set of weights
-        try:
-            self._slide(world, batch, active, t)
-        finally:
-            self.gravity = g
+        self._slide(world, batch, active, t, world.gravity / self.gravity)
 
-    def _slide(self, world: Any, batch: Any, active: np.ndarray, t: np.ndarray) -> None:
+    def _slide(self, world: Any, batch: Any, active: np.ndarray, t: np.ndarray, scale: float) -> None:
+        """Slide ``active`` over the trained time grid ``t``; under g' = scale·g a slide is the trained one at time
+        scale·t with its distances / scale (as a flight: see throw), so real times are ``t / scale``."""
         from phyplan.core.types import LandingEvent
 
         radius, piece = world.piece_radius(), world.piece.spec
         reach = world.piece_reach()
         m = len(t)
-        for _ in range(8 + int(np.ceil(world.max_time / t[-1]))):  # hand-overs between supports, pieces of a slide
+        for _ in range(
+            8 + int(np.ceil(world.max_time * scale / t[-1]))
+        ):  # hand-overs between supports, pieces of a slide
             if len(active) == 0:
                 break
             v = batch.velocity[active]
@@ -146,7 +145,7 @@ class Slide(NetworkSkill):
             n = len(active)
             x = np.stack([np.tile(t, n), np.repeat(v0, m), np.repeat(mu, m)], axis=1)
             y = batch.query(self, np.repeat(active, m), x).reshape(n, m, 2)
-            s, speed = y[..., 0], y[..., 1]
+            s, speed = y[..., 0] / scale, y[..., 1]
             crosses = (s >= edge[:, None]) & (np.arange(m)[None, :] > 0)
             k = np.where(crosses.any(axis=1), crosses.argmax(axis=1), -1)
             r = np.arange(n)
@@ -156,7 +155,7 @@ class Slide(NetworkSkill):
             v_end = np.where(k > 0, speed[r, kk - 1] + frac * (speed[r, kk] - speed[r, kk - 1]), 0.0)
             rest = speed <= STOPPED
             t_rest = np.where(rest.any(axis=1), t[rest.argmax(axis=1)], t[-1])
-            t_end = np.where(k > 0, t[kk - 1] + frac * (t[1] - t[0]), t_rest)
+            t_end = np.where(k > 0, t[kk - 1] + frac * (t[1] - t[0]), t_rest) / scale
             end_k = np.where(k > 0, kk, m - 1)
             mask = np.arange(m)[None, :] <= end_k[:, None]
             along = np.minimum(s, dist[:, None])
@@ -167,7 +166,7 @@ class Slide(NetworkSkill):
             seg_v = np.concatenate([speed[..., None] * heading[:, None, :], np.zeros((n, m, 1))], axis=2)
             batch.add_segment(
                 active,
-                np.where(mask, batch.time[active, None] + t, np.nan),
+                np.where(mask, batch.time[active, None] + t / scale, np.nan),
                 np.where(mask[..., None], seg, np.nan),
                 np.where(mask[..., None], seg_v, np.nan),
             )
