@@ -59,22 +59,28 @@ def cmd_plugins(args: argparse.Namespace) -> int:
 
 
 def cmd_check(args: argparse.Namespace) -> int:
+    from phyplan.core.chaincheck import analyse
     from phyplan.core.factory import load_task
 
     failed = 0
     for name in args.files:
         try:
             task = load_task(name)
+            report = analyse(task, name, samples=args.samples, fidelity_n=args.fidelity)
         except PhyPlanError as exc:
             print(exc, file=sys.stderr)
             failed += 1
             continue
         spec = task.spec
+        verdict = f"{len(report.errors)} error(s) in the skill chain" if report.errors else "ok"
         print(
-            f"{name}: ok — task {task.id!r}: {len(spec.objects)} objects, actions "
+            f"{name}: {verdict} — task {task.id!r}: {len(spec.objects)} objects, actions "
             f"{list(task.action_space.names)}, latents {[lat.name for lat in spec.latents]}, "
-            f"skills {spec.skills}"
+            f"skills {spec.skill_ids}"
         )
+        for line in report.lines():
+            print(line, file=sys.stderr if line.lstrip().startswith("error") else sys.stdout)
+        failed += bool(report.errors)
     return 1 if failed else 0
 
 
@@ -139,6 +145,11 @@ def cmd_run(args: argparse.Namespace) -> int:
     records = _run(args.task, args.planner, args, Path(args.out))
     _print_summary(records, f"{args.task} · planner {args.planner} · seed {args.seed} · results in {args.out}")
     _print_estimates(records, args.task)
+    from phyplan.core.chain import out_of_range_summary
+
+    line = out_of_range_summary(r.predicted for r in records)
+    if line:
+        print(line)
     if not args.no_log:
         print(f"replay: phyplan replay {args.out}")
     return 0
@@ -220,6 +231,8 @@ def cmd_skills_train(args: argparse.Namespace) -> int:
     from phyplan.core.factory import make_simulator
 
     source = "perception" if args.perception else "truth"
+    if args.cover:
+        return _train_cover(args)
     simulator = make_simulator("pybullet-perceived") if args.perception else None
     try:
         print(f"{'skill':<8} {'variant':<8} {'rollouts':>8} {'seconds':>8} {'val rel L2':>11}")
@@ -231,14 +244,44 @@ def cmd_skills_train(args: argparse.Namespace) -> int:
     return 0
 
 
-def _train_variants(cls: type, args: argparse.Namespace, source: str, simulator: Any) -> None:
+def _train_cover(args: argparse.Namespace) -> int:
+    """``skills train --cover TASK``: retrain the task's skills over input ranges that cover its queries, into the
+    task's weights folder (where a run of the task finds them) or ``--out``."""
+    from phyplan.core.chaincheck import cover_ranges
+    from phyplan.core.factory import load_task
+    from phyplan.plugins.simulators.skills_sim import weights_folder
+
+    if args.perception:
+        raise PhyPlanError("--cover trains on the fine simulator's ground truth; drop --perception")
+    task = load_task(args.cover)
+    folder = Path(args.out) if args.out else weights_folder(task)
+    if folder is None:
+        raise PhyPlanError(f"{args.cover}: not a task file; give --out DIR")
+    wanted = cover_ranges(task)
+    if args.skill:
+        wanted = {k: v for k, v in wanted.items() if k in args.skill}
+    if not wanted:
+        print(f"{args.cover}: every skill of the chain is queried inside its training range; nothing to train")
+        return 0
+    args.out = str(folder)
+    print(f"{'skill':<8} {'variant':<8} {'rollouts':>8} {'seconds':>8} {'val rel L2':>11}  ranges (into {folder})")
+    for cls in _network_skills(list(wanted)):
+        _train_variants(cls, args, "truth", None, ranges=wanted[cls.id])
+    if args.out != str(weights_folder(task)):
+        print(f"a run of the task uses them with `skill_weights: {folder}` in the task file")
+    return 0
+
+
+def _train_variants(
+    cls: type, args: argparse.Namespace, source: str, simulator: Any, ranges: dict | None = None
+) -> None:
     """One skill's data (from ``simulator``: None for the ground truth), then each asked-for variant trained on it."""
     from tqdm import tqdm
 
     from phyplan.pinn import relative_l2, train_skill, validation_data
 
     validation, _ = validation_data(cls)  # held-out ground truth, also for perception-trained weights
-    data = cls.generate(args.rollouts or cls.default_rollouts, args.seed, simulator=simulator)
+    data = cls.generate(args.rollouts or cls.default_rollouts, args.seed, ranges, simulator=simulator)
     for variant in _variants(cls, args.variant):
         with tqdm(
             total=args.steps + args.lbfgs_steps, desc=f"{cls.id} {variant}", unit="step", disable=None, leave=False
@@ -254,10 +297,12 @@ def _train_variants(cls: type, args: argparse.Namespace, source: str, simulator:
             )  # fmt: skip
         out = Path(args.out) / f"{cls.id}-{variant}.pt" if args.out else cls.shipped_weights(variant, source)
         skill.training = {**skill.training, "data_source": source}
+        if ranges:  # what the data covered, beyond the declared training range
+            skill.training["ranges"] = {k: list(ranges.get(k, v)) for k, v in cls.input_ranges.items()}
         skill.save(out)
         print(
             f"{cls.id:<8} {variant:<8} {skill.training['rollouts']:>8} {skill.training['seconds']:>8.1f} "
-            f"{relative_l2(skill, validation):>11.2e}"
+            f"{relative_l2(skill, validation):>11.2e}" + (f"  {ranges}" if ranges else "")
         )
 
 
@@ -435,6 +480,10 @@ def parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("check", help="validate task files")
     p.add_argument("files", nargs="+", help="task files (or task plugin ids)")
+    p.add_argument("--samples", type=int, default=512, help="actions sampled through the skill chain (default 512)")
+    p.add_argument(
+        "--fidelity", type=int, default=0, metavar="N", help="also compare N random actions in the coarse and fine sims"
+    )
     p.set_defaults(func=cmd_check)
 
     p = sub.add_parser("run", help="run a planner on a task")
@@ -472,6 +521,12 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--lbfgs-steps", type=int, default=500, help="L-BFGS iterations after Adam (default %(default)s)")
     p.add_argument("--seed", type=int, default=0, help="seed of the data and the initialisation")
     p.add_argument("--out", help="write weights here (default: the package's shipped weights)")
+    p.add_argument(
+        "--cover",
+        metavar="TASK",
+        help="widen the training ranges of the skills TASK's chain queries outside them; the weights go to the task's "
+        "weights folder (TASK's skill_weights, default <TASK stem>.skills beside it), where runs of TASK find them",
+    )
     p.add_argument(
         "--perception",
         action="store_true",

@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from phyplan.core.chain import model_context, predict
 from phyplan.core.errors import ActionError, PhyPlanError, ResultsError, plugin_call
 from phyplan.core.factory import load_task, make_planner, make_simulator
 from phyplan.core.planner import Planner
@@ -140,6 +141,9 @@ def play(
         score = task.score(context, outcome)
         plugin_call(who_plans, "observe", planner.observe, Observation(_carried_out(action, outcome), outcome, score))
         t3 = time.perf_counter()
+        # the skill chain's prediction of the executed action, with the planner's latent estimates from before the trial
+        estimates = planner.report.latents if planner.report is not None else None
+        predicted = predict(task, model_context(task, context, estimates), action)
         best = max([score.reward] + [r for r, _ in history])
         solved = solved or score.success
         record = TrialRecord(
@@ -165,6 +169,7 @@ def play(
             estimates=dict(planner.report.latents) if planner.report is not None else {},
             max_penetration_m=getattr(outcome.execution, "max_penetration_m", None),
             min_clearance_m=getattr(outcome.execution, "min_clearance_m", None),
+            predicted=predicted,
         )
         log.debug(
             "context %d trial %d: reward %.4f regret %.4f %s, plan %.3f s, sim %.3f s",
@@ -284,6 +289,7 @@ def _run(
                 trial.history,
                 trial.report,
                 record.plan_seconds,
+                predicted=record.predicted,
             )
 
         for c in range(config.contexts):

@@ -127,6 +127,8 @@ class TrialRecord:
     estimates: dict[str, float] = field(default_factory=dict)  # the planner's latent estimates it planned with
     max_penetration_m: float | None = None  # ``--robot``: the deepest an arm or carried tool went into anything
     min_clearance_m: float | None = None  # ``--robot``: the closest it came to anything (measured up to 5 cm)
+    # the skill chain's prediction of the action before the trial: landing, event, reward, out_of_range, handed_on
+    predicted: dict[str, Any] | None = None
 
     def to_json(self) -> dict[str, Any]:
         return asdict(self)

@@ -180,19 +180,27 @@ class NetworkSkill(Skill):
         return super().forward(x)
 
     def predict(self, x: np.ndarray) -> np.ndarray:
-        """Batched prediction on a numpy array, with inputs held to the training range (for skill chains).
+        """Batched prediction on a numpy array (for skill chains), silent outside the training range.
 
-        A chain asks about states it cannot choose (e.g. the speed a hit produced); rather than extrapolate, the
-        queries are clamped to the range the skill was trained on, which :meth:`in_range` can tell beforehand.
+        A chain asks about states it cannot choose (e.g. the speed a hit produced); outside the training range
+        the skill's own extrapolation answers (its hard-constrained ansatz keeps that close to the physics), and
+        the chain logs such queries (:meth:`phyplan.core.compose.PieceBatch.query`); :meth:`in_range` tells them
+        beforehand. Nothing is clamped.
         """
-        lo, hi = self._lo.numpy(), self._hi.numpy()
         with torch.inference_mode():
-            y = self._forward(torch.as_tensor(np.clip(x, lo, hi), dtype=torch.float32))
+            y = self._forward(torch.as_tensor(x, dtype=torch.float32))
         out = y.numpy().astype(np.float64)
         if not np.isfinite(out).all():  # the chain's next step would carry it on silently
             row = int(np.argwhere(~np.isfinite(out))[0, 0])
             raise PhyPlanError(f"skill {self.id!r} predicted a non-finite value for input row {row}: {x[row].tolist()}")
         return out
+
+    @property
+    def trained_ranges(self) -> dict[str, tuple[float, float]]:
+        """The input ranges the training data covered: ``input_ranges``, or wider for weights trained with
+        ``phyplan skills train --cover`` (which records them in the weights' ``training.ranges``)."""
+        wider = self.training.get("ranges") or {}
+        return {k: tuple(wider.get(k, v)) for k, v in self.input_ranges.items()}  # type: ignore[misc]
 
     def _outside(self, x: torch.Tensor) -> torch.Tensor:
         return (x < self._lo - 1e-6) | (x > self._hi + 1e-6)

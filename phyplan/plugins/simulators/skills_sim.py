@@ -9,6 +9,7 @@ them uses the task file's nominal values.
 from __future__ import annotations
 
 import inspect
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -36,32 +37,55 @@ class SkillsSimulator(Simulator):
         if data not in DATA_SOURCES:
             raise ValueError(f"data must be one of {list(DATA_SOURCES)}, not {data!r}")
         self.variant, self.data = variant, data
-        self._skills: dict[str, Skill] = {}
+        self._skills: dict[tuple[str, str], Skill] = {}
 
-    def skill(self, skill_id: str) -> Skill:
-        if skill_id not in self._skills:
+    def skill(self, skill_id: str, task: Task | None = None) -> Skill:
+        """The skill ``skill_id``, with the weights the task's weights folder holds for it (see
+        :func:`task_weights`), else the shipped ones."""
+        found = task_weights(task, skill_id, self.variant) if task is not None else None
+        key = (skill_id, str(found) if found else "")
+        if key not in self._skills:
             cls = get_registry().load("skill", skill_id)
             takes = inspect.signature(cls.__init__).parameters  # learned skills take both
-            options = {"variant": self.variant, "data": self.data}
-            self._skills[skill_id] = make_skill(skill_id, **{k: v for k, v in options.items() if k in takes})
-        return self._skills[skill_id]
+            options: dict[str, Any] = {"variant": self.variant, "data": self.data}
+            if found is not None:
+                options["weights"] = found
+            self._skills[key] = make_skill(skill_id, **{k: v for k, v in options.items() if k in takes})
+        return self._skills[key]
 
-    def _run(self, task: Task, context: Context, actions: np.ndarray, record: bool) -> tuple[World, PieceBatch]:
+    def chain(
+        self, task: Task, context: Context, actions: np.ndarray, record: bool = False
+    ) -> tuple[World, PieceBatch]:
+        """Run the skill chain on checked ``actions``: the scene and the final state of every piece, with the log of
+        the skills' queries (:attr:`PieceBatch.span`, :meth:`PieceBatch.out_of_range`) and which pieces the chain
+        left in flight (:attr:`PieceBatch.handed_on`: free flight carried them on to a surface)."""
         if not task.spec.skills:
             raise SimulationError(
                 f"task {task.id!r} declares no skill chain (`skills:`); the coarse simulator needs one"
             )
         world = World(task, context, actions)
         batch = PieceBatch.start(world, record=record)
-        for skill in [self.skill(s) for s in task.spec.skills]:
+        for step in task.spec.skills:
             rows = np.nonzero(~batch.done)[0]
-            if len(rows) == 0:
-                break
-            plugin_call(f"skill {skill.id!r}", "compose", skill.compose, world, batch, rows)
+            before = batch.state()
+            if len(rows):
+                batch.target = step.object
+                skill = self.skill(step.skill, task)
+                plugin_call(f"skill {skill.id!r}", "compose", skill.compose, world, batch, rows)
+            batch.acted.append(batch.changed(before))
+        batch.target = None
+        flying = np.nonzero(~batch.done & (batch.support == "") & (batch.contact == ""))[0]
+        if len(flying) and "throw" in get_registry().ids("skill"):
+            # the chain ended in mid-air (e.g. a slide off the table's edge): free flight carries the piece on
+            batch.handed_on[flying] = True
+            throw = self.skill("throw", task)
+            plugin_call(f"skill {throw.id!r}", "compose", throw.compose, world, batch, flying)
         rest = np.nonzero(~batch.done)[0]
-        if len(rest):  # the chain ended in mid-air or on a surface it had no skill for
-            event = np.where(batch.contact[rest] != "", LandingEvent.CONTACT.value, LandingEvent.TIMEOUT.value)
-            batch.land(rest, batch.position[rest], LandingEvent.CONTACT, batch.contact[rest])
+        batch.left[rest] = True
+        if len(rest):  # on a surface no skill of the chain moved it on, or on a wedge it had no bounce for
+            event = np.where(batch.support[rest] != "", LandingEvent.REST.value, LandingEvent.CONTACT.value)
+            surface = np.where(batch.contact[rest] != "", batch.contact[rest], batch.support[rest])
+            batch.land(rest, batch.position[rest], LandingEvent.CONTACT, surface)
             batch.event[rest] = event
         late = batch.time > task.spec.physics.max_time  # the fine simulator would have stopped it there
         batch.time[late] = task.spec.physics.max_time
@@ -69,10 +93,10 @@ class SkillsSimulator(Simulator):
         return world, batch
 
     def landings(self, task: Task, context: Context, actions: Any) -> np.ndarray:
-        return self._run(task, context, task.check_actions(actions), record=False)[1].position.copy()
+        return self.chain(task, context, task.check_actions(actions))[1].position.copy()
 
     def _rollout(self, task: Task, context: Context, actions: np.ndarray) -> list[Outcome]:
-        world, batch = self._run(task, context, actions, record=True)
+        world, batch = self.chain(task, context, actions, record=True)
         outcomes = []
         for i in range(len(actions)):
             start = world.piece.position[i]
@@ -98,10 +122,35 @@ class SkillsSimulator(Simulator):
         models (see :meth:`phyplan.core.Skill.infer`), and the estimates of latent (object, property) pairs are kept."""
         world = World(task, context, task.check_actions(action))
         found: dict[tuple[str, str], float] = {}
-        for skill_id in dict.fromkeys(task.spec.skills):
-            found.update(self.skill(skill_id).infer(world, outcome.piece))
+        wanted = {(task.spec.object(lat.object).type, lat.property) for lat in task.spec.latents}
+        for skill_id in dict.fromkeys(task.spec.skill_ids):
+            skill = self.skill(skill_id, task)
+            if skill.infers and not wanted & set(skill.infers):
+                continue  # it declares what it infers, and the task hides none of that
+            found.update(skill.infer(world, outcome.piece))
         return {
             lat.name: float(np.clip(found[(lat.object, lat.property)], lat.low, lat.high))
             for lat in task.spec.latents
             if (lat.object, lat.property) in found
         }
+
+
+def weights_folder(task: Task) -> Path | None:
+    """Where a task's own skill weights live: its file's ``skill_weights`` folder, else ``<file stem>.skills`` beside
+    the task file (None for a task not read from a file)."""
+    source = Path(task.source)
+    if not source.is_file():
+        return None
+    return source.parent / (task.spec.skill_weights or f"{source.stem}.skills")
+
+
+def task_weights(task: Task, skill_id: str, variant: str) -> Path | None:
+    """The weights file of ``skill_id`` in the task's weights folder, if it holds one (the search path of
+    ``phyplan skills train --cover``); a ``skill_weights`` folder the file names must exist."""
+    folder = weights_folder(task)
+    if folder is None:
+        return None
+    if task.spec.skill_weights and not folder.is_dir():
+        raise SimulationError(f"{task.source}: skill_weights: no folder {folder}")
+    path = folder / f"{skill_id}-{variant}.pt"
+    return path if path.is_file() else None
