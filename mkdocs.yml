@@ -81,5 +81,11 @@ nav:
       - Benchmarks and their figures: explanation/benchmarks.md
   - Topics:
       - Overview: topics.md
+      - Composing tasks from YAML: composition.md
+      - Planning quality: planning.md
+      - Fair comparisons: comparisons.md
+      - Hardening: hardening.md
+      - Robot execution in one world: robot.md
+      - The MuJoCo backend: mujoco.md
   - Development: development.md
   - Changelog: changelog.md

@@ -100,7 +100,7 @@ _SKILLS = {
     "swing": ("swing:Swing", "pendulum angle and angular velocity over time (PINN)"),
     "throw": ("throw:Throw", "projectile displacement and velocity over time (PINN)"),
     "slide": ("slide:Slide", "puck sliding distance and speed under friction (PINN; estimates mu)"),
-    "hit": ("hit:Hit", "piece and bob speeds after the bob strikes the piece (data + momentum prior)"),
+    "hit": ("hit:Hit", "piece and bob speeds after the strike (the ideal impact law with a learned correction)"),
     "bounce": ("bounce:Bounce", "ball velocity after striking an incline (data + restitution prior)"),
 }
 
