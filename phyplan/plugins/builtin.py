@@ -37,6 +37,11 @@ def phyplan_simulators() -> list[PluginSpec]:
             "pybullet, with every outcome's tracks as a tracking camera perceives them (skill data from perception)",
         ),
         PluginSpec(
+            "mujoco",
+            "phyplan.plugins.simulators.mujoco:MujocoSimulator",
+            "fine simulator: MuJoCo, the task's scene as MJCF, 1200 Hz substeps",
+        ),
+        PluginSpec(
             "skills",
             "phyplan.plugins.simulators.skills_sim:SkillsSimulator",
             "coarse simulator: the task's skill chain of learned skills, batched",

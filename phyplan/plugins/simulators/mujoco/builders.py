@@ -1,0 +1,185 @@
+"""Task objects as MJCF, one builder per object type (:data:`BUILDERS`): a new object type is one entry.
+
+A builder turns one placed object into a ``<body>`` (its frame at the object's position, turned by its yaw) holding
+the object's collision geoms, named ``<object>/<i>``; ``None`` for an object without collision. Bodies that move get
+a joint: a free joint for a loose body, a hinge for a pendulum. Geoms collide only through the explicit ``<pair>``
+elements that :func:`scene` declares, so each pair carries its own friction and restitution (see :mod:`.contact`).
+"""
+
+from __future__ import annotations
+
+import math
+import xml.etree.ElementTree as ET
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+from phyplan.core.scene import Placed, goal_boxes, wedge_vertices
+from phyplan.core.task import Task
+
+from .contact import pair_attributes, substeps
+
+
+def _num(*values: float) -> str:
+    return " ".join(repr(float(v)) for v in values)
+
+
+@dataclass
+class Built:
+    """One object's body in MJCF, and whether it moves (has a joint)."""
+
+    body: ET.Element
+    moves: bool
+    assets: list[ET.Element] = field(default_factory=list)
+
+
+def _body(name: str, position: tuple[float, float, float], yaw: float) -> ET.Element:
+    return ET.Element("body", name=name, pos=_num(*position), quat=_num(math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)))
+
+
+def _geom(body: ET.Element, kind: str, **attributes: str) -> ET.Element:
+    index = sum(1 for _ in body.iter("geom"))
+    return ET.SubElement(
+        body, "geom", name=f"{body.get('name')}/{index}", type=kind, contype="0", conaffinity="0", **attributes
+    )
+
+
+def _loose(body: ET.Element, spec: Any) -> bool:
+    """A free joint and the mass (and given inertia) for a body that is not fixed; whether it moves."""
+    if getattr(spec, "fixed", True):
+        return False
+    ET.SubElement(body, "freejoint", name=f"{body.get('name')}/free")
+    if spec.inertia is not None:
+        ET.SubElement(body, "inertial", pos="0 0 0", mass=_num(spec.mass), diaginertia=_num(*spec.inertia))
+    return True
+
+
+def _mass(spec: Any) -> dict[str, str]:
+    return {} if getattr(spec, "fixed", True) or spec.inertia is not None else {"mass": _num(spec.mass)}
+
+
+def _shape(kind: str, size: Callable[[Any], tuple[float, ...]]) -> Callable[[Placed, str], Built]:
+    """A builder for a primitive geom centred on the body frame (a sphere, cylinder or box)."""
+
+    def build(placed: Placed, name: str) -> Built:
+        body = _body(name, placed.position, placed.yaw)
+        moves = _loose(body, placed.spec)
+        _geom(body, kind, size=_num(*size(placed.spec)), **_mass(placed.spec))
+        return Built(body, moves)
+
+    return build
+
+
+def _plane(placed: Placed, name: str) -> Built:
+    body = _body(name, placed.position, 0.0)
+    _geom(body, "plane", size="0 0 1")
+    return Built(body, False)
+
+
+def _wedge(placed: Placed, name: str) -> Built:
+    spec = placed.spec
+    mesh = ET.Element("mesh", name=f"{name}/mesh", vertex=_num(*wedge_vertices(spec.size, spec.incline).ravel()))
+    body = _body(name, placed.position, placed.yaw)
+    moves = _loose(body, spec)
+    _geom(body, "mesh", mesh=f"{name}/mesh", **_mass(spec))
+    return Built(body, moves, [mesh])
+
+
+def _goal(placed: Placed, name: str) -> Built | None:
+    spec = placed.spec
+    if not spec.collide:
+        return None
+    body = _body(name, placed.position, 0.0)
+    for centre, half in goal_boxes(spec.size, spec.thickness, spec.wall_height):
+        _geom(body, "box", pos=_num(*centre), size=_num(*half))
+    return Built(body, False)
+
+
+def _pendulum(placed: Placed, name: str) -> Built:
+    """The bob's body, its frame at the bob's centre, hinged at the pivot a rod's length above it.
+
+    The hinge turns about the swing plane's -y axis, so a positive angle puts the bob on the +x side of its plane."""
+    spec = placed.spec
+    px, py, pz = placed.position
+    body = _body(name, (px, py, pz - spec.length), placed.yaw)
+    ET.SubElement(body, "joint", name=f"{name}/hinge", type="hinge", pos=_num(0, 0, spec.length), axis="0 -1 0")
+    half = spec.bob_size / 2
+    _geom(body, "box", size=_num(half, half, half), mass=_num(spec.bob_mass))
+    return Built(body, True)
+
+
+#: object type -> its MJCF builder
+BUILDERS: dict[str, Callable[[Placed, str], Built | None]] = {
+    "plane": _plane,
+    "sphere": _shape("sphere", lambda s: (s.radius,)),
+    "cylinder": _shape("cylinder", lambda s: (s.radius, s.height / 2)),
+    "box": _shape("box", lambda s: tuple(v / 2 for v in s.size)),
+    "wedge": _wedge,
+    "pendulum": _pendulum,
+    "goal": _goal,
+}
+
+
+@dataclass(frozen=True)
+class Scene:
+    """A task's scene for one placement: its MJCF without the bodies' poses (what a compiled model can be reused
+    for), each body's pose, and what a rollout reads back by name."""
+
+    template: str
+    poses: dict[str, tuple[tuple[float, ...], tuple[float, ...]]]  # body -> (position, quaternion w x y z)
+    movers: tuple[str, ...]  # bodies with a joint, the piece first
+    surfaces: tuple[str, ...]  # landing surfaces that collide, in the order of their contact sensors
+
+    def xml(self) -> str:
+        """The whole MJCF, poses included."""
+        root = ET.fromstring(self.template)
+        for body in root.find("worldbody") or ():
+            pos, quat = self.poses[body.get("name")]
+            body.set("pos", _num(*pos))
+            body.set("quat", _num(*quat))
+        return ET.tostring(root, encoding="unicode")
+
+
+def scene(task: Task, placed: dict[str, Placed]) -> Scene:
+    """The MJCF of ``task``'s scene as ``placed`` puts it."""
+    spec = task.spec
+    substep = spec.physics.timestep / substeps(spec.physics.timestep)
+    root = ET.Element("mujoco", model=spec.name)
+    ET.SubElement(root, "compiler", angle="radian")
+    ET.SubElement(root, "option", timestep=repr(substep), gravity=_num(0, 0, -spec.physics.gravity))
+    assets, world = ET.SubElement(root, "asset"), ET.SubElement(root, "worldbody")
+    built: dict[str, Built] = {}
+    for name, p in placed.items():
+        builder = BUILDERS.get(p.spec.type)
+        if builder is None:
+            raise ValueError(f"no MuJoCo builder for object type {p.spec.type!r}; known: {sorted(BUILDERS)}")
+        b = builder(p, name)
+        if b is not None:
+            built[name] = b
+            world.append(b.body)
+            assets.extend(b.assets)
+
+    ignored = {frozenset(pair) for pair in spec.ignore_collisions}
+    contact = ET.SubElement(root, "contact")
+    names = list(built)
+    for i, a in enumerate(names):
+        for b in names[i + 1 :]:
+            if not (built[a].moves or built[b].moves) or frozenset((a, b)) in ignored:
+                continue
+            attributes = pair_attributes(placed[a].spec, placed[b].spec, substep)
+            for ga in built[a].body.iter("geom"):
+                for gb in built[b].body.iter("geom"):
+                    ET.SubElement(contact, "pair", geom1=ga.get("name"), geom2=gb.get("name"), **attributes)
+
+    surfaces = tuple(s for s in spec.scoring.landing_surfaces if s in built and s != spec.piece)
+    sensors = ET.SubElement(root, "sensor")
+    for s in surfaces:
+        ET.SubElement(sensors, "contact", name=f"landing/{s}", body1=spec.piece, body2=s, data="found", num="1")
+    poses = {}
+    for name, b in built.items():  # the poses come out of the template, which then serves every placement
+        poses[name] = (
+            tuple(float(v) for v in b.body.attrib.pop("pos").split()),
+            tuple(float(v) for v in b.body.attrib.pop("quat").split()),
+        )
+    movers = (spec.piece, *(n for n in names if built[n].moves and n != spec.piece))
+    return Scene(ET.tostring(root, encoding="unicode"), poses, movers, surfaces)
