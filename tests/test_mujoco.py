@@ -1,0 +1,173 @@
+"""The MuJoCo backend: its scenes, contact mapping, action modes and determinism (the physics checks it shares with
+pybullet are in test_physics.py)."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+import xml.etree.ElementTree as ET
+
+import mujoco
+import numpy as np
+import pytest
+
+from phyplan.core import LandingEvent, load_task, make_simulator
+from phyplan.core.taskspec import OBJECT_TYPES
+from phyplan.plugins.simulators.mujoco.builders import BUILDERS
+from phyplan.plugins.simulators.mujoco.contact import MIN_RESTITUTION, damping_ratio, pair_attributes
+
+from .conftest import write_task
+
+G = 9.8
+
+
+@pytest.fixture(scope="module")
+def mj():
+    with make_simulator("mujoco") as simulator:
+        yield simulator
+
+
+def test_every_object_type_of_the_schema_has_a_builder():
+    assert set(BUILDERS) == set(OBJECT_TYPES)
+
+
+@pytest.mark.parametrize("name", ["launch", "slide", "bounce", "bridge"])
+def test_the_scene_compiles_and_pairs_skip_ignored_and_static_ones(tasks, mj, name):
+    task = tasks[name]
+    ctx = task.context(0, 0)
+    xml = mj.mjcf(task, ctx, task.action_space.sample(np.random.default_rng(0), 1)[0])
+    mujoco.MjModel.from_xml_string(xml)
+    root = ET.fromstring(xml)
+    pairs = {tuple(sorted(p.get(g).split("/")[0] for g in ("geom1", "geom2"))) for p in root.iter("pair")}
+    for a, b in task.spec.ignore_collisions:
+        assert tuple(sorted((a, b))) not in pairs
+    fixed = {o.name for o in task.spec.objects if o.type in ("plane", "goal") or getattr(o, "fixed", False)}
+    assert not any(a in fixed and b in fixed for a, b in pairs), "static bodies never collide with each other"
+    assert tuple(sorted((task.spec.piece, task.spec.scoring.landing_surfaces[0]))) in pairs
+
+
+def test_friction_and_restitution_multiply_as_in_pybullet():
+    from types import SimpleNamespace as S
+
+    at = pair_attributes(S(friction=0.5, restitution=0.8), S(friction=0.4, restitution=0.5), 1 / 1200)
+    assert at["friction"].split()[:2] == [repr(0.2)] * 2
+    k, b = map(float, at["solref"].split())
+    assert k < 0 and b < 0, "direct (stiffness, damping) form"
+    assert -b / (2 * math.sqrt(-k)) == pytest.approx(damping_ratio(0.4))
+    assert damping_ratio(1.0) == 0.0 and damping_ratio(0.0) == damping_ratio(MIN_RESTITUTION) == 1.0
+
+
+SLIDE = """\
+name: product_check
+objects:
+  - {name: floor, type: plane}
+  - {name: table, type: box, size: [8, 8, 0.2], position: [0, 0, 0.1], fixed: true, friction: 0.4}
+  - {name: puck, type: cylinder, radius: 0.02, height: 0.01, mass: 0.0025, position: [-2, 0, 0.205],
+     friction: 0.5, inertia: [1, 1, 1], velocity: [2.0, 0, 0]}
+  - {name: goal, type: goal, size: [0.1, 0.1], z: 0.2, collide: false}
+piece: puck
+goal: goal
+actions:
+  - {name: turn, object: puck, mode: yaw, low: 0, high: 1, unit: rad}
+context:
+  goal:
+    polar: {angle: [0, 1], distance: [1, 2]}
+scoring:
+  landing_surfaces: [floor]
+"""
+
+
+def test_a_puck_slides_as_far_as_the_product_of_the_frictions_says(tmp_path, mj):
+    # MuJoCo alone would take the larger friction (0.5); the pairs carry the product 0.2 as pybullet has it
+    task = load_task(write_task(tmp_path, SLIDE))
+    outcome = mj.rollout(task, task.context(0, 0), [0.0])[0]
+    assert outcome.event is LandingEvent.REST
+    assert outcome.landing[0] + 2.0 == pytest.approx(2.0**2 / (2 * 0.2 * G), rel=0.02)
+
+
+MODES = """\
+name: modes_check
+physics: {max_time: 2.0}
+objects:
+  - {name: floor, type: plane}
+  - {name: ball, type: sphere, radius: 0.02, mass: 0.03, position: [0.3, 0, 0.5]}
+  - {name: pendulum, type: pendulum, pivot: [2, 2, 1.0], length: 0.3, bob_size: 0.03, bob_mass: 0.5}
+  - {name: goal, type: goal, size: [0.1, 0.1], z: 0, collide: false}
+piece: ball
+goal: goal
+actions:
+  - {name: x, object: ball, mode: x, low: -1, high: 1, unit: m}
+  - {name: y, object: ball, mode: y, low: -1, high: 1, unit: m}
+  - {name: z, object: ball, mode: z, low: 0.3, high: 1, unit: m}
+  - {name: yaw, object: ball, mode: yaw, pivot: [0, 0], low: -3, high: 3, unit: rad}
+  - {name: vx, object: ball, mode: vx, low: -2, high: 2, unit: m/s}
+  - {name: vy, object: ball, mode: vy, low: -2, high: 2, unit: m/s}
+  - {name: vz, object: ball, mode: vz, low: -2, high: 2, unit: m/s}
+  - {name: phi, object: pendulum, mode: yaw, low: 0, high: 3, unit: rad}
+  - {name: theta, object: pendulum, mode: release_angle, low: 0, high: 1.5, unit: rad}
+  - {name: omega, object: pendulum, mode: release_velocity, low: -3, high: 3, unit: rad/s}
+context:
+  goal:
+    polar: {angle: [0, 1], distance: [1, 2]}
+scoring:
+  landing_surfaces: [floor]
+"""
+
+
+def test_every_action_mode_means_what_it_means_in_pybullet(tmp_path, mj):
+    task = load_task(write_task(tmp_path, MODES))
+    ctx = task.context(0, 0)
+    actions = task.action_space.sample(np.random.default_rng(1), 4)
+    with make_simulator("pybullet") as pb:
+        reference = pb.rollout(task, ctx, actions)
+    for ours, theirs in zip(mj.rollout(task, ctx, actions), reference, strict=True):
+        assert ours.event is theirs.event is LandingEvent.CONTACT
+        assert np.allclose(ours.piece.positions[0], theirs.piece.positions[0], atol=1e-9), "placement"
+        assert np.allclose(ours.piece.velocities[0], theirs.piece.velocities[0], atol=1e-9), "initial velocity"
+        assert np.linalg.norm(np.subtract(ours.landing, theirs.landing)[:2]) < 0.01
+        bob, ref = ours.tracks["pendulum"], theirs.tracks["pendulum"]
+        n = min(len(bob.times), len(ref.times))
+        assert np.abs(bob.positions[:n] - ref.positions[:n]).max() < 0.005, "the swing, from its release"
+        assert np.abs(bob.velocities[:n] - ref.velocities[:n]).max() < 0.05
+
+
+def test_a_reused_model_gives_the_outcome_of_a_fresh_one_bitwise(tasks, mj):
+    task = tasks["bounce"]
+    ctx = task.context(2, 0)
+    actions = task.action_space.sample(np.random.default_rng(3), 3)
+    mj.rollout(task, ctx, actions[::-1])  # the model is compiled and used for other poses first
+    warm = mj.rollout(task, ctx, actions)
+    with make_simulator("mujoco") as fresh:
+        cold = [fresh.rollout(task, ctx, a)[0] for a in actions]
+    for a, b in zip(warm, cold, strict=True):
+        assert a.landing == b.landing and a.time == b.time
+        assert np.array_equal(a.piece.positions, b.piece.positions)
+
+
+SCRIPT = """
+import numpy as np
+from phyplan.core import load_task, make_simulator
+task = load_task("{task}")
+actions = task.action_space.sample(np.random.default_rng(7), 3)
+with make_simulator("mujoco") as sim:
+    print([o.landing for o in sim.rollout(task, task.context(4, 2), actions)])
+"""
+
+
+@pytest.mark.parametrize("name", ["slide", "launch"])
+def test_another_process_gives_bitwise_identical_landings(tasks, mj, name):
+    task = tasks[name]
+    actions = task.action_space.sample(np.random.default_rng(7), 3)
+    here = [o.landing for o in mj.rollout(task, task.context(4, 2), actions)]
+    there = subprocess.run([sys.executable, "-c", SCRIPT.format(task=name)], capture_output=True, text=True, check=True)
+    assert there.stdout.strip() == repr(here)
+
+
+def test_landing_surfaces_end_the_rollout_at_the_substep_of_contact(tasks, mj):
+    task = tasks["launch"]
+    outcome = mj.rollout(task, task.context(0, 0), [0.8, 1.2])[0]
+    assert outcome.event is LandingEvent.CONTACT and outcome.surface in ("floor", "goal")
+    radius = task.spec.object("ball").radius
+    assert outcome.landing[2] - radius < task.spec.object("floor").height + 0.003, "touching, not sunk in or above"
+    assert np.all(np.diff(outcome.piece.times) > 0)
