@@ -1,5 +1,6 @@
-"""Fine-simulator speed: per task, the median wall time of one warm rollout and rollouts per second with
-1 and 2 worker processes, measured side by side in one run.
+"""Fine-simulator speed: per task, the median wall time of one warm pybullet rollout and rollouts per second with
+1 and 2 worker processes, and the median MuJoCo rollout of the same actions, measured side by side in one run
+(pb / mj: how many times faster MuJoCo is).
 
     python benchmarks/fine_sim.py [--rollouts 200] [--seed 0]
 """
@@ -25,20 +26,26 @@ def main() -> None:
 
     serial = make_simulator("pybullet")
     pool = make_simulator("pybullet", workers=2)
-    head = ("task", "median ms", "p90 ms", "sim s", "1 worker /s", "2 workers /s", "2w / 1w")
-    print(f"{head[0]:<8}", *(f"{h:>{w}}" for h, w in zip(head[1:], (10, 8, 6, 12, 13, 8), strict=True)))
+    mujoco = make_simulator("mujoco")
+    head = ("task", "median ms", "p90 ms", "sim s", "1 worker /s", "2 workers /s", "2w / 1w", "mujoco ms", "pb / mj")
+    widths = (10, 8, 6, 12, 13, 8, 10, 8)
+    print(f"{head[0]:<8}", *(f"{h:>{w}}" for h, w in zip(head[1:], widths, strict=True)))
     for name in TASKS:
         task = load_task(name)
         ctx = task.context(args.seed, 0)
         actions = task.action_space.sample(np.random.default_rng(args.seed), args.rollouts)
         serial.rollout(task, ctx, actions[:5])  # warm the client
+        mujoco.rollout(task, ctx, actions[:5])  # compile the scene's model
         pool.rollout(task, ctx, actions[:8])  # start and warm the workers
-        times, sim_time = [], 0.0
-        for a in actions:
+        times, mj_times, sim_time = [], [], 0.0
+        for a in actions:  # the two engines in turn, so that a change in the machine's load hits both alike
             t0 = time.perf_counter()
             (outcome,) = serial.rollout(task, ctx, a)
             times.append(time.perf_counter() - t0)
             sim_time += outcome.time
+            t0 = time.perf_counter()
+            mujoco.rollout(task, ctx, a)
+            mj_times.append(time.perf_counter() - t0)
         rate1 = len(actions) / sum(times)
         t0 = time.perf_counter()
         pool.rollout(task, ctx, actions)
@@ -46,10 +53,12 @@ def main() -> None:
         q = np.quantile(times, 0.9)
         print(
             f"{name:<8} {statistics.median(times) * 1e3:>10.2f} {q * 1e3:>8.2f} {sim_time / len(actions):>6.2f} "
-            f"{rate1:>12.0f} {rate2:>13.0f} {rate2 / rate1:>8.2f}"
+            f"{rate1:>12.0f} {rate2:>13.0f} {rate2 / rate1:>8.2f} {statistics.median(mj_times) * 1e3:>10.2f} "
+            f"{statistics.median(times) / statistics.median(mj_times):>8.2f}"
         )
     serial.close()
     pool.close()
+    mujoco.close()
 
 
 if __name__ == "__main__":

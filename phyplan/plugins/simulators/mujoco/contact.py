@@ -17,23 +17,23 @@ import math
 import numpy as np
 
 #: the longest MuJoCo step: every task step is split into substeps no longer than this
-MAX_SUBSTEP = 1 / 2000
+MAX_SUBSTEP = 1 / 1200
 #: ω·dt of the contact spring: stiffer is unstable at this step, softer lets a ball sink further into what it hits
 STIFFNESS = 0.45
-#: damping ratio ζ -> the restitution a dropped ball measures with it (ω·dt = 0.45, default solimp), from
+#: damping ratio ζ -> the restitution a dropped ball measures with it (ω·dt = 0.45 at 1/1200 s, default solimp), from
 #: ``python benchmarks/mujoco_contact.py --calibrate``; above ζ = 1 the damping term itself turns unstable
 BOUNCE = (
-    (0.0, 1.0),
-    (0.1, 0.725),
-    (0.2, 0.540),
-    (0.3, 0.406),
-    (0.4, 0.310),
-    (0.5, 0.238),
-    (0.6, 0.185),
-    (0.7, 0.142),
-    (0.8, 0.112),
-    (0.9, 0.085),
-    (1.0, 0.068),
+    (0.0, 0.996),
+    (0.1, 0.74),
+    (0.2, 0.561),
+    (0.3, 0.435),
+    (0.4, 0.34),
+    (0.5, 0.27),
+    (0.6, 0.216),
+    (0.7, 0.172),
+    (0.8, 0.141),
+    (0.9, 0.11),
+    (1.0, 0.093),
 )
 #: the lowest restitution MuJoCo reaches at this stiffness: an inelastic contact (e = 0) bounces this much
 MIN_RESTITUTION = BOUNCE[-1][1]

@@ -1,0 +1,113 @@
+"""MuJoCo contact parameters: how the choices in phyplan/plugins/simulators/mujoco/contact.py were measured.
+
+A 2 cm ball (33.5 g) falls onto a plane from 12 heights (impact 1-5.4 m/s); each table row gives the restitution it
+measures (rebound over impact normal speed, mean ± sd over the heights) and how deep it sinks at most; a puck slides
+to test the friction rule.
+
+    python benchmarks/mujoco_contact.py              # alternatives, the chosen mapping, friction
+    python benchmarks/mujoco_contact.py --calibrate  # the damping ratio -> restitution table (contact.BOUNCE)
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import mujoco
+import numpy as np
+
+from phyplan.plugins.simulators.mujoco.contact import STIFFNESS, substeps
+
+G, RADIUS = 9.8, 0.02
+HEIGHTS = np.linspace(0.05, 1.5, 12)
+
+
+def drop(dt: float, solref: str, height: float, solimp: str = "0.9 0.95 0.001") -> tuple[float, float]:
+    """(restitution, deepest sink in mm) of one drop."""
+    xml = f"""<mujoco><option timestep="{dt!r}" gravity="0 0 -{G}"/><worldbody>
+      <geom name="floor" type="plane" size="0 0 1" contype="0" conaffinity="0"/>
+      <body pos="0 0 {float(height + RADIUS)!r}"><freejoint/>
+        <geom name="ball" type="sphere" size="{RADIUS}" mass="0.0335" contype="0" conaffinity="0"/></body>
+      </worldbody><contact><pair geom1="ball" geom2="floor" condim="1" solref="{solref}" solimp="{solimp}"/>
+      </contact></mujoco>"""
+    m = mujoco.MjModel.from_xml_string(xml)
+    d = mujoco.MjData(m)
+    v_in, lowest, before = None, 1.0, 0.0
+    for _ in range(int(1.5 / dt)):
+        mujoco.mj_step(m, d)
+        if d.ncon and v_in is None:
+            v_in = -before
+        lowest = min(lowest, d.qpos[2])
+        if v_in is not None and not d.ncon and d.qvel[2] > 0:
+            return d.qvel[2] / v_in, (RADIUS - lowest) * 1e3
+        before = d.qvel[2]
+    return 0.0, (RADIUS - lowest) * 1e3
+
+
+def row(label: str, dt: float, solref: str) -> None:
+    runs = np.array([drop(dt, solref, h) for h in HEIGHTS])
+    e = runs[:, 0]
+    print(f"{label:<44} {dt * 1e3:>7.3f} {solref:>22} {e.mean():>7.3f} ± {e.std():.3f} {runs[:, 1].max():>8.1f}")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--calibrate", action="store_true", help="measure the damping ratio -> restitution table")
+    args = ap.parse_args()
+    dt = (1 / 240) / substeps(1 / 240)
+    omega = STIFFNESS / dt
+    print(f"{'setting':<44} {'dt ms':>7} {'solref':>22} {'restitution':>15} {'sink mm':>8}")
+    if args.calibrate:
+        for zeta in np.round(np.arange(0.0, 1.01, 0.1), 2):
+            row(f"zeta {zeta}", dt, f"{-(omega**2):.6g} {-2 * zeta * omega:.6g}")
+        return
+    task_dt = 1 / 240
+    row("MuJoCo's default contact, task step", task_dt, "0.02 1")
+    row("undamped spring k=1e3, task step", task_dt, "-1000 0")
+    row("undamped spring k=1e6, task step", task_dt, "-1e6 0")
+    row("undamped spring k=1e6, 2 ms", 1 / 480, "-1e6 0")
+    row("undamped spring k=1e6, 1/1200 s", 1 / 1200, "-1e6 0")
+    row("undamped spring k=1e6, 1/2400 s", 1 / 2400, "-1e6 0")
+    from phyplan.plugins.simulators.mujoco.contact import solref
+
+    for e in (1.0, 0.8, 0.6, 0.4, 0.2, 0.0):
+        k, b = solref(e, dt)
+        row(f"chosen: e = {e} (omega*dt = {STIFFNESS})", dt, f"{k:.6g} {b:.6g}")
+    friction()
+
+
+SLIDE = """<mujoco><option timestep="{dt!r}" gravity="0 0 -9.8"/><worldbody>
+  <geom name="table" type="box" size="4 4 0.1" pos="0 0 0.1" friction="{mu_table} 0 0" {pair_off}/>
+  <body pos="-2 0 0.205"><freejoint/><inertial pos="0 0 0" mass="0.0025" diaginertia="1 1 1"/>
+    <geom name="puck" type="cylinder" size="0.02 0.005" friction="{mu_puck} 0 0" {pair_off}/></body>
+  </worldbody>{pairs}</mujoco>"""
+
+
+def friction() -> None:
+    """A puck (μ 0.5) sent at 2 m/s over a table (μ 0.4): MuJoCo's own rule against the pair with the product."""
+    from phyplan.plugins.simulators.mujoco.contact import pair_attributes
+
+    dt = (1 / 240) / substeps(1 / 240)
+
+    class Body:
+        def __init__(self, friction: float, restitution: float = 0.0):
+            self.friction, self.restitution = friction, restitution
+
+    attributes = " ".join(f'{k}="{v}"' for k, v in pair_attributes(Body(0.5), Body(0.4), dt).items())
+    print(f"\n{'friction rule':<44} {'distance m':>10} {'v^2/(2 mu g)':>14} {'ratio':>7}")
+    for label, pair_off, pairs, mu in (
+        ("MuJoCo's own: max(0.5, 0.4)", "", "", 0.5),
+        ("pair with the product 0.5 * 0.4 (chosen)", 'contype="0" conaffinity="0"',
+         f'<contact><pair geom1="puck" geom2="table" {attributes}/></contact>', 0.2),
+    ):  # fmt: skip
+        m = mujoco.MjModel.from_xml_string(
+            SLIDE.format(dt=dt, mu_table=0.4, mu_puck=0.5, pair_off=pair_off, pairs=pairs)
+        )
+        d = mujoco.MjData(m)
+        d.qvel[0] = 2.0
+        mujoco.mj_step(m, d, int(3.0 / dt))
+        expected = 2.0**2 / (2 * 0.2 * G)
+        print(f"{label:<44} {d.qpos[0] + 2:>10.3f} {expected:>14.3f} {(d.qpos[0] + 2) / expected:>7.3f}  (mu {mu})")
+
+
+if __name__ == "__main__":
+    main()
