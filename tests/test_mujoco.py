@@ -8,7 +8,6 @@ import subprocess
 import sys
 import xml.etree.ElementTree as ET
 
-import mujoco
 import numpy as np
 import pytest
 
@@ -34,6 +33,8 @@ def test_every_object_type_of_the_schema_has_a_builder():
 
 @pytest.mark.parametrize("name", ["launch", "slide", "bounce", "bridge"])
 def test_the_scene_compiles_and_pairs_skip_ignored_and_static_ones(tasks, mj, name):
+    import mujoco  # after the plugin chose the headless GL backend (test_the_studio_...)
+
     task = tasks[name]
     ctx = task.context(0, 0)
     xml = mj.mjcf(task, ctx, task.action_space.sample(np.random.default_rng(0), 1)[0])
@@ -171,3 +172,25 @@ def test_landing_surfaces_end_the_rollout_at_the_substep_of_contact(tasks, mj):
     radius = task.spec.object("ball").radius
     assert outcome.landing[2] - radius < task.spec.object("floor").height + 0.003, "touching, not sunk in or above"
     assert np.all(np.diff(outcome.piece.times) > 0)
+
+
+@pytest.mark.parametrize("name", ["launch", "slide"])
+def test_the_studio_films_a_scene_that_perception_can_read(tasks, name):
+    from phyplan.perception import Perceiver
+
+    task = tasks[name]
+    ctx = task.context(1, 0)
+    perceiver = Perceiver(task, renderer="mujoco")
+    seen, _ = perceiver.perceive_context(ctx)
+    assert np.linalg.norm(np.subtract(seen.goal[:2], ctx.goal[:2])) < 0.015
+    assert np.linalg.norm(np.subtract(seen.piece_start, ctx.piece_start)) < 0.015
+    a, b = perceiver.snapshot(ctx, key=(3,)), perceiver.snapshot(ctx, key=(3,))
+    assert np.array_equal(a.rgb, b.rgb) and np.array_equal(a.depth, b.depth)
+
+
+def test_the_studio_refuses_to_film_before_a_scene_is_staged(tasks, mj):
+    from phyplan.core import SimulationError
+    from phyplan.perception import default_camera
+
+    with mj.studio(tasks["bounce"]) as studio, pytest.raises(SimulationError, match="stage"):
+        studio.capture(default_camera(tasks["bounce"]))

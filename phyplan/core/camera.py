@@ -105,6 +105,20 @@ class Camera:
         proj[3, 2] = -1.0
         return proj.T.reshape(-1).tolist()
 
+    def add_noise(
+        self, rgb: np.ndarray, depth: np.ndarray, rng: np.random.Generator | None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """A rendered frame with this camera's sensor noise drawn from ``rng`` (none without one): RGB (H, W, 3)
+        uint8 and depth (H, W) float32 metres."""
+        if rng is not None and self.pixel_noise > 0:
+            noisy = rgb.astype(np.float32) + rng.normal(0.0, self.pixel_noise, rgb.shape).astype(np.float32)
+            rgb = np.clip(np.rint(noisy), 0, 255).astype(np.uint8)
+        else:
+            rgb = rgb.copy()
+        if rng is not None and self.depth_noise > 0:
+            depth = depth + rng.normal(0.0, self.depth_noise, depth.shape).astype(np.float32)
+        return rgb, depth
+
     def depth_from_buffer(self, buffer: np.ndarray) -> np.ndarray:
         """Metric depth along the optical axis from the renderer's [0, 1] depth buffer."""
         n, f = self.near, self.far

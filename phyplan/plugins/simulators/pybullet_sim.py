@@ -229,15 +229,7 @@ class Engine:
             physicsClientId=self.cid,
         )
         rgb = np.asarray(pixels, dtype=np.uint8).reshape(h, w, 4)[:, :, :3]
-        depth = camera.depth_from_buffer(np.asarray(buffer).reshape(h, w))
-        if rng is not None and camera.pixel_noise > 0:
-            noisy = rgb.astype(np.float32) + rng.normal(0.0, camera.pixel_noise, rgb.shape).astype(np.float32)
-            rgb = np.clip(np.rint(noisy), 0, 255).astype(np.uint8)
-        else:
-            rgb = rgb.copy()
-        if rng is not None and camera.depth_noise > 0:
-            depth = depth + rng.normal(0.0, camera.depth_noise, depth.shape).astype(np.float32)
-        return rgb, depth
+        return camera.add_noise(rgb, camera.depth_from_buffer(np.asarray(buffer).reshape(h, w)), rng)
 
     # -- running --------------------------------------------------------------------------------------
     def rollout(

@@ -16,7 +16,7 @@ import numpy as np
 from mujoco import rollout as mj_rollout
 
 from phyplan.core.scene import Placed, place
-from phyplan.core.simulator import Simulator
+from phyplan.core.simulator import Simulator, Studio
 from phyplan.core.task import Task
 from phyplan.core.types import Context, LandingEvent, Outcome, Track
 
@@ -154,6 +154,12 @@ class MujocoSimulator(Simulator):
         if action is not None:
             action = task.check_actions(action)[0]
         return scene(task, place(task, context, action, need_latents=action is not None)).xml()
+
+    def studio(self, task: Task) -> Studio:
+        """The scene for cameras, drawn by MuJoCo's offscreen renderer (headless through EGL)."""
+        from .studio import MujocoStudio
+
+        return MujocoStudio(task)
 
     def close(self) -> None:
         self._engine = Engine()
