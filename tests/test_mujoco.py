@@ -194,3 +194,54 @@ def test_the_studio_refuses_to_film_before_a_scene_is_staged(tasks, mj):
 
     with mj.studio(tasks["bounce"]) as studio, pytest.raises(SimulationError, match="stage"):
         studio.capture(default_camera(tasks["bounce"]))
+
+
+def test_run_bench_and_the_gymnasium_env_take_the_mujoco_simulator(tmp_path, capsys):
+    import gymnasium as gym
+
+    from phyplan.bench import load_records, sweep
+    from phyplan.bench.experiment import load_experiment
+    from phyplan.cli import main
+
+    assert main(["run", "bounce", "--planner", "random", "--simulator", "mujoco", "--contexts", "1", "--trials", "2",
+                 "--no-log", "--out", str(tmp_path / "run")]) == 0  # fmt: skip
+    experiment = tmp_path / "experiment.yaml"
+    experiment.write_text("name: engines\ntasks: [launch]\nplanners: [random]\ncontexts: 1\ntrials: 2\nseeds: [0]\n"
+                          "simulator: mujoco\n")  # fmt: skip
+    sweep(load_experiment(experiment), tmp_path / "bench", executor="local", workers=1)
+    bench, failed = load_records(tmp_path / "bench")
+    assert bench and not failed
+    with make_simulator("mujoco") as sim:  # the sweep's trials are MuJoCo's
+        task = load_task("launch")
+        action = task.action_space.from_dict(bench[0].action)
+        assert list(sim.rollout(task, task.context(0, 0), action)[0].landing) == bench[0].landing
+    env = gym.make("phyplan.envs:phyplan/Slide-v0", simulator="mujoco")
+    env.reset(seed=1)
+    _, reward, terminated, _, info = env.step(env.action_space.sample())
+    assert terminated and isinstance(reward, float) and len(info["landing"]) == 3
+    env.close()
+
+
+def test_skills_train_takes_its_data_from_mujoco(tmp_path, monkeypatch, capsys):
+    import json
+
+    import phyplan.pinn
+    from phyplan.cli import main
+
+    real = phyplan.pinn.validation_data
+    monkeypatch.setattr(phyplan.pinn, "validation_data", lambda cls: real(cls, rollouts=2))
+    calls = []
+    original = type(make_simulator("mujoco"))._rollout
+
+    def counted(self, task, context, actions):
+        calls.append(len(actions))
+        return original(self, task, context, actions)
+
+    monkeypatch.setattr(type(make_simulator("mujoco")), "_rollout", counted)
+    args = ["skills", "train", "--skill", "slide", "--variant", "nn", "--rollouts", "4", "--steps", "3",
+            "--lbfgs-steps", "0", "--simulator", "mujoco"]  # fmt: skip
+    assert main(args) != 0 and "--out" in capsys.readouterr().err, "the shipped (pybullet) weights stay"
+    assert main([*args, "--out", str(tmp_path)]) == 0
+    assert sum(calls) == 4, "every training rollout ran in MuJoCo"
+    meta = json.loads((tmp_path / "slide-nn.pt.json").read_text())
+    assert meta["config"]["training"]["data_source"] == "mujoco"
