@@ -245,3 +245,20 @@ def test_skills_train_takes_its_data_from_mujoco(tmp_path, monkeypatch, capsys):
     assert sum(calls) == 4, "every training rollout ran in MuJoCo"
     meta = json.loads((tmp_path / "slide-nn.pt.json").read_text())
     assert meta["config"]["training"]["data_source"] == "mujoco"
+
+
+def test_the_engine_benchmarks_run():
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+
+    def run(*args: str) -> list[str]:
+        done = subprocess.run([sys.executable, *args], cwd=root, capture_output=True, text=True, timeout=300)
+        assert done.returncode == 0, done.stderr[-2000:]
+        return done.stdout.splitlines()
+
+    timing = [line.split() for line in run("benchmarks/fine_sim.py", "--rollouts", "2") if line.startswith("slide")]
+    assert len(timing) == 1 and float(timing[0][-1]) > 0  # pybullet's time over MuJoCo's
+    rows = [line for line in run("benchmarks/cross_engine.py", "--contexts", "1", "--trials", "2", "--tasks", "launch")
+            if line.startswith("launch |")]  # fmt: skip
+    assert len(rows) == 4 and "cross engine (mujoco)" in rows[1]
