@@ -140,14 +140,12 @@ class Scene:
         return ET.tostring(root, encoding="unicode")
 
 
-def scene(task: Task, placed: dict[str, Placed]) -> Scene:
-    """The MJCF of ``task``'s scene as ``placed`` puts it."""
+def scene(task: Task, placed: dict[str, Placed], known: dict | None = None) -> Scene:
+    """The MJCF of ``task``'s scene as ``placed`` puts it.
+
+    ``known`` keeps the templates already made (by task and object specs): a placement that only moves bodies reuses
+    its template, with only the poses new."""
     spec = task.spec
-    substep = spec.physics.timestep / substeps(spec.physics.timestep)
-    root = ET.Element("mujoco", model=spec.name)
-    ET.SubElement(root, "compiler", angle="radian")
-    ET.SubElement(root, "option", timestep=repr(substep), gravity=_num(0, 0, -spec.physics.gravity))
-    assets, world = ET.SubElement(root, "asset"), ET.SubElement(root, "worldbody")
     built: dict[str, Built] = {}
     for name, p in placed.items():
         builder = BUILDERS.get(p.spec.type)
@@ -156,8 +154,24 @@ def scene(task: Task, placed: dict[str, Placed]) -> Scene:
         b = builder(p, name)
         if b is not None:
             built[name] = b
-            world.append(b.body)
-            assets.extend(b.assets)
+    poses = {}
+    for name, b in built.items():  # the poses come out of the template, which then serves every placement
+        poses[name] = (
+            tuple(float(v) for v in b.body.attrib.pop("pos").split()),
+            tuple(float(v) for v in b.body.attrib.pop("quat").split()),
+        )
+    key = (id(task), tuple(p.spec for p in placed.values()))
+    if known is not None and key in known and known[key][0] is task:
+        return Scene(known[key][1], poses, *known[key][2:])
+
+    substep = spec.physics.timestep / substeps(spec.physics.timestep)
+    root = ET.Element("mujoco", model=spec.name)
+    ET.SubElement(root, "compiler", angle="radian")
+    ET.SubElement(root, "option", timestep=repr(substep), gravity=_num(0, 0, -spec.physics.gravity))
+    assets, world = ET.SubElement(root, "asset"), ET.SubElement(root, "worldbody")
+    for b in built.values():
+        world.append(b.body)
+        assets.extend(b.assets)
 
     ignored = {frozenset(pair) for pair in spec.ignore_collisions}
     contact = ET.SubElement(root, "contact")
@@ -175,11 +189,10 @@ def scene(task: Task, placed: dict[str, Placed]) -> Scene:
     sensors = ET.SubElement(root, "sensor")
     for s in surfaces:
         ET.SubElement(sensors, "contact", name=f"landing/{s}", body1=spec.piece, body2=s, data="found", num="1")
-    poses = {}
-    for name, b in built.items():  # the poses come out of the template, which then serves every placement
-        poses[name] = (
-            tuple(float(v) for v in b.body.attrib.pop("pos").split()),
-            tuple(float(v) for v in b.body.attrib.pop("quat").split()),
-        )
     movers = (spec.piece, *(n for n in names if built[n].moves and n != spec.piece))
-    return Scene(ET.tostring(root, encoding="unicode"), poses, movers, surfaces)
+    template = ET.tostring(root, encoding="unicode")
+    if known is not None:
+        if len(known) >= 64:
+            known.pop(next(iter(known)))
+        known[key] = (task, template, movers, surfaces)
+    return Scene(template, poses, movers, surfaces)

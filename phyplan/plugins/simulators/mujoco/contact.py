@@ -37,6 +37,7 @@ BOUNCE = (
 )
 #: the lowest restitution MuJoCo reaches at this stiffness: an inelastic contact (e = 0) bounces this much
 MIN_RESTITUTION = BOUNCE[-1][1]
+_ZETA, _E = (np.array(column[::-1]) for column in zip(*BOUNCE, strict=True))  # e increasing, for interpolation
 
 
 def substeps(timestep: float) -> int:
@@ -46,8 +47,7 @@ def substeps(timestep: float) -> int:
 
 def damping_ratio(restitution: float) -> float:
     """The damping ratio that gives ``restitution`` (clipped to what MuJoCo reaches), by :data:`BOUNCE`."""
-    zeta, e = np.array(BOUNCE).T
-    return float(np.interp(min(max(restitution, MIN_RESTITUTION), 1.0), e[::-1], zeta[::-1]))
+    return float(np.interp(min(max(restitution, MIN_RESTITUTION), 1.0), _E, _ZETA))
 
 
 def solref(restitution: float, substep: float) -> tuple[float, float]:

@@ -35,6 +35,7 @@ class Engine:
     def __init__(self, cache: int = 16):
         self._models: OrderedDict[str, tuple[mujoco.MjModel, mujoco.MjData]] = OrderedDict()
         self._size = cache
+        self.templates: dict = {}  # scene templates made so far (see builders.scene)
 
     def model(self, sc: Scene) -> tuple[mujoco.MjModel, mujoco.MjData]:
         """The model of ``sc``'s template with ``sc``'s poses, and a data reset to its initial state."""
@@ -57,7 +58,7 @@ class Engine:
         time runs out."""
         spec = task.spec
         phys, scoring = spec.physics, spec.scoring
-        sc = scene(task, placed)
+        sc = scene(task, placed, self.templates)
         m, d = self.model(sc)
         joints = [int(m.body(name).jntadr[0]) for name in sc.movers]
         for name, j in zip(sc.movers, joints, strict=True):  # the initial state
@@ -82,7 +83,9 @@ class Engine:
         event, end, surface = LandingEvent.TIMEOUT, n_max * n_sub, None
         while done < n_max * n_sub:
             steps = min(_CHUNK * n_sub, n_max * n_sub - done)
-            out, sensed = mj_rollout.rollout(m, d, states[-1][-1], nstep=steps)
+            out, sensed = np.empty((1, steps, len(state))), np.empty((1, steps, m.nsensordata))
+            mj_rollout.rollout([m], [d], np.ascontiguousarray(states[-1][-1:]), nstep=steps, skip_checks=True,
+                               state=out, sensordata=sensed)  # fmt: skip
             states.append(out[0])
             done += steps
             touched = np.flatnonzero(sensed[0].any(axis=1)) if sensed.shape[-1] else np.empty(0, int)
