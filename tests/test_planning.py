@@ -116,7 +116,7 @@ def test_latent_inference_recovers_friction_on_slide(tasks, sim):
 
 
 # median distance between coarse and fine landing points over random actions, with the true latents
-AGREEMENT = {"launch": 0.03, "bounce": 0.035, "bridge": 0.13, "slide": 0.2}
+AGREEMENT = {"launch": 0.03, "bounce": 0.035, "bridge": 0.06, "slide": 0.07}
 
 
 @pytest.mark.parametrize("name", sorted(AGREEMENT))

@@ -13,7 +13,9 @@ objects:
   # The plank's top is flush with the table top (0.419), so the puck slides on without a step.
   - {name: bridge, type: box, size: [0.25, 0.125, 0.05], position: [-0.375, 0, 0.394], fixed: true,
      friction: 0.2, restitution: 0.0, color: [120, 90, 60]}
-  - {name: puck, type: cylinder, radius: 0.02, height: 0.01, mass: 0.0025, position: [0, 0, 0.424],
+  # A large inertia keeps the puck from tipping when the bob strikes it (as on Slide): without it the puck hopped
+  # 1-3 cm off the table above ~1 m/s, an artefact of the thin cylinder's contact, not the task's physics.
+  - {name: puck, type: cylinder, radius: 0.02, height: 0.01, mass: 0.0025, position: [0, 0, 0.424], inertia: [1, 1, 1],
      friction: 1.0, restitution: 1.0, color: [30, 90, 220]}
   - {name: pendulum, type: pendulum, pivot: [0.035, 0, 0.724], length: 0.3, bob_size: 0.03, bob_mass: 0.5,
      friction: 0.0, restitution: 1.0}

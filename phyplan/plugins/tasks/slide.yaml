@@ -31,7 +31,7 @@ context:
 latents:
   - {name: table_friction, object: table, property: friction, low: 0.15, high: 0.45,
      description: "sliding friction between the puck and the table"}
-skills: [swing, hit, slide]
+skills: [swing, hit, slide, throw]
 scoring:
   landing_surfaces: [floor]
 # The arm that swings the pendulum out: it stands beside the scene, on the far side from the goals.
