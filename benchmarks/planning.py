@@ -1,9 +1,17 @@
 """Planning: PhyPlan and its ablations against the high-fidelity planner and random, on the same seeded contexts.
 
-For each task and planner: regret after trials 1..5 (mean ± 95% CI over contexts), success after 1 and 5 trials,
-median seconds per trial of planning (the search) and of adaptation (learning from the real outcome: GP refit,
-latent inference), and the hifi-mcts / phyplan planning-time ratio measured in the same run.
-Latent frictions are hidden. hifi-mcts runs on fewer contexts (it is slow); the table says how many.
+For each task and planner: regret after trials 1..T (mean ± 95% CI over contexts), the fraction of contexts solved
+within k trials (k = 1..T), mean trials to the first success (a context never solved counts as T + 1), AUCCESS over
+10 trials (a lower bound, marked "≥", when T < 10), median seconds per trial of planning (the search) and of
+adaptation (learning from the real outcome: GP refit, latent belief), and the hifi-mcts / phyplan planning-time
+ratio measured in the same run. Latent frictions are hidden. hifi-mcts runs on fewer contexts (it is slow); the
+table says how many. ``phyplan-point`` is phyplan conditioned on a point estimate of the latents (the paper's way)
+rather than planning over their belief.
+
+On tasks with latents, the last line per task is the prior bound: the first-trial regret of the best a planner can
+do knowing only the prior, estimated by brute force through the coarse simulator (``--bound-actions`` random
+actions per context, each scored by its mean reward over ``--bound-settings`` latent settings spread over the
+prior; the best one's regret in the fine simulator with the true latents).
 
     python benchmarks/planning.py [--contexts 50] [--hifi-contexts 5] [--trials 5] [--tasks launch slide ...]
 """
@@ -11,45 +19,95 @@ Latent frictions are hidden. hifi-mcts runs on fewer contexts (it is slow); the 
 from __future__ import annotations
 
 import argparse
+import itertools
 import statistics
 import tempfile
 import time
 from pathlib import Path
 
-from phyplan.core.runner import RunConfig, run
-from phyplan.core.stats import mean_ci
+import numpy as np
 
-PLANNERS = ("phyplan", "phyplan-noadapt", "phyplan-nolatent", "phyplan-nn", "hifi-mcts", "random")
+from phyplan.core import load_task, make_simulator
+from phyplan.core.runner import RunConfig, run
+from phyplan.core.stats import efficiency, mean_ci
+
+PLANNERS = ("phyplan", "phyplan-point", "phyplan-noadapt", "phyplan-nolatent", "phyplan-nn", "hifi-mcts", "random")
+VARIANTS = {"phyplan-point": ("phyplan", {"belief": "point"})}  # ablations that are options, not presets
+
+
+def prior_bound(task_name: str, contexts: int, seed: int, actions: int, settings: int) -> tuple[float, float]:
+    """Mean ± 95% CI over contexts of the first-trial regret of the action best in expectation over the prior."""
+    task = load_task(task_name)
+    lats = task.spec.latents
+    per = max(2, round(settings ** (1 / len(lats))))
+    grid = [lat.low + (np.arange(per) + 0.5) / per * (lat.high - lat.low) for lat in lats]
+    points = [dict(zip([lat.name for lat in lats], p, strict=True)) for p in itertools.product(*grid)]
+    coarse, fine = make_simulator("skills"), make_simulator("pybullet")
+    regrets = []
+    for ctx in task.contexts(seed, contexts):
+        cand = task.action_space.sample(np.random.default_rng([seed, ctx.index, 11]), actions)
+        reward = np.zeros(len(cand))
+        for p in points:
+            at = coarse.landings(task, ctx.with_latents(p), cand)
+            reward += np.clip(1 - np.hypot(at[:, 0] - ctx.goal[0], at[:, 1] - ctx.goal[1]) / ctx.init_distance, -1, 1)
+        best = cand[int(np.argmax(reward))]
+        regrets.append(1.0 - task.score(ctx, fine.rollout(task, ctx, best)[0]).reward)
+    coarse.close()
+    fine.close()
+    return mean_ci(regrets)
 
 
 def compare(
-    tasks: list[str], planners: list[str], *, contexts: int, trials: int, seed: int = 0, hifi_contexts: int = 5
+    tasks: list[str],
+    planners: list[str],
+    *,
+    contexts: int,
+    trials: int,
+    seed: int = 0,
+    hifi_contexts: int = 5,
+    bound_actions: int = 1500,
+    bound_settings: int = 9,
 ) -> None:
-    """Print one row per (task, planner): regret after each trial, success, planning and adaptation time."""
+    """Print one row per (task, planner): regret after each trial, solved within k, trials to success, AUCCESS,
+    planning and adaptation time; and per task with latents the prior bound on the first trial's regret."""
     head = ["task", "planner", "C"] + [f"regret@{k}" for k in range(1, trials + 1)]
-    print(" | ".join([*head, "success@1", f"success@{trials}", "plan s", "adapt s", "wall s"]))
+    head += [f"solved@{k}" for k in range(1, trials + 1)] + ["trials to success", "AUCCESS@10"]
+    print(" | ".join([*head, "plan s", "adapt s", "wall s"]))
     with tempfile.TemporaryDirectory() as tmp:
         for task in tasks:
             plan_time = {}
             for planner in planners:
                 n = hifi_contexts if planner == "hifi-mcts" else contexts
+                base, options = VARIANTS.get(planner, (planner, {}))
                 t0 = time.perf_counter()
                 out = Path(tmp) / f"{task}-{planner}"
-                records = run(RunConfig(task, planner, out, contexts=n, trials=trials, seed=seed, log=False))
+                config = RunConfig(task, base, out, contexts=n, trials=trials, seed=seed, log=False)
+                config.planner_options.update(options)
+                records = run(config)
                 wall = time.perf_counter() - t0
                 cells = []
                 for k in range(trials):
                     mean, ci = mean_ci([r.regret for r in records if r.trial == k])
                     cells.append(f"{mean:.3f} ± {ci:.3f}")
-                solved = [statistics.mean(r.solved for r in records if r.trial == k) for k in (0, trials - 1)]
+                e = efficiency(records, horizon=10)
+                cells += [f"{s:.0%}" for s in e.solved_within]
+                cells += [f"{e.trials_to_success:.2f} ± {e.trials_to_success_ci:.2f}"]
+                cells += [f"{'' if e.auccess_exact else '≥'}{e.auccess:.3f}"]
                 plan_time[planner] = statistics.median(r.plan_seconds for r in records)
                 adapt = statistics.median(r.adapt_seconds for r in records)
-                row = [task, planner, str(n), *cells, f"{solved[0]:.0%}", f"{solved[1]:.0%}"]
+                row = [task, planner, str(n), *cells]
                 print(" | ".join([*row, f"{plan_time[planner]:.3f}", f"{adapt:.3f}", f"{wall:.0f}"]), flush=True)
             if "hifi-mcts" in plan_time and "phyplan" in plan_time:
                 print(
                     f"{task}: hifi-mcts / phyplan median planning time = "
                     f"{plan_time['hifi-mcts'] / plan_time['phyplan']:.1f}x",
+                    flush=True,
+                )
+            if load_task(task).spec.latents and bound_actions > 0:
+                mean, ci = prior_bound(task, contexts, seed, bound_actions, bound_settings)
+                print(
+                    f"{task}: prior bound on regret@1 (best in expectation over the prior, {bound_actions} actions x "
+                    f"{bound_settings} settings, coarse) = {mean:.3f} ± {ci:.3f}",
                     flush=True,
                 )
 
@@ -62,6 +120,8 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--tasks", nargs="+", default=["launch", "slide", "bounce", "bridge"])
     ap.add_argument("--planners", nargs="+", default=list(PLANNERS))
+    ap.add_argument("--bound-actions", type=int, default=1500, help="0: skip the prior bound")
+    ap.add_argument("--bound-settings", type=int, default=9)
     args = ap.parse_args()
     compare(
         args.tasks,
@@ -70,6 +130,8 @@ def main() -> None:
         trials=args.trials,
         seed=args.seed,
         hifi_contexts=args.hifi_contexts,
+        bound_actions=args.bound_actions,
+        bound_settings=args.bound_settings,
     )
 
 

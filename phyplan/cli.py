@@ -77,9 +77,10 @@ def cmd_check(args: argparse.Namespace) -> int:
 
 
 def _print_summary(records: list, title: str) -> None:
-    from phyplan.core.stats import format_table, summarize
+    from phyplan.core.stats import efficiency, format_efficiency, format_table, summarize
 
     print(format_table(summarize(records), title))
+    print(format_efficiency(efficiency(records)))
 
 
 def _run(task: str, planner: str, args: argparse.Namespace, out: Path) -> list:

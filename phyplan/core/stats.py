@@ -1,4 +1,5 @@
-"""Summary statistics over contexts: regret and success per trial number, with 95% confidence intervals."""
+"""Summary statistics over contexts: regret and success per trial number with 95% confidence intervals, and the
+trial-efficiency metrics (solved within k trials, mean trials to first success, AUCCESS)."""
 
 from __future__ import annotations
 
@@ -94,3 +95,62 @@ def format_table(rows: Sequence[TrialSummary], title: str = "") -> str:
         ci = "   n/a" if math.isnan(r.regret_ci) else f"{r.regret_ci:6.3f}"
         lines.append(f"{r.trial + 1:>6}  {r.contexts:>8}  {r.regret_mean:>15.3f} ± {ci}  {r.success_rate:>7.0%}")
     return "\n".join(lines)
+
+
+def auccess(solved_within: Sequence[float]) -> float:
+    """AUCCESS (PHYRE's area under the success curve): Σ_k w_k s_k / Σ_k w_k over attempts k = 1..K, where s_k is
+    the fraction of contexts solved within k attempts and w_k = log(k+1) − log(k) weighs early successes most."""
+    weights = [math.log(k + 1) - math.log(k) for k in range(1, len(solved_within) + 1)]
+    return sum(w * s for w, s in zip(weights, solved_within, strict=True)) / sum(weights)
+
+
+@dataclass(frozen=True, slots=True)
+class Efficiency:
+    """How many real trials the contexts took: solved within k trials (k = 1..T), mean trials to the first
+    success (a context never solved counts as T + 1) with its 95% CI, and AUCCESS over ``horizon`` trials.
+
+    Where the runs are shorter than the horizon, AUCCESS carries the solved fraction after T forward (a context
+    solved by T stays solved; one not solved may still be later), so it is a lower bound: ``auccess_exact`` False.
+    """
+
+    contexts: int
+    trials: int
+    solved_within: tuple[float, ...]
+    trials_to_success: float
+    trials_to_success_ci: float
+    auccess: float
+    horizon: int
+    auccess_exact: bool
+
+
+def efficiency(records: Iterable[TrialRecord], horizon: int = 10) -> Efficiency:
+    """Trial efficiency over the episodes (seed, context) in ``records``; T is the fewest trials any episode ran."""
+    episodes: dict[tuple[int, int], dict[int, bool]] = {}
+    for r in records:
+        episodes.setdefault((r.seed, r.context), {})[r.trial] = r.success
+    if not episodes:
+        return Efficiency(0, 0, (), math.nan, math.nan, math.nan, horizon, False)
+    trials = min(len(e) for e in episodes.values())
+    first = []
+    for e in episodes.values():
+        hits = [k for k in range(trials) if e.get(k, False)]
+        first.append(hits[0] + 1 if hits else trials + 1)
+    first_a = np.asarray(first)
+    solved = tuple(float(np.mean(first_a <= k)) for k in range(1, trials + 1))
+    curve = [solved[min(k, trials) - 1] for k in range(1, horizon + 1)]
+    mean, ci = mean_ci(first)
+    return Efficiency(len(episodes), trials, solved, mean, ci, auccess(curve), horizon, trials >= horizon)
+
+
+def format_efficiency(e: Efficiency) -> str:
+    """One block: solved within k trials, mean trials to first success ± 95% CI, AUCCESS."""
+    if e.contexts == 0:
+        return "no trials"
+    within = "  ".join(f"{k}:{s:.0%}" for k, s in enumerate(e.solved_within, start=1))
+    ci = "n/a" if math.isnan(e.trials_to_success_ci) else f"{e.trials_to_success_ci:.2f}"
+    bound = "" if e.auccess_exact else f" (lower bound: {e.trials} trials run)"
+    return (
+        f"solved within k trials  {within}\n"
+        f"mean trials to first success {e.trials_to_success:.2f} ± {ci} (unsolved count as {e.trials + 1})\n"
+        f"AUCCESS over {e.horizon} trials {e.auccess:.3f}{bound}"
+    )

@@ -18,6 +18,14 @@ Algorithm 1 of the paper, with these deliberate choices (each an option):
   learns η = r_real − r_sim, as in the paper; with ``correct="landing"`` (the default, not in the paper) two GPs
   learn the landing point's error in x and y, and the leaf value is the reward of the corrected landing point plus
   sqrt(β)·σ/d_init: a reward discrepancy cannot tell in which direction a prediction is off, a landing error can;
+* hidden parameters (``belief``, not in the paper): with "posterior" (the default over the coarse model), a
+  :class:`phyplan.belief.LatentBelief` holds each latent's prior (the task file's range) and, after each real trial,
+  its posterior: the inverse models' estimates (``estimate_std``, a fraction of the prior range) and the observed
+  landing point under the coarse model's prediction (``landing_std``, metres) are its likelihoods. The tree search
+  runs on the posterior mean; then its ``rescore`` best candidates, and a ``refine`` batch around the best of
+  them, are scored by their expected value over ``particles`` latent settings drawn from the belief, and the
+  best expected value is executed. With "point" (the paper's way, and the ablation) the model is conditioned on
+  the mean of the estimates so far (the task file's nominal values before any);
 * with ``perception`` (the paper's "PhyPlan"; off: "PhyPlan – No Perception"), the planner sees the world only
   through the task's camera: the goal and the piece come from a frame of the scene, and each real trial's landing
   point and the track used for latent inference from frames of the rollout (:class:`phyplan.perception.Perceiver`),
@@ -32,6 +40,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from phyplan.belief import LatentBelief
 from phyplan.core.errors import PerceptionError
 from phyplan.core.factory import make_simulator
 from phyplan.core.planner import Planner
@@ -71,6 +80,11 @@ class PhyPlanPlanner(Planner):
         skill_data: str | None = None,
         simulator: str = "skills",
         perception: bool | str = False,
+        belief: str | None = None,
+        particles: int = 6,
+        rescore: int = 40,
+        estimate_std: float = 0.07,
+        landing_std: float = 0.08,
     ):
         super().__init__(task)
         samples, iterations, ucb, beta, refine = int(samples), int(iterations), float(ucb), float(beta), float(refine)
@@ -80,6 +94,14 @@ class PhyPlanPlanner(Planner):
         if correct not in ("landing", "reward"):
             raise ValueError(f"correct must be 'landing' or 'reward', got {correct!r}")
         self.adapt, self.correct, self.infer = adapt, correct, infer_latents
+        belief = belief or ("posterior" if simulator == "skills" else "point")  # a fine model is too slow for it
+        if belief not in ("posterior", "point"):
+            raise ValueError(f"belief must be 'posterior' or 'point', got {belief!r}")
+        self.particles, self.rescore = int(particles), int(rescore)
+        if self.particles < 1 or self.rescore < 1:
+            raise ValueError(f"particles and rescore must be >= 1, got {particles} and {rescore}")
+        self.estimate_std, self.landing_std = float(estimate_std), float(landing_std)
+        self.belief = LatentBelief(task.spec.latents if belief == "posterior" else [])
         if skill_data is None:  # as the paper pairs them: perception-trained skills with perception
             skill_data = "perception" if perception else "truth"
         coarse = {"variant": skills, "data": skill_data} if simulator == "skills" else {}
@@ -140,7 +162,8 @@ class PhyPlanPlanner(Planner):
     def _start(self, context: Context) -> None:
         for gp in self.gps:
             gp.reset()
-        self.latents, self._estimates = {}, {}
+        self.belief.reset()
+        self.latents, self._estimates = self.belief.mean(), {}
 
     def _observe(self, observation: Observation) -> None:
         if self.infer:
@@ -148,8 +171,37 @@ class PhyPlanPlanner(Planner):
             found = self.model.infer_latents(self.task, self._model_context(), observation.action, observation.outcome)
             for name, value in found.items():
                 self._estimates.setdefault(name, []).append(value)
-            self.latents = {k: float(np.mean(v)) for k, v in self._estimates.items()}
+            if self.belief:
+                for lat in self.task.spec.latents:
+                    if lat.name in found:
+                        sigma = self.estimate_std * (lat.high - lat.low)
+                        self.belief.observe_estimate(lat.name, found[lat.name], sigma)
+                ctx, action = self._model_context(), observation.action
+                self.belief.observe_landing(
+                    lambda latents: self.model.landings(self.task, ctx.with_latents(latents), action)[0],
+                    np.array(observation.outcome.landing),
+                    self.landing_std,
+                )
+                self.latents = self.belief.mean()
+            else:
+                self.latents = {k: float(np.mean(v)) for k, v in self._estimates.items()}
         self._refit()
+
+    def _expected(
+        self, unit: np.ndarray, settings: list[dict[str, float]], weights: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(value, coarse reward, landing) of each candidate as expectations over the latent ``settings``: the GP's
+        correction is the one learned under the posterior mean, its exploration bonus is added once."""
+        assert self.context is not None
+        space, ctx = self.task.action_space, self._model_context()
+        actions, d0, goal = space.denormalise(unit), ctx.init_distance, ctx.goal
+        value, sim, landing = np.zeros(len(unit)), np.zeros(len(unit)), np.zeros((len(unit), 3))
+        for latents, w in zip(settings, weights, strict=True):
+            at = self.model.landings(self.task, ctx.with_latents({**ctx.latents, **latents}), actions)
+            r = 1.0 - np.hypot(at[:, 0] - goal[0], at[:, 1] - goal[1]) / d0
+            v, _, _ = self._corrected(unit, r, at)
+            value, sim, landing = value + w * v, sim + w * r, landing + w * at
+        return value, sim, landing
 
     def _refit(self) -> None:
         if not (self.adapt and self.history):
@@ -231,7 +283,25 @@ class PhyPlanPlanner(Planner):
             around = units[int(np.argmax(values))] + rng.normal(0.0, self.refine, (d, dim))
             evaluate(np.clip(around, 0.0, 1.0))
         units, values = np.concatenate(seen_a), np.concatenate(seen_v)
-        best = int(np.argmax(values))
+        best, evaluations = int(np.argmax(values)), len(values)
+        settings, weights = self.belief.particles(self.particles) if self.belief else ([], np.zeros(0))
+        if len(settings) > 1:  # score the best candidates by their expected value over the belief
+            _, first = np.unique(units, axis=0, return_index=True)
+            top = first[np.argsort(-values[first], kind="stable")][: self.rescore]
+            ev, er, el = self._expected(units[top], settings, weights)
+            batches = [(units[top], ev, er, el)]
+            if self.refine > 0:
+                around = np.clip(units[top][int(np.argmax(ev))] + rng.normal(0.0, self.refine, (d, dim)), 0.0, 1.0)
+                batches.append((around, *self._expected(around, settings, weights)))
+            for a, v, r, landing in batches:
+                seen_a.append(a)
+                seen_v.append(v)
+                seen_r.append(r)
+                seen_l.append(landing)
+            expected = np.concatenate([b[1] for b in batches])
+            units, values = np.concatenate(seen_a), np.concatenate(seen_v)
+            best = len(units) - len(expected) + int(np.argmax(expected))
+            evaluations += len(expected) * len(settings)
         space = self.task.action_space
         sims = np.concatenate(seen_r)
         _, mean, std = self._corrected(
@@ -243,7 +313,13 @@ class PhyPlanPlanner(Planner):
             landings=np.concatenate(seen_l),
             chosen=best,
             predicted_reward=float(sims[best]),
-            scalars={"gp_mean": float(mean[0]), "gp_std": float(std[0]), "model_evaluations": float(len(values))},
+            scalars={
+                "gp_mean": float(mean[0]),
+                "gp_std": float(std[0]),
+                "model_evaluations": float(evaluations),
+                "latent_settings": float(max(len(settings), 1)),
+                **{f"{k}_std": v for k, v in self.belief.std().items()},
+            },
             latents=dict(self.latents),
             predicted=self.model.rollout(self.task, self._model_context(), space.denormalise(units[best]))[0],
         )
