@@ -103,9 +103,27 @@ class World:
                 top = base + spec.size[2] / 2
             elif kind == "goal":
                 top = base + spec.thickness
+                if spec.wall_height > 0:  # its walls: a piece that clips one touches the goal there
+                    floor = np.where(inside, top + radius, np.nan)
+                    return np.fmax(floor, self._rim_height(spec, local, base, radius))
             else:  # wedge: the incline rises toward +y from the base
                 top = base + (local[..., 1] + hy) * math.tan(spec.incline) + radius / math.cos(spec.incline) - radius
         return np.where(inside, top + radius, np.nan)
+
+    @staticmethod
+    def _rim_height(spec: Any, local: np.ndarray, base: np.ndarray, radius: float) -> np.ndarray:
+        """Height of a round piece's centre when it touches the top edge of a goal's walls (NaN beyond reach):
+        the walls (``goal_boxes``) fill the band between the footprint's edge and ``wall`` inside it."""
+        from phyplan.core.scene import goal_boxes
+
+        (_, (hx, hy, _)), (_, (_, hw, _)) = goal_boxes(spec.size, spec.thickness, spec.wall_height)[:2]
+        ax, ay = np.abs(local[..., 0]), np.abs(local[..., 1])
+        outside = np.hypot(np.maximum(ax - hx, 0.0), np.maximum(ay - hy, 0.0))
+        inner = np.minimum(hx - 2 * hw - ax, hy - 2 * hw - ay)  # > 0 inside the walls
+        gap = np.where(inner > 0, inner, outside)  # horizontal distance from the centre to the nearest wall top
+        top = base + spec.thickness + spec.wall_height
+        with np.errstate(invalid="ignore"):
+            return np.where(gap <= radius, top + np.sqrt(np.maximum(radius * radius - gap * gap, 0.0)), np.nan)
 
     def support(self, xy: np.ndarray, z: np.ndarray, rows: np.ndarray, radius: float, tol: float = 5e-3) -> np.ndarray:
         """The flat object each piece rests on (its centre ``radius`` above the top), or '' (object array)."""
