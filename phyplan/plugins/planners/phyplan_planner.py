@@ -81,8 +81,8 @@ class PhyPlanPlanner(Planner):
         simulator: str = "skills",
         perception: bool | str = False,
         belief: str | None = None,
-        particles: int = 6,
-        rescore: int = 40,
+        particles: int = 4,
+        rescore: int = 30,
         estimate_std: float = 0.07,
         landing_std: float = 0.08,
     ):
