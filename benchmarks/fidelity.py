@@ -7,7 +7,8 @@ each skill, the coarse state against the fine simulator's state at the same even
 
 * swing — the bob's speed as it strikes (the step before the piece first moves);
 * hit — the piece's speed just after the strike (its largest horizontal speed over the next 20 ms);
-* slide — where the piece stops, or where and how fast it leaves its support's edge (its centre drops 3 mm);
+* slide — where the piece stops, or where and how fast it leaves its support's edge (once its centre has dropped
+  0.5 mm, traced back along its flight to the edge);
 * throw (before a bounce) — where it strikes the wedge, and its speed there (the step before vz jumps up);
 * bounce — its velocity leaving the wedge (the step after);
 * throw (last) — the landing point.
@@ -74,11 +75,13 @@ def fine_event(skill: str, position: int, chain: list[str], o: Outcome, coarse: 
     if skill == "slide":
         k0 = _first_move(o) or 0
         z0 = tr.positions[0, 2]
-        off = np.nonzero(tr.positions[k0:, 2] < z0 - 3e-3)[0]
+        off = np.nonzero(tr.positions[k0:, 2] < z0 - 5e-4)[0]
         if len(off) == 0 or coarse["done"]:  # it stopped on the table (or the model says so)
             return {"position": np.array(o.landing), "speed": 0.0 if len(off) == 0 else None}
-        k = k0 + int(off[0])
-        return {"position": tr.positions[k], "speed": float(np.linalg.norm(tr.velocities[k, :2]))}
+        k = k0 + int(off[0])  # falling: back along its flight to where it left the edge
+        fall = np.sqrt(2 * (z0 - tr.positions[k, 2]) / 9.8)
+        edge = tr.positions[k, :2] - tr.velocities[k, :2] * fall
+        return {"position": edge, "speed": float(np.linalg.norm(tr.velocities[k, :2]))}
     if skill == "throw" and position + 1 < len(chain) and chain[position + 1] == "bounce":
         jump = np.nonzero(np.diff(tr.velocities[:, 2]) > 0.5)[0]
         if len(jump) == 0:

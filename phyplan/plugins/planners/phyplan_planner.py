@@ -25,7 +25,8 @@ Algorithm 1 of the paper, with these deliberate choices (each an option):
   runs on the posterior mean; then its ``rescore`` best candidates, and a ``refine`` batch around the best of
   them, are scored by their expected value over ``particles`` latent settings drawn from the belief, and the
   best expected value is executed. With "point" (the paper's way, and the ablation) the model is conditioned on
-  the mean of the estimates so far (the task file's nominal values before any);
+  the mean of the estimates so far (the task file's nominal values before any). Without ``infer_latents`` the
+  belief stays at the prior;
 * with ``perception`` (the paper's "PhyPlan"; off: "PhyPlan – No Perception"), the planner sees the world only
   through the task's camera: the goal and the piece come from a frame of the scene, and each real trial's landing
   point and the track used for latent inference from frames of the rollout (:class:`phyplan.perception.Perceiver`),
