@@ -152,6 +152,9 @@ def main() -> None:
     ap.add_argument("--tasks", nargs="+", default=list(TASKS))
     ap.add_argument("--skills", default="pinn", help="the learned skills' variant (pinn or nn)")
     args = ap.parse_args()
+    import torch
+
+    torch.set_num_threads(1)  # small batches on a shared machine: threads only contend
     fine = make_simulator("pybullet")
     results = [measure(t, args.actions, args.seed, args.skills, fine) for t in args.tasks]
     fine.close()

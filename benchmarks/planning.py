@@ -37,6 +37,9 @@ VARIANTS = {"phyplan-point": ("phyplan", {"belief": "point"})}  # ablations that
 
 def prior_bound(task_name: str, contexts: int, seed: int, actions: int, settings: int) -> tuple[float, float]:
     """Mean ± 95% CI over contexts of the first-trial regret of the action best in expectation over the prior."""
+    import torch
+
+    torch.set_num_threads(1)  # as the runner's episodes: small batches on a shared machine
     task = load_task(task_name)
     lats = task.spec.latents
     per = max(2, round(settings ** (1 / len(lats))))
