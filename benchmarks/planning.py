@@ -4,7 +4,9 @@ For each task and planner: regret after trials 1..T (mean ± 95% CI over context
 within k trials (k = 1..T), mean trials to the first success (a context never solved counts as T + 1), AUCCESS over
 10 trials (a lower bound, marked "≥", when T < 10), median seconds per trial of planning (the search) and of
 adaptation (learning from the real outcome: GP refit, latent belief), and the hifi-mcts / phyplan planning-time
-ratio measured in the same run. Latent frictions are hidden. hifi-mcts runs on fewer contexts (it is slow); the
+ratio measured in the same run; then per task the median CPU seconds of one planning step of phyplan and
+phyplan-point on one core (``--timing`` contexts), which a loaded shared machine's wall times cannot show. Latent
+frictions are hidden. hifi-mcts runs on fewer contexts (it is slow); the
 table says how many. ``phyplan-point`` is phyplan conditioned on a point estimate of the latents (the paper's way)
 rather than planning over their belief.
 
@@ -60,6 +62,32 @@ def prior_bound(task_name: str, contexts: int, seed: int, actions: int, settings
     return mean_ci(regrets)
 
 
+def planning_cpu(task_name: str, options: dict, contexts: int, trials: int, seed: int = 0) -> float:
+    """Median CPU seconds of one propose() (one torch thread): what planning takes on an idle core, where the wall
+    times of a loaded, shared machine say little."""
+    import torch
+
+    from phyplan.core import make_planner
+    from phyplan.core.runner import planner_rng
+    from phyplan.core.types import Observation
+
+    torch.set_num_threads(1)
+    task = load_task(task_name)
+    fine, planner = make_simulator("pybullet"), make_planner("phyplan", task, **options)
+    spent = []
+    for ctx in task.contexts(seed, contexts):
+        planner.start(ctx.public())
+        for k in range(trials):
+            t0 = time.process_time()
+            action = planner.propose(planner_rng(seed, ctx.index, k))
+            spent.append(time.process_time() - t0)
+            outcome = fine.rollout(task, ctx, action)[0]
+            planner.observe(Observation(action, outcome, task.score(ctx, outcome)))
+    planner.close()
+    fine.close()
+    return statistics.median(spent)
+
+
 def compare(
     tasks: list[str],
     planners: list[str],
@@ -70,6 +98,7 @@ def compare(
     hifi_contexts: int = 5,
     bound_actions: int = 1500,
     bound_settings: int = 9,
+    timing: int = 0,
 ) -> None:
     """Print one row per (task, planner): regret after each trial, solved within k, trials to success, AUCCESS,
     planning and adaptation time; and per task with latents the prior bound on the first trial's regret."""
@@ -106,6 +135,14 @@ def compare(
                     f"{plan_time['hifi-mcts'] / plan_time['phyplan']:.1f}x",
                     flush=True,
                 )
+            if timing > 0:
+                cpu = {
+                    p: planning_cpu(task, VARIANTS.get(p, ("", {}))[1], timing, trials, seed)
+                    for p in planners
+                    if VARIANTS.get(p, (p,))[0] == "phyplan"
+                }
+                cells = ", ".join(f"{p} {s:.3f}" for p, s in cpu.items())
+                print(f"{task}: median planning CPU s per trial ({timing} contexts, one core): {cells}", flush=True)
             if load_task(task).spec.latents and bound_actions > 0:
                 mean, ci = prior_bound(task, contexts, seed, bound_actions, bound_settings)
                 print(
@@ -125,6 +162,7 @@ def main() -> None:
     ap.add_argument("--planners", nargs="+", default=list(PLANNERS))
     ap.add_argument("--bound-actions", type=int, default=1500, help="0: skip the prior bound")
     ap.add_argument("--bound-settings", type=int, default=9)
+    ap.add_argument("--timing", type=int, default=5, help="contexts for the planning CPU time (0: skip)")
     args = ap.parse_args()
     compare(
         args.tasks,
@@ -135,6 +173,7 @@ def main() -> None:
         hifi_contexts=args.hifi_contexts,
         bound_actions=args.bound_actions,
         bound_settings=args.bound_settings,
+        timing=args.timing,
     )
 
 

@@ -28,7 +28,7 @@ def test_the_planning_benchmark_prints_trial_efficiency_and_the_prior_bound():
     out = _run(
         "benchmarks/planning.py",
         *("--contexts", "2", "--trials", "2", "--tasks", "slide", "--planners", "phyplan-point"),
-        *("--bound-actions", "20", "--bound-settings", "2"),
+        *("--bound-actions", "20", "--bound-settings", "2", "--timing", "1"),
     )
     head, row = (line.split(" | ") for line in out.splitlines()[:2])
     assert head[head.index("solved@1")] and row[1] == "phyplan-point" and row[2] == "2"
@@ -36,3 +36,5 @@ def test_the_planning_benchmark_prints_trial_efficiency_and_the_prior_bound():
     assert cells["solved@2"].endswith("%") and cells["AUCCESS@10"].startswith("≥")
     assert 1.0 <= float(cells["trials to success"].split(" ± ")[0]) <= 3.0
     assert "slide: prior bound on regret@1" in out
+    cpu = next(line for line in out.splitlines() if "planning CPU s per trial" in line)
+    assert float(cpu.rsplit("phyplan-point ", 1)[1]) > 0
