@@ -7,7 +7,8 @@ n = (sin α, cos α). Friction μ acts on the tangential component and is learne
 frictionless reflection plus a learned correction scaled by v_in, for every variant.
 
 Training data: a ball dropped with a horizontal velocity onto a fixed wedge of incline α, restitution e and
-friction μ in the pybullet fine simulator; the velocities just before and after the first contact are measured
+friction μ in the pybullet fine simulator (a quarter of the rollouts at e = 1 and a quarter at μ = 0, the ideal
+contacts the built-in Bounce uses); the velocities just before and after the first contact are measured
 from the track (the inputs are the measured ones), from a camera's frames by fitting free flights either side.
 """
 
@@ -28,6 +29,7 @@ from phyplan.pinn.data import first_impact, observed, rollouts, scene
 G = 9.8
 DEPTH = 0.2  # the wedge's extent along its slope direction
 RADIUS = 0.02
+EDGE_SHARE = 0.25  # of the rollouts at e's upper and at μ's lower edge
 
 
 def _first_contact(track: Track, v_in: float, seen: bool) -> tuple[np.ndarray, np.ndarray] | None:
@@ -89,6 +91,10 @@ class Bounce(NetworkSkill):
         rows, outs = [], []
         for _ in range(rollouts_):
             v_in, vh_in, alpha, e, mu = (rng.uniform(*r[k]) for k in cls.inputs)
+            # the idealised contact scenes often use, an elastic (e = 1) or frictionless (μ = 0) one, lies on the
+            # range's edge, where a network fitted to uniform draws is least sure: give each edge its own share
+            e = r["e"][1] if rng.random() < EDGE_SHARE else e
+            mu = r["mu"][0] if rng.random() < EDGE_SHARE else mu
             fall = v_in / G
             z_contact = (DEPTH / 2) * math.tan(alpha) + RADIUS / math.cos(alpha)
             task = scene(
