@@ -235,9 +235,8 @@ def test_demo_never_deletes_other_runs_or_user_files(tmp_path, capsys):
 
 def test_report_on_a_run_folder_and_damaged_bench_lines(tmp_path, capsys):
     run(RunConfig("launch", "random", tmp_path / "run", contexts=1, trials=1, log=False))
-    assert main(["report", str(tmp_path / "run")]) == 2
-    err = capsys.readouterr().err
-    assert "a `phyplan run` folder?" in err and "Traceback" not in err
+    assert main(["report", str(tmp_path / "run")]) == 0  # a run folder has a report of its own
+    assert "Traceback" not in capsys.readouterr().err
     experiment = _experiment(tmp_path, "[random]", contexts=2)
     sweep(experiment, tmp_path / "sw", executor="inline")
     path = tmp_path / "sw" / RESULTS_FILE

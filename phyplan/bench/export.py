@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import json
 from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
@@ -25,13 +26,25 @@ def flatten(record: TrialRecord) -> dict[str, Any]:
     row: dict[str, Any] = {}
     for f in dataclasses.fields(TrialRecord):
         value = getattr(record, f.name)
-        if isinstance(value, dict):
-            row.update({f"{f.name}.{k}": v for k, v in value.items()})
-        elif isinstance(value, list):
-            row.update({f"{f.name}_{_AXES[i] if i < 3 else i}": v for i, v in enumerate(value)})
-        elif value is not None or f.name != "realised_action":
-            row[f.name] = value
+        if value is not None or f.name != "realised_action":
+            _flatten_into(row, f.name, value)
     return row
+
+
+def _flatten_into(row: dict[str, Any], name: str, value: Any) -> None:
+    """Dicts to ``name.key`` (recursively), points to ``name_x``/``_y``/``_z``; an empty dict leaves an empty
+    column, and any other list (e.g. the chain's out-of-range queries) is kept as JSON text."""
+    if isinstance(value, dict) and value:
+        for k, v in value.items():
+            _flatten_into(row, f"{name}.{k}", v)
+    elif isinstance(value, dict):
+        row[name] = None
+    elif isinstance(value, list) and value and all(isinstance(v, int | float) for v in value):
+        row.update({f"{name}_{_AXES[i] if i < 3 else i}": v for i, v in enumerate(value)})
+    elif isinstance(value, list):
+        row[name] = json.dumps(value)
+    else:
+        row[name] = value
 
 
 def rows(records: Iterable[TrialRecord]) -> tuple[list[str], list[dict[str, Any]]]:

@@ -32,7 +32,11 @@ except ImportError:  # Windows: no advisory locks; one writer per folder is then
 RUN_FILE = "run.json"
 RESULTS_FILE = "results.jsonl"
 _FIELDS = set(TrialRecord.__dataclass_fields__)
-_REQUIRED = {n for n, f in TrialRecord.__dataclass_fields__.items() if f.default is dataclasses.MISSING}
+_REQUIRED = {
+    n
+    for n, f in TrialRecord.__dataclass_fields__.items()
+    if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
+}
 LOCK_FILE = ".lock"
 _INTS = ("seed", "context", "trial")
 _FLOATS = ("reward", "regret", "distance", "plan_seconds", "sim_seconds", "adapt_seconds")
