@@ -83,7 +83,7 @@ def test_export_writes_one_row_per_trial_with_every_field(demo, tmp_path):
     for f in dataclasses.fields(TrialRecord):
         if f.name in ("action", "realised_action"):
             continue
-        assert f.name in columns or f"{f.name}_x" in columns, f.name
+        assert any(c in (f.name, f"{f.name}_x") or c.startswith(f"{f.name}.") for c in columns), f.name
     # both tasks' action parameters, empty where a task has none
     assert {"action.phi", "action.theta", "action.psi", "action.height"} <= columns
     bounce = next(r for r in rows if r["task"] == "bounce")

@@ -89,19 +89,35 @@ def _readable(path: Path) -> bool:
         return False
 
 
-def publish_recording(temporary: Path, path: Path) -> None:
-    """Check the recording Rerun wrote at ``temporary``, write its checksum, and rename it to ``path``.
+def finish_recording(rec: Any, stream: Any, path: Path) -> bytes:
+    """The bytes of the recording ``rec`` logged into the in-memory ``stream`` (``rec.binary_stream()``).
 
-    A file Rerun could not finish (a full disk) is a ResultsError, and no file is left."""
+    Rerun never writes the file itself: a file writer that fails (a full disk) can leave its flush and disconnect
+    waiting for ever, so PhyPlan writes the bytes (:func:`publish_recording`) and handles the error."""
     try:
+        rec.flush(timeout_sec=FLUSH_SECONDS)
+        rec.disconnect()
+        data = stream.read(flush=False)
+    except (RuntimeError, TimeoutError) as exc:
+        raise ResultsError(f"{path}: Rerun could not finish the recording ({exc})") from None
+    return data or b""
+
+
+def publish_recording(data: bytes, path: Path) -> None:
+    """Write the recording ``data`` to ``path``: a temporary file, read back whole, its checksum beside it, renamed.
+
+    A file that cannot be written whole (a full disk) is a ResultsError, and no file is left."""
+    temporary = _temporary(path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with open(temporary, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
         if not _readable(temporary):
-            size = temporary.stat().st_size if temporary.exists() else 0
-            raise OSError(f"Rerun could not write it whole ({size} bytes written; is the disk full?)")
-        data = temporary.read_bytes()
+            raise OSError(f"the {len(data)} bytes written do not read back as a whole recording")
         digest = f"{hashlib.sha256(data).hexdigest()} {len(data)}\n".encode()
         atomic_write(_checksum_path(path), lambda fh: fh.write(digest))
-        with open(temporary, "rb") as fh:
-            os.fsync(fh.fileno())
         os.replace(temporary, path)
     except OSError as exc:
         temporary.unlink(missing_ok=True)
@@ -192,13 +208,10 @@ class TrialRecorder:
         """A context's shared static data (a robot's meshes), written once beside its trials."""
         import rerun as rr
 
-        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
         rec = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id)
-        rec.save(tmp)
+        stream = rec.binary_stream()
         execution.log_assets(rec)
-        rec.flush()
-        rec.disconnect()
-        os.replace(tmp, path)
+        publish_recording(finish_recording(rec, stream, path), path)
 
     def record(
         self,
@@ -216,14 +229,13 @@ class TrialRecorder:
         import rerun as rr
 
         path = recording_path(self.directory, context.index, trial)
-        temporary = _temporary(path)
         try:
             path.parent.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             raise ResultsError(f"{path.parent}: cannot write the recording ({exc.strerror or exc})") from None
         recording_id = f"{self.run_id}-context{context.index}"
         rec = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id)
-        rec.save(temporary)  # the layout is the run's blueprint file
+        stream = rec.binary_stream()  # the layout is the run's blueprint file
         rec.send_recording_name(f"{self.task.id} · context {context.index} · trial {trial}")
         rec.log(WORLD, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         # with robot execution, the scene is where the arms left it and its rollout starts at their release
@@ -292,19 +304,7 @@ class TrialRecorder:
                 level=rr.TextLogLevel.INFO,
             ),
         )
-        try:
-            # Rerun raises here when its file writer failed (a full disk); a writer that died mid-file can leave
-            # the flush (and a disconnect, which flushes too) waiting for ever, so the wait is bounded and a failed
-            # stream is dropped without a disconnect
-            rec.flush(timeout_sec=FLUSH_SECONDS)
-        except (RuntimeError, TimeoutError) as exc:
-            temporary.unlink(missing_ok=True)
-            raise ResultsError(
-                f"{path}: cannot write the recording ({exc}; is the disk full?); the trial's result is saved, and "
-                "--resume writes the recording again"
-            ) from None
-        rec.disconnect()
-        publish_recording(temporary, path)
+        publish_recording(finish_recording(rec, stream, path), path)
         self._write_blueprint()
         return path
 
