@@ -34,11 +34,11 @@ TASKS = ("launch", "slide", "bounce", "bridge")
 
 def coarse_states(sim, task, contexts, actions) -> list[list[dict]]:
     """Per skill of the chain, the coarse batch's state after it (one World per context: latents differ)."""
-    per_skill: list[list[dict]] = [[] for _ in task.spec.skills]
+    per_skill: list[list[dict]] = [[] for _ in task.spec.skill_ids]
     for ctx, a in zip(contexts, actions, strict=True):
         world = World(task, ctx, a[None])
         batch = PieceBatch.start(world)
-        for i, sid in enumerate(task.spec.skills):
+        for i, sid in enumerate(task.spec.skill_ids):
             rows = np.nonzero(~batch.done)[0]
             if len(rows):
                 sim.skill(sid).compose(world, batch, rows)
@@ -121,7 +121,7 @@ def measure(name: str, n: int, seed: int, skills: str, fine) -> dict:
     landing = np.array([coarse.landings(task, c, a)[0] for c, a in zip(contexts, actions, strict=True)])
     real = np.array([o.landing for o in outcomes])
     err = np.hypot(*(landing[:, :2] - real[:, :2]).T) * 100
-    chain = list(task.spec.skills)
+    chain = list(task.spec.skill_ids)
     states = coarse_states(coarse, task, contexts, actions)
     rows = []
     for i, sid in enumerate(chain):

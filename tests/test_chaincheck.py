@@ -73,7 +73,9 @@ def test_queries_outside_a_training_range_are_reported_with_the_cover_command(tm
 
 
 def test_a_chain_that_ends_in_flight_is_flagged(tmp_path):
-    report = analyse(load_task("slide"), samples=128)
+    data = builtin("slide")
+    data["skills"] = ["swing", "hit", "slide"]  # no throw: a puck that slides off the table is left in flight
+    report = analyse(load_task(write(tmp_path, data)), samples=128)
     assert any("ends with the piece in flight" in f.message for f in report.warnings)
 
 

@@ -81,7 +81,11 @@ def test_both_feedback_regimes_are_presets():
 def test_hifi_mcts_plans_with_phyplan_s_latent_estimates(tasks, sim):
     task = tasks["slide"]
     context = task.context(0, 0)
-    planners = {i: make_planner(i, task, iterations=1, samples=3) for i in ("hifi-mcts", "phyplan")}
+    # hifi-mcts plans on PhyPlan's point estimates (a belief over the fine model would be too slow)
+    planners = {
+        "hifi-mcts": make_planner("hifi-mcts", task, iterations=1, samples=3),
+        "phyplan": make_planner("phyplan", task, iterations=1, samples=3, belief="point"),
+    }
     action = task.action_space.denormalise(np.full(task.action_space.dim, 0.7))
     outcome = sim.rollout(task, context, action)[0]
     estimates = {}

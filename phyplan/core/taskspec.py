@@ -417,6 +417,11 @@ class SkillStep(_Strict):
     def _from_id(cls, value: Any) -> Any:
         return {"skill": value} if isinstance(value, str) else value
 
+    @classmethod
+    def __get_pydantic_json_schema__(cls, core_schema: Any, handler: Any) -> dict[str, Any]:
+        # an entry may also be the skill id alone (``_from_id``): editors validating against the schema accept both
+        return {"anyOf": [{"type": "string", "description": "a skill id"}, handler(core_schema)]}
+
 
 #: the object types a chain entry's ``object`` may name, by skill
 STEP_OBJECTS: dict[str, tuple[str, ...]] = {

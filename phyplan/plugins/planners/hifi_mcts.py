@@ -2,8 +2,10 @@
 composed skills, so it shows what the skills cost in accuracy and save in time.
 
 The fine simulator is conditioned on latent parameters like the skills are: nominal ones (``hifi-mcts-nominal``)
-or, with ``infer_latents`` (``hifi-mcts``), PhyPlan's own estimates from each observed track (the skill chain's
-:meth:`~phyplan.core.Simulator.infer_latents`), so the two planners differ in the model of the search alone.
+or, with ``infer_latents`` (``hifi-mcts``), PhyPlan's own point estimates from each observed track (the skill
+chain's :meth:`~phyplan.core.Simulator.infer_latents`; PhyPlan's ``belief="point"``, since scoring candidates over
+a posterior would multiply the fine model's cost), so it differs from ``phyplan`` with ``belief="point"`` in the
+model of the search alone.
 """
 
 from __future__ import annotations
