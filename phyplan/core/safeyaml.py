@@ -160,6 +160,8 @@ def parse_yaml(text: str | bytes, file: str, kind: str = "task file") -> Any:
         mark = getattr(exc, "problem_mark", None)
         where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else ""
         problem = getattr(exc, "problem", None) or str(exc)
+        if "maximum nesting depth" in problem:  # libyaml's own limit (PyYAML >= 6.0.5), met while it scans ahead
+            problem = f"nesting deeper than {MAX_DEPTH} levels"
         raise fail(where, f"not valid YAML: {problem}") from None
     except (ValueError, RecursionError, MemoryError, OverflowError) as exc:
         raise fail("", f"not valid YAML: {type(exc).__name__}: {short_repr(str(exc), 200)}") from None
