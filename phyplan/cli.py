@@ -256,7 +256,7 @@ def _train_cover(args: argparse.Namespace) -> int:
     task's weights folder (where a run of the task finds them) or ``--out``."""
     from phyplan.core.chaincheck import cover_ranges
     from phyplan.core.factory import load_task
-    from phyplan.plugins.simulators.skills_sim import weights_folder
+    from phyplan.core.weights import weights_folder
 
     if args.perception:
         raise PhyPlanError("--cover trains on the fine simulator's ground truth; drop --perception")

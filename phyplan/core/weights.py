@@ -10,11 +10,13 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from phyplan.core.errors import WeightsError
+from phyplan.core.errors import SimulationError, WeightsError
 from phyplan.core.provenance import note_weights
 
 if TYPE_CHECKING:
     import torch
+
+    from phyplan.core.task import Task
 
 
 def atomic_write(path: Path, write: Any) -> None:
@@ -87,3 +89,24 @@ def restore(module: torch.nn.Module, state: Mapping[str, torch.Tensor], path: st
     except RuntimeError as exc:
         raise WeightsError(f"{path}: weights do not match {what} ({exc})") from None
     return module.eval()
+
+
+def weights_folder(task: Task) -> Path | None:
+    """Where a task's own skill weights live: its file's ``skill_weights`` folder, else ``<file stem>.skills`` beside
+    the task file (None for a task not read from a file)."""
+    source = Path(task.source)
+    if not source.is_file():
+        return None
+    return source.parent / (task.spec.skill_weights or f"{source.stem}.skills")
+
+
+def task_weights(task: Task, skill_id: str, variant: str) -> Path | None:
+    """The weights file of ``skill_id`` in the task's weights folder, if it holds one (the search path of
+    ``phyplan skills train --cover``); a ``skill_weights`` folder the file names must exist."""
+    folder = weights_folder(task)
+    if folder is None:
+        return None
+    if task.spec.skill_weights and not folder.is_dir():
+        raise SimulationError(f"{task.source}: skill_weights: no folder {folder}")
+    path = folder / f"{skill_id}-{variant}.pt"
+    return path if path.is_file() else None

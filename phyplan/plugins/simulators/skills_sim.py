@@ -9,7 +9,6 @@ them uses the task file's nominal values.
 from __future__ import annotations
 
 import inspect
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -22,6 +21,7 @@ from phyplan.core.simulator import Simulator
 from phyplan.core.skill import Skill
 from phyplan.core.task import Task
 from phyplan.core.types import Context, LandingEvent, Outcome, Track
+from phyplan.core.weights import task_weights
 
 
 class SkillsSimulator(Simulator):
@@ -133,24 +133,3 @@ class SkillsSimulator(Simulator):
             for lat in task.spec.latents
             if (lat.object, lat.property) in found
         }
-
-
-def weights_folder(task: Task) -> Path | None:
-    """Where a task's own skill weights live: its file's ``skill_weights`` folder, else ``<file stem>.skills`` beside
-    the task file (None for a task not read from a file)."""
-    source = Path(task.source)
-    if not source.is_file():
-        return None
-    return source.parent / (task.spec.skill_weights or f"{source.stem}.skills")
-
-
-def task_weights(task: Task, skill_id: str, variant: str) -> Path | None:
-    """The weights file of ``skill_id`` in the task's weights folder, if it holds one (the search path of
-    ``phyplan skills train --cover``); a ``skill_weights`` folder the file names must exist."""
-    folder = weights_folder(task)
-    if folder is None:
-        return None
-    if task.spec.skill_weights and not folder.is_dir():
-        raise SimulationError(f"{task.source}: skill_weights: no folder {folder}")
-    path = folder / f"{skill_id}-{variant}.pt"
-    return path if path.is_file() else None
