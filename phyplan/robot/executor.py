@@ -1080,15 +1080,7 @@ class Executor:
         if not free or end.distance < MARGIN:  # a path that must be followed, or an end no detour reaches
             raise self._blocked(why, arm, job, end if free else blocked, "end" if free else "follow")
         self._sync_plan()
-        route = rrt_connect(
-            arm.q, qs[-1], arm.lower, arm.upper, lambda q: self._check(arm, q, follow).distance >= MARGIN, self._rng
-        )
-        if route is None:
-            raise self._blocked(why, arm, job, blocked, "search")
-        self._replanned.append(f"{arm.name}: {why} (round {blocked.obstacle})")
-        for q in _timed(route, self.dt):
-            arm.command(q)
-            self._step()
+        self._move_along(arm, self._detour(arm, qs[-1], follow, why, job, blocked))
 
     def _line(self, arm: Arm, pos: np.ndarray, yaw: float) -> Callable[[float], tuple[np.ndarray, float]]:
         """A straight path from where the arm's targets put the hand now to ``pos`` at ``yaw``."""
@@ -1154,13 +1146,27 @@ class Executor:
         if end.distance < MARGIN:
             raise self._blocked(why, arm, job, end, "end")
         blocked = next((n for n in (self._check(arm, q) for q in joint_line(arm.q, goal)) if n.distance < MARGIN), None)
-        route: list[np.ndarray] | None = [arm.q, goal]
-        if blocked is not None:
-            clear = lambda q: self._check(arm, q).distance >= MARGIN  # noqa: E731
-            route = rrt_connect(arm.q, goal, arm.lower, arm.upper, clear, self._rng)
-            if route is None:
-                raise self._blocked(why, arm, job, blocked, "search")
-            self._replanned.append(f"{arm.name}: {why} (round {blocked.obstacle})")
+        route = [arm.q, goal] if blocked is None else self._detour(arm, goal, None, why, job, blocked)
+        self._move_along(arm, route)
+
+    def _detour(
+        self,
+        arm: Arm,
+        goal: np.ndarray,
+        follow: tuple[Job, tuple, tuple] | None,
+        why: str,
+        job: Job | None,
+        blocked: Any,
+    ) -> list[np.ndarray]:
+        """A joint-space route round what ``blocked`` names, by RRT-Connect; NoPathError when the search fails."""
+        clear = lambda q: self._check(arm, q, follow).distance >= MARGIN  # noqa: E731
+        route = rrt_connect(arm.q, goal, arm.lower, arm.upper, clear, self._rng)
+        if route is None:
+            raise self._blocked(why, arm, job, blocked, "search")
+        self._replanned.append(f"{arm.name}: {why} (round {blocked.obstacle})")
+        return route
+
+    def _move_along(self, arm: Arm, route: list[np.ndarray]) -> None:
         for q in _timed(route, self.dt):
             arm.command(q)
             self._step()
