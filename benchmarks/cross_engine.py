@@ -19,9 +19,9 @@ import time
 import numpy as np
 
 from phyplan.core import load_task, make_planner, make_simulator
-from phyplan.core.runner import Trial, play, single_threaded
-from phyplan.core.stats import mean_ci
 from phyplan.core.types import TrialRecord
+from phyplan.run.runner import Trial, play, single_threaded
+from phyplan.run.stats import mean_ci
 
 #: (row, planner, fine simulator of the real trials)
 ROWS = (

@@ -25,8 +25,8 @@ import argparse
 
 import numpy as np
 
+from phyplan.compose.world import PieceBatch, World
 from phyplan.core import load_task, make_simulator
-from phyplan.core.compose import PieceBatch, World
 from phyplan.core.types import Outcome
 
 TASKS = ("launch", "slide", "bounce", "bridge")

@@ -23,10 +23,10 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from phyplan.compose.check import analyse
 from phyplan.core import load_task
-from phyplan.core.chaincheck import analyse
 from phyplan.core.errors import PhyPlanError
-from phyplan.core.runner import RunConfig, run
+from phyplan.run.runner import RunConfig, run
 
 Variant = tuple[str, dict]
 

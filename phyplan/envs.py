@@ -187,7 +187,7 @@ def observation(context: Context) -> np.ndarray:
 
 def _mark(image: np.ndarray, task: Any, point: np.ndarray) -> None:
     """Draw a small cross at world ``point`` (x, y) on a top-down render (rows +y to -y, columns -x to +x)."""
-    from phyplan.core.scene import extent
+    from phyplan.taskfile.scene import extent
 
     x0, x1, y0, y1 = extent(task)
     cx, cy, half = (x0 + x1) / 2, (y0 + y1) / 2, max(x1 - x0, y1 - y0) / 2

@@ -10,8 +10,8 @@ import pytest
 import yaml
 
 from phyplan.cli import parser
+from phyplan.conformance import check_planner
 from phyplan.core import hookspecs, load_task
-from phyplan.core.conformance import check_planner
 from phyplan.core.registry import get_registry
 from phyplan.docgen import cli_reference, commands, schemas
 

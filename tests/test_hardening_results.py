@@ -13,9 +13,9 @@ import sys
 import pytest
 
 from phyplan.core import ResultsError
-from phyplan.core.recording import recording_ok, recording_path
-from phyplan.core.results import RESULTS_FILE, OutputLock, ResultsStore, read_results
-from phyplan.core.runner import RunConfig, run
+from phyplan.run.recording import recording_ok, recording_path
+from phyplan.run.results import RESULTS_FILE, OutputLock, ResultsStore, read_results
+from phyplan.run.runner import RunConfig, run
 
 from .conftest import write_task
 from .test_taskspec import GOOD
@@ -110,7 +110,7 @@ def test_a_second_writer_is_refused(tmp_path, finished):
 
 def test_a_second_process_is_refused_while_the_first_writes(tmp_path, finished):
     holder = subprocess.Popen(
-        [sys.executable, "-c", "import sys, time; from phyplan.core.results import OutputLock\n"
+        [sys.executable, "-c", "import sys, time; from phyplan.run.results import OutputLock\n"
          "with OutputLock(sys.argv[1]):\n    print('held', flush=True); time.sleep(30)", str(finished)],
         stdout=subprocess.PIPE, text=True,
     )  # fmt: skip

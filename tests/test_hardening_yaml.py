@@ -10,7 +10,7 @@ import pytest
 from phyplan.bench.experiment import load_experiment
 from phyplan.cli import main
 from phyplan.core import TaskFileError, load_task
-from phyplan.core.safeyaml import MAX_BYTES, parse_yaml
+from phyplan.taskfile.safeyaml import MAX_BYTES, parse_yaml
 
 from .test_taskspec import GOOD
 

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from phyplan.core import Task, load_task, make_simulator
-from phyplan.core.taskspec import validate_task_dict
+from phyplan.taskfile.schema import validate_task_dict
 
 
 @pytest.fixture(scope="module")

@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 
 from phyplan.core import LandingEvent, load_task, make_simulator
-from phyplan.core.taskspec import OBJECT_TYPES
 from phyplan.plugins.simulators.mujoco.builders import BUILDERS
 from phyplan.plugins.simulators.mujoco.contact import MIN_RESTITUTION, damping_ratio, pair_attributes
+from phyplan.taskfile.schema import OBJECT_TYPES
 
 from .conftest import write_task
 

@@ -26,13 +26,13 @@ from phyplan.core import (
     make_planner,
 )
 from phyplan.core.factory import make_perception
-from phyplan.core.perception import Appearance, Detection, Frame, Perception, appearances
 from phyplan.core.registry import get_registry
-from phyplan.core.runner import RunConfig, run
-from phyplan.core.taskspec import validate_task_dict
 from phyplan.perception import Camera, ColorDetector, Perceiver, default_camera
+from phyplan.perception.detection import Appearance, Detection, Frame, Perception, appearances
 from phyplan.perception.simulator import PerceivedSimulator
 from phyplan.pinn.data import first_impact
+from phyplan.run.runner import RunConfig, run
+from phyplan.taskfile.schema import validate_task_dict
 
 from .conftest import BUILTIN_TASKS
 

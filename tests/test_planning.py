@@ -9,8 +9,8 @@ import pytest
 
 from phyplan.core import PluginSpec, Simulator, get_registry, hookimpl, load_task, make_planner, make_simulator
 from phyplan.core.registry import reset_registry
-from phyplan.core.runner import RunConfig, planner_rng, run
 from phyplan.core.types import Observation
+from phyplan.run.runner import RunConfig, planner_rng, run
 
 from .conftest import write_task
 

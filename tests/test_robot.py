@@ -17,14 +17,14 @@ import yaml
 from phyplan.cli import main
 from phyplan.core import PluginSpec, Registry, TaskFileError, hookimpl, load_task
 from phyplan.core.planner import Planner
-from phyplan.core.recording import recording_path
-from phyplan.core.results import read_results
-from phyplan.core.runner import RunConfig, run
-from phyplan.core.taskspec import RobotSpec
 from phyplan.robot.arm import HOME, LINKS, Arm
 from phyplan.robot.collision import FAR, NoPathError
 from phyplan.robot.executor import CLEARANCE, TUCK, Executor
 from phyplan.robot.simulator import RobotSimulator
+from phyplan.run.recording import recording_path
+from phyplan.run.results import read_results
+from phyplan.run.runner import RunConfig, run
+from phyplan.taskfile.schema import RobotSpec
 
 from .conftest import BUILTIN_TASKS
 

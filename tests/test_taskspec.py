@@ -8,7 +8,7 @@ import pytest
 
 from phyplan.cli import main
 from phyplan.core import TaskFileError, load_task
-from phyplan.core.taskspec import parse_number
+from phyplan.taskfile.schema import parse_number
 
 from .conftest import BUILTIN_TASKS, write_task
 

@@ -20,9 +20,9 @@ from typing import Any
 import numpy as np
 
 from phyplan.bench.results import Results, load_results
-from phyplan.core.provenance import describe
-from phyplan.core.stats import mean_ci
 from phyplan.core.types import TrialRecord
+from phyplan.run.provenance import describe
+from phyplan.run.stats import mean_ci
 
 REPORT_FILE = "report.md"
 FIGURE_FORMATS = ("png", "pdf")

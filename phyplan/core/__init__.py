@@ -24,7 +24,6 @@ from phyplan.core.simulator import Simulator, Studio
 from phyplan.core.skill import Skill
 from phyplan.core.space import ActionParam, ActionSpace
 from phyplan.core.task import Task, regret_curve
-from phyplan.core.taskspec import TaskSpec, load_task_spec
 from phyplan.core.types import (
     Context,
     LandingEvent,
@@ -35,6 +34,7 @@ from phyplan.core.types import (
     Track,
     TrialRecord,
 )
+from phyplan.taskfile.schema import TaskSpec, load_task_spec
 
 __all__ = [
     "ActionError",

@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from phyplan.core.compose import PieceBatch, World
+from phyplan.compose.world import PieceBatch, World
 from phyplan.core.errors import SimulationError, plugin_call
 from phyplan.core.factory import make_skill
 from phyplan.core.registry import get_registry

@@ -16,7 +16,7 @@ from typing import Any, ClassVar
 import numpy as np
 import torch
 
-from phyplan.core.compose import first_crossing
+from phyplan.compose.world import first_crossing
 from phyplan.core.types import LandingEvent
 from phyplan.pinn import Dataset, NetworkSkill
 from phyplan.pinn.data import rollouts, scene, uniform
