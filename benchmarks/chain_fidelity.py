@@ -12,7 +12,8 @@ import argparse
 import numpy as np
 
 import phyplan
-from phyplan.core import load_task, make_simulator
+from phyplan.core import make_simulator
+from phyplan.taskfile.task import load_task
 
 
 def main() -> None:

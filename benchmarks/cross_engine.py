@@ -18,10 +18,11 @@ import time
 
 import numpy as np
 
-from phyplan.core import load_task, make_planner, make_simulator
-from phyplan.core.types import TrialRecord
+from phyplan.core import make_planner, make_simulator
+from phyplan.run.results import TrialRecord
 from phyplan.run.runner import Trial, play, single_threaded
 from phyplan.run.stats import mean_ci
+from phyplan.taskfile.task import load_task
 
 #: (row, planner, fine simulator of the real trials)
 ROWS = (

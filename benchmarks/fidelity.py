@@ -26,8 +26,9 @@ import argparse
 import numpy as np
 
 from phyplan.compose.world import PieceBatch, World
-from phyplan.core import load_task, make_simulator
+from phyplan.core import make_simulator
 from phyplan.core.types import Outcome
+from phyplan.taskfile.task import load_task
 
 TASKS = ("launch", "slide", "bounce", "bridge")
 

@@ -24,9 +24,9 @@ import numpy as np
 import yaml
 
 from phyplan.compose.check import analyse
-from phyplan.core import load_task
 from phyplan.core.errors import PhyPlanError
 from phyplan.run.runner import RunConfig, run
+from phyplan.taskfile.task import load_task
 
 Variant = tuple[str, dict]
 

@@ -29,12 +29,13 @@ from pathlib import Path
 
 import numpy as np
 
-from phyplan.core import Studio, load_task, make_simulator
+from phyplan.core import Studio, make_simulator
 from phyplan.core.camera import Camera
 from phyplan.perception import Perceiver, default_camera
 from phyplan.perception.detection import Frame
 from phyplan.run.runner import RunConfig, run
 from phyplan.run.stats import mean_ci
+from phyplan.taskfile.task import load_task
 
 TASKS = ("launch", "slide", "bounce", "bridge")
 PARTS = ("positions", "trajectories", "speed", "skills", "table")

@@ -29,9 +29,10 @@ from pathlib import Path
 
 import numpy as np
 
-from phyplan.core import load_task, make_simulator
+from phyplan.core import make_simulator
 from phyplan.run.runner import RunConfig, run
 from phyplan.run.stats import efficiency, mean_ci
+from phyplan.taskfile.task import load_task
 
 PLANNERS = ("phyplan", "phyplan-point", "phyplan-noadapt", "phyplan-nolatent", "phyplan-nn", "hifi-mcts", "random")
 VARIANTS = {"phyplan-point": ("phyplan", {"belief": "point"})}  # ablations that are options, not presets

@@ -20,8 +20,9 @@ import time
 
 import numpy as np
 
-from phyplan.core import load_task, make_simulator
+from phyplan.core import make_simulator
 from phyplan.robot.collision import NoPathError
+from phyplan.taskfile.task import load_task
 
 TASKS = ("launch", "slide", "bounce", "bridge")
 HEAD = (

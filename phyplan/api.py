@@ -14,7 +14,7 @@ from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
-from phyplan.core.types import TrialRecord
+from phyplan.run.results import TrialRecord
 
 
 class Table:

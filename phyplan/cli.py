@@ -10,8 +10,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from phyplan.core.errors import PhyPlanError, TaskFileError
-from phyplan.taskfile.safeyaml import parse_yaml, short_repr
+from phyplan.core.errors import PhyPlanError, TaskFileError, short_repr
+from phyplan.taskfile.safeyaml import parse_yaml
 
 DEMO_TASKS = ("launch", "slide", "bounce", "bridge")
 DEMO_CONTEXTS = 5
@@ -60,7 +60,7 @@ def cmd_plugins(args: argparse.Namespace) -> int:
 
 def cmd_check(args: argparse.Namespace) -> int:
     from phyplan.compose.check import analyse
-    from phyplan.core.factory import load_task
+    from phyplan.taskfile.task import load_task
 
     failed = 0
     for name in args.files:
@@ -93,8 +93,8 @@ def _print_summary(records: list, title: str) -> None:
 
 def _print_estimates(records: list, task_name: str) -> None:
     """For a task with hidden latents: how often the planner planned with an estimate, and its error."""
-    from phyplan.core.factory import load_task
     from phyplan.run.estimates import format_estimates, summarize_estimates
+    from phyplan.taskfile.task import load_task
 
     task = load_task(task_name)
     if task.spec.latents:
@@ -255,8 +255,7 @@ def _train_cover(args: argparse.Namespace) -> int:
     """``skills train --cover TASK``: retrain the task's skills over input ranges that cover its queries, into the
     task's weights folder (where a run of the task finds them) or ``--out``."""
     from phyplan.compose.check import cover_ranges
-    from phyplan.core.factory import load_task
-    from phyplan.core.weights import weights_folder
+    from phyplan.taskfile.task import load_task, weights_folder
 
     if args.perception:
         raise PhyPlanError("--cover trains on the fine simulator's ground truth; drop --perception")
@@ -349,7 +348,7 @@ def cmd_skills_eval(args: argparse.Namespace) -> int:
 def cmd_baselines_train(args: argparse.Namespace) -> int:
     import importlib
 
-    from phyplan.core.factory import load_task
+    from phyplan.taskfile.task import load_task
 
     module = importlib.import_module(f"phyplan.plugins.planners.{args.model}")
     print(f"{'model':<6} {'task':<8} {'rollouts':>8} {'seconds':>8}  weights")

@@ -27,8 +27,9 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from phyplan.core.factory import load_task, make_simulator
+from phyplan.core.factory import make_simulator
 from phyplan.core.types import Context
+from phyplan.taskfile.task import load_task
 
 TASKS = ("launch", "slide", "bounce", "bridge")
 OBSERVATION = ("goal_x", "goal_y", "goal_z", "piece_x", "piece_y", "piece_z", "init_distance")

@@ -7,7 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from phyplan.core import Task, load_task, make_simulator
+from phyplan.core import Task, make_simulator
+from phyplan.taskfile.task import load_task
 
 BUILTIN_TASKS = ("launch", "slide", "bounce", "bridge")
 

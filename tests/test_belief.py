@@ -6,9 +6,10 @@ import numpy as np
 import pytest
 
 from phyplan.belief import LatentBelief
-from phyplan.core import PluginLoadError, load_task, make_planner, make_simulator
+from phyplan.core import PluginLoadError, make_planner, make_simulator
 from phyplan.core.types import Observation
 from phyplan.run.runner import planner_rng
+from phyplan.taskfile.task import load_task
 
 
 def test_the_prior_is_uniform_and_its_particles_spread_over_it():

@@ -9,7 +9,7 @@ import yaml
 
 from phyplan.cli import main
 from phyplan.compose.check import analyse
-from phyplan.core import load_task
+from phyplan.taskfile.task import load_task
 
 
 def builtin(name: str) -> dict:

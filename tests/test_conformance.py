@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from phyplan.conformance import check_planner, check_simulator, check_skill, check_task
-from phyplan.core import Planner, get_registry, load_task, make_planner, make_simulator, make_skill
+from phyplan.core import Planner, get_registry, make_planner, make_simulator, make_skill
+from phyplan.taskfile.task import load_task
 
 REG = get_registry()
 

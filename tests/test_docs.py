@@ -11,9 +11,10 @@ import yaml
 
 from phyplan.cli import parser
 from phyplan.conformance import check_planner
-from phyplan.core import hookspecs, load_task
+from phyplan.core import hookspecs
 from phyplan.core.registry import get_registry
 from phyplan.docgen import cli_reference, commands, schemas
+from phyplan.taskfile.task import load_task
 
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs"

@@ -178,7 +178,7 @@ def test_a_full_results_file_keeps_no_partial_line(tmp_path):
 
 
 def read_results_record():
-    from phyplan.core.types import TrialRecord
+    from phyplan.run.results import TrialRecord
 
     return TrialRecord("launch", "random", 0, 0, 0, {"phi": 0.1, "theta": 1.0}, 0.5, 0.5, False, False, 0.2,
                        [0.0, 0.0, 0.0], "contact", [0.2, 0.0, 0.0], 0.0, 0.0)  # fmt: skip
@@ -197,7 +197,8 @@ def test_a_goal_on_the_piece_start_is_refused(tmp_path):
     text = GOOD.replace(
         "polar: {angle: [-pi, pi], distance: [0.2, 0.5]}", "regions: [{x: [-1e-5, 1e-5], y: [-1e-5, 1e-5]}]"
     )
-    from phyplan.core import PhyPlanError, load_task
+    from phyplan.core import PhyPlanError
+    from phyplan.taskfile.task import load_task
 
     task = load_task(write_task(tmp_path, text))
     with pytest.raises(PhyPlanError, match=r"context.goal: 100 goals drawn .* within 0.001 m of the piece's start"):

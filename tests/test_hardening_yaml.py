@@ -9,8 +9,9 @@ import pytest
 
 from phyplan.bench.experiment import load_experiment
 from phyplan.cli import main
-from phyplan.core import TaskFileError, load_task
+from phyplan.core import TaskFileError
 from phyplan.taskfile.safeyaml import MAX_BYTES, parse_yaml
+from phyplan.taskfile.task import load_task
 
 from .test_taskspec import GOOD
 

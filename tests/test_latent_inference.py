@@ -8,8 +8,9 @@ import math
 import numpy as np
 import pytest
 
-from phyplan.core import Task, load_task, make_simulator
+from phyplan.core import Task, make_simulator
 from phyplan.taskfile.schema import validate_task_dict
+from phyplan.taskfile.task import load_task
 
 
 @pytest.fixture(scope="module")

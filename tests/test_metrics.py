@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from phyplan.core import TrialRecord
+from phyplan.run.results import TrialRecord
 from phyplan.run.stats import auccess, efficiency, format_efficiency
 
 

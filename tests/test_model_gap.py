@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from phyplan.compose.world import World
-from phyplan.core import load_task, make_simulator
+from phyplan.core import make_simulator
+from phyplan.taskfile.task import load_task
 
 
 def test_a_piece_touches_the_goal_walls_as_in_the_fine_simulator():

@@ -11,10 +11,11 @@ import xml.etree.ElementTree as ET
 import numpy as np
 import pytest
 
-from phyplan.core import LandingEvent, load_task, make_simulator
+from phyplan.core import LandingEvent, make_simulator
 from phyplan.plugins.simulators.mujoco.builders import BUILDERS
 from phyplan.plugins.simulators.mujoco.contact import MIN_RESTITUTION, damping_ratio, pair_attributes
 from phyplan.taskfile.schema import OBJECT_TYPES
+from phyplan.taskfile.task import load_task
 
 from .conftest import write_task
 

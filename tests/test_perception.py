@@ -22,17 +22,16 @@ from phyplan.core import (
     SimulationError,
     TaskFileError,
     hookimpl,
-    load_task,
     make_planner,
 )
-from phyplan.core.factory import make_perception
 from phyplan.core.registry import get_registry
 from phyplan.perception import Camera, ColorDetector, Perceiver, default_camera
-from phyplan.perception.detection import Appearance, Detection, Frame, Perception, appearances
+from phyplan.perception.detection import Appearance, Detection, Frame, Perception, appearances, make_perception
 from phyplan.perception.simulator import PerceivedSimulator
 from phyplan.pinn.data import first_impact
 from phyplan.run.runner import RunConfig, run
 from phyplan.taskfile.schema import validate_task_dict
+from phyplan.taskfile.task import load_task
 
 from .conftest import BUILTIN_TASKS
 

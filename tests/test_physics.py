@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 import torch
 
-from phyplan.core import LandingEvent, load_task, make_simulator, make_skill
+from phyplan.core import LandingEvent, make_simulator, make_skill
+from phyplan.taskfile.task import load_task
 
 from .conftest import write_task
 

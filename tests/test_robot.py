@@ -15,7 +15,7 @@ import rerun as rr
 import yaml
 
 from phyplan.cli import main
-from phyplan.core import PluginSpec, Registry, TaskFileError, hookimpl, load_task
+from phyplan.core import PluginSpec, Registry, TaskFileError, hookimpl
 from phyplan.core.planner import Planner
 from phyplan.robot.arm import HOME, LINKS, Arm
 from phyplan.robot.collision import FAR, NoPathError
@@ -25,6 +25,7 @@ from phyplan.run.recording import recording_path
 from phyplan.run.results import read_results
 from phyplan.run.runner import RunConfig, run
 from phyplan.taskfile.schema import RobotSpec
+from phyplan.taskfile.task import load_task
 
 from .conftest import BUILTIN_TASKS
 

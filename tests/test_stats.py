@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from phyplan.core import TrialRecord
+from phyplan.run.results import TrialRecord
 from phyplan.run.stats import format_table, mean_ci, summarize, t975
 
 

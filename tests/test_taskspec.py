@@ -7,8 +7,9 @@ import math
 import pytest
 
 from phyplan.cli import main
-from phyplan.core import TaskFileError, load_task
+from phyplan.core import TaskFileError
 from phyplan.taskfile.schema import parse_number
+from phyplan.taskfile.task import load_task
 
 from .conftest import BUILTIN_TASKS, write_task
 

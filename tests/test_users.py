@@ -22,7 +22,7 @@ from phyplan.bench.report import bootstrap_ci, build, wilson
 from phyplan.bench.results import load_results
 from phyplan.cli import DEMO_CONTEXTS, main, parser
 from phyplan.core.errors import ResultsError
-from phyplan.core.types import TrialRecord
+from phyplan.run.results import TrialRecord
 
 ROOT = Path(__file__).resolve().parents[1]
 SWEEP = ROOT / "tests" / "data" / "smoke-sweep"

@@ -23,9 +23,8 @@ from typing import Any
 from phyplan.bench.experiment import Episode, Experiment, episodes
 from phyplan.bench.pools import Executor, check_workers, make_executor
 from phyplan.core.errors import ResultsError
-from phyplan.core.types import TrialRecord
 from phyplan.core.weights import atomic_write
-from phyplan.run.results import OutputLock, append_line, check_contexts, check_out_dir, check_record
+from phyplan.run.results import OutputLock, TrialRecord, append_line, check_contexts, check_out_dir, check_record
 
 EXPERIMENT_FILE = "experiment.json"
 RESULTS_FILE = "results.jsonl"
@@ -45,8 +44,9 @@ def run_episode(episode: Episode) -> dict[str, Any]:
 
 
 def _play(episode: Episode) -> dict[str, Any]:
-    from phyplan.core.factory import load_task, make_planner, make_simulator
+    from phyplan.core.factory import make_planner, make_simulator
     from phyplan.run.runner import play
+    from phyplan.taskfile.task import load_task
 
     start = time.perf_counter()
     if episode.task not in _TASKS:

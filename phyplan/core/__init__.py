@@ -16,14 +16,14 @@ from phyplan.core.errors import (
     UnknownPluginError,
     WeightsError,
 )
-from phyplan.core.factory import load_task, make_planner, make_simulator, make_skill
+from phyplan.core.factory import make_planner, make_simulator, make_skill
 from phyplan.core.hookspecs import PluginSpec, hookimpl
 from phyplan.core.planner import Planner
 from phyplan.core.registry import Registry, get_registry
 from phyplan.core.simulator import Simulator, Studio
 from phyplan.core.skill import Skill
 from phyplan.core.space import ActionParam, ActionSpace
-from phyplan.core.task import Task, regret_curve
+from phyplan.core.task import Task, TaskSpecLike
 from phyplan.core.types import (
     Context,
     LandingEvent,
@@ -32,9 +32,7 @@ from phyplan.core.types import (
     PlanReport,
     Score,
     Track,
-    TrialRecord,
 )
-from phyplan.taskfile.schema import TaskSpec, load_task_spec
 
 __all__ = [
     "ActionError",
@@ -61,17 +59,13 @@ __all__ = [
     "Studio",
     "Task",
     "TaskFileError",
-    "TaskSpec",
+    "TaskSpecLike",
     "Track",
-    "TrialRecord",
     "UnknownPluginError",
     "WeightsError",
     "get_registry",
     "hookimpl",
-    "load_task",
-    "load_task_spec",
     "make_planner",
     "make_simulator",
     "make_skill",
-    "regret_curve",
 ]

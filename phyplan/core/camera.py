@@ -15,8 +15,6 @@ from typing import Any
 
 import numpy as np
 
-from phyplan.taskfile.schema import CameraSpec
-
 _U0, _V0 = 0.0, 1.0  # where pixel (0, 0) samples the image plane
 
 
@@ -77,15 +75,6 @@ class Camera:
         return cls(
             name, width, height, float(fx), float(fy), near, far, fps, np.stack([side, true_up, -forward]), eye,
             depth_noise, pixel_noise,
-        )  # fmt: skip
-
-    @classmethod
-    def from_spec(cls, spec: CameraSpec) -> Camera:
-        """The camera a task file declares."""
-        return cls.look_at(
-            spec.name, spec.position, spec.target, spec.up, width=spec.width, height=spec.height, fov=spec.fov,
-            fx=spec.fx, fy=spec.fy, near=spec.near, far=spec.far, fps=spec.fps, depth_noise=spec.noise.depth,
-            pixel_noise=spec.noise.pixel,
         )  # fmt: skip
 
     # -- matrices for the renderer (column-major 4x4, as OpenGL and pybullet take them) -------------------------

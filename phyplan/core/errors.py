@@ -7,6 +7,12 @@ from collections.abc import Iterable
 from typing import Any
 
 
+def short_repr(value: Any, limit: int = 80) -> str:
+    """``repr(value)``, cut to ``limit`` characters (for error messages)."""
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
 class PhyPlanError(Exception):
     """Base class of every error PhyPlan raises on purpose."""
 

@@ -1,4 +1,4 @@
-"""Build tasks, simulators, planners, skills and perception by plugin id.
+"""Build simulators, planners and skills by plugin id (:func:`make_plugin` builds a plugin of any kind).
 
 A plugin's options are what its constructor declares: the keyword parameters of ``__init__`` (following ``**kwargs``
 up the class hierarchy), typed by their annotations, or a pydantic model in the class attribute ``Options``. Options
@@ -13,30 +13,18 @@ from __future__ import annotations
 import difflib
 import inspect
 import typing
-from pathlib import Path
 from typing import Any
 
 from pydantic import BaseModel, ConfigDict, ValidationError, create_model
 
-from phyplan.core.errors import PluginLoadError
+from phyplan.core.errors import PluginLoadError, short_repr
 from phyplan.core.planner import Planner
 from phyplan.core.registry import Registry, get_registry
 from phyplan.core.simulator import Simulator
 from phyplan.core.skill import Skill
 from phyplan.core.task import Task
-from phyplan.perception.detection import Perception
-from phyplan.taskfile.safeyaml import short_repr
 
-
-def load_task(name_or_path: str | Path, registry: Registry | None = None) -> Task:
-    """A task by plugin id (``bridge``) or by the path of a task file (``my_task.yaml``)."""
-    text = str(name_or_path)
-    if text.endswith((".yaml", ".yml")) or Path(text).is_file():
-        return Task.from_file(text)
-    return Task.from_file((registry or get_registry()).load("task", text))
-
-
-_BASES = {"planner": Planner, "simulator": Simulator, "skill": Skill, "perception": Perception}
+_BASES = {"planner": Planner, "simulator": Simulator, "skill": Skill}
 _POSITIONAL = {"planner": 1}  # arguments the factory passes before the options: a planner's task
 _MAX_INT = 10**15
 
@@ -119,7 +107,8 @@ def check_options(
     return _option_problems(options_model(cls, kind), {**reg.get(kind, id).options, **options})[1]
 
 
-def _build(kind: str, base: type, id: str, registry: Registry | None, *args: Any, **options: Any) -> Any:
+def make_plugin(kind: str, base: type, id: str, registry: Registry | None, *args: Any, **options: Any) -> Any:
+    """Plugin ``id`` of ``kind``, a subclass of ``base``, built with ``args`` and its checked ``options``."""
     reg = registry or get_registry()
     cls = reg.load(kind, id)
     options = {**reg.get(kind, id).options, **options}  # a preset's defaults, overridden by the caller
@@ -149,16 +138,12 @@ def _extra_hint(exc: Exception) -> str:
 
 
 def make_simulator(id: str, registry: Registry | None = None, **options: Any) -> Simulator:
-    return _build("simulator", Simulator, id, registry, **options)
+    return make_plugin("simulator", Simulator, id, registry, **options)
 
 
 def make_planner(id: str, task: Task, registry: Registry | None = None, **options: Any) -> Planner:
-    return _build("planner", Planner, id, registry, task, **options)
+    return make_plugin("planner", Planner, id, registry, task, **options)
 
 
 def make_skill(id: str, registry: Registry | None = None, **options: Any) -> Skill:
-    return _build("skill", Skill, id, registry, **options)
-
-
-def make_perception(id: str, registry: Registry | None = None, **options: Any) -> Perception:
-    return _build("perception", Perception, id, registry, **options)
+    return make_plugin("skill", Skill, id, registry, **options)

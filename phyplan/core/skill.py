@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from abc import ABC, abstractmethod
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, ClassVar
@@ -14,7 +13,6 @@ if TYPE_CHECKING:
     import numpy as np
     import torch
 
-    from phyplan.compose.world import PieceBatch, World
     from phyplan.core.types import Track
 
 
@@ -32,7 +30,7 @@ class Skill(ABC):
     outputs: ClassVar[tuple[str, ...]] = ()
     #: the range of each input the skill is meant for (its training range for a learned skill)
     input_ranges: ClassVar[dict[str, tuple[float, float]]] = {}
-    #: inputs that are hidden physical parameters, which :meth:`estimate_latents` can recover
+    #: inputs that are hidden physical parameters (a learned skill recovers them from observed outputs)
     latents: ClassVar[tuple[str, ...]] = ()
     #: for chaining: the scene must hold an object of one of these types (e.g. a pendulum to swing)
     needs: ClassVar[tuple[str, ...]] = ()
@@ -64,15 +62,17 @@ class Skill(ABC):
         """Residual of the governing equations at ``x``; ``None`` for a data-driven skill."""
         return None
 
-    def compose(self, world: World, batch: PieceBatch, rows: np.ndarray) -> None:
+    def compose(self, world: Any, batch: Any, rows: np.ndarray) -> None:
         """Advance the pieces in ``rows`` through this skill: one step of a coarse simulator's skill chain.
 
-        Read the scene from ``world``, move the pieces in ``batch`` and mark those that land. A skill without this
+        Read the scene from ``world`` (a :class:`phyplan.compose.world.World`), move the pieces in ``batch`` (a
+        :class:`phyplan.compose.world.PieceBatch`; both belong to the composition package, which core does not import:
+        a composing skill annotates its override with them) and mark those that land. A skill without this
         method can be trained and queried but not chained.
         """
         raise NotImplementedError(f"skill {self.id!r} cannot be chained: it does not implement compose()")
 
-    def infer(self, world: World, track: Track) -> dict[tuple[str, str], float]:
+    def infer(self, world: Any, track: Track) -> dict[tuple[str, str], float]:
         """Estimate scene properties, {(object, property): value}, from the part of an observed piece track that
         this skill models (e.g. a slide's friction). Skills that infer nothing return {}."""
         return {}
@@ -121,65 +121,3 @@ class Skill(ABC):
             raise
         except Exception as exc:
             raise WeightsError(f"{path}: weights do not match skill {cls.id!r} ({exc})") from None
-
-    def estimate_latents(
-        self,
-        x: torch.Tensor,
-        observed: dict[str, torch.Tensor],
-        latents: dict[str, tuple[float, float]] | None = None,
-        *,
-        candidates: int = 256,
-        steps: int = 60,
-        restarts: int = 3,
-    ) -> dict[str, float]:
-        """Estimate input parameters that are constant over an observation (e.g. friction) from observed outputs.
-
-        ``x`` holds the query rows (the latent columns' values are ignored), ``observed`` maps output names to
-        (B,) observed values, ``latents`` maps the input names to estimate to the range to search (default: the
-        skill's ``latents`` over their ``input_ranges``). The fit minimises
-        the squared error between the skill's predictions and the observation: a batched search over
-        grid of ``candidates`` points, then L-BFGS through the skill from the best ``restarts`` of them.
-        """
-        import torch
-
-        if latents is None:
-            latents = {n: self.input_ranges[n] for n in self.latents}
-        if not latents:
-            raise PhyPlanError(f"skill {self.id!r} has no latent parameters to estimate")
-        cols = [self.inputs.index(n) for n in latents]
-        outs = [self.outputs.index(n) for n in observed]
-        target = torch.stack([observed[n].to(torch.float32) for n in observed], dim=1)
-        lo = torch.tensor([latents[n][0] for n in latents], dtype=torch.float32)
-        hi = torch.tensor([latents[n][1] for n in latents], dtype=torch.float32)
-        scale = target.abs().mean(dim=0).clamp_min(1e-6)
-
-        def loss_of(values: torch.Tensor) -> torch.Tensor:  # values: (K, n_latents) -> (K,)
-            k, b = len(values), len(x)
-            rows = x.to(torch.float32).repeat(k, 1)
-            rows[:, cols] = values.repeat_interleave(b, dim=0)
-            pred = self._forward(rows)[:, outs].reshape(k, b, len(outs))
-            return (((pred - target) / scale) ** 2).mean(dim=(1, 2))
-
-        side = max(2, round(candidates ** (1 / len(cols))))  # a regular grid over the box of ranges
-        axes = torch.meshgrid(*[torch.linspace(0, 1, side)] * len(cols), indexing="ij")
-        grid = torch.stack([a.flatten() for a in axes], dim=1)
-        with torch.no_grad():
-            starts = grid[torch.argsort(loss_of(lo + grid * (hi - lo)))[:restarts]]
-        best, best_loss = lo + starts[0] * (hi - lo), math.inf
-        for start in starts:  # refine the best few grid points by L-BFGS, keep the best fit
-            u = torch.logit(start.clamp(1e-3, 1 - 1e-3)).clone().requires_grad_(True)
-            opt = torch.optim.LBFGS([u], lr=1.0, max_iter=steps, line_search_fn="strong_wolfe")
-
-            def closure(u: torch.Tensor = u, opt: torch.optim.LBFGS = opt) -> torch.Tensor:
-                opt.zero_grad()
-                loss = loss_of(lo + torch.sigmoid(u)[None] * (hi - lo))[0]
-                loss.backward()
-                return loss
-
-            opt.step(closure)
-            with torch.no_grad():
-                value = lo + torch.sigmoid(u) * (hi - lo)
-                loss = float(loss_of(value[None])[0])
-            if loss < best_loss:
-                best, best_loss = value, loss
-        return {n: float(v) for n, v in zip(latents, best, strict=True)}

@@ -4,28 +4,69 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from pathlib import Path
+from typing import Any, Protocol
 
 import numpy as np
 
 from phyplan.core.errors import PhyPlanError
 from phyplan.core.space import ActionParam, ActionSpace
 from phyplan.core.types import Context, Outcome, Score
-from phyplan.taskfile.schema import TaskSpec, load_task_spec
 
 _CONTEXT_STREAM = 0x7A5C  # keeps context draws independent of any other use of the same seed
 MIN_INIT_DISTANCE = 1e-3  # m: a goal closer to the piece's start makes r = 1 - d / d_init meaningless
 _GOAL_DRAWS = 100
 
 
+class TaskSpecLike(Protocol):
+    """What a task file holds, as a :class:`Task` and plugins read it; :class:`phyplan.taskfile.schema.TaskSpec` is
+    the one implementation (core does not import the schema: :func:`phyplan.taskfile.task.load_task` builds tasks)."""
+
+    @property
+    def name(self) -> str: ...
+    @property
+    def description(self) -> str: ...
+    @property
+    def version(self) -> int: ...
+    @property
+    def piece(self) -> str: ...
+    @property
+    def goal(self) -> str: ...
+    @property
+    def skill_weights(self) -> str | None: ...
+    @property
+    def skill_ids(self) -> list[str]: ...
+    # the schema's nested specs (objects, actions, context, latents, ...), read by attribute
+    @property
+    def physics(self) -> Any: ...
+    @property
+    def objects(self) -> Sequence[Any]: ...
+    @property
+    def actions(self) -> Sequence[Any]: ...
+    @property
+    def context(self) -> Any: ...
+    @property
+    def latents(self) -> Sequence[Any]: ...
+    @property
+    def ignore_collisions(self) -> Sequence[tuple[str, str]]: ...
+    @property
+    def skills(self) -> Sequence[Any]: ...
+    @property
+    def scoring(self) -> Any: ...
+    @property
+    def robots(self) -> Sequence[Any]: ...
+    @property
+    def cameras(self) -> Sequence[Any]: ...
+    def object(self, name: str) -> Any: ...
+
+
 class Task:
-    """One physical reasoning task, built from a :class:`TaskSpec`.
+    """One physical reasoning task, built from a validated task file (:class:`TaskSpecLike`).
 
     Contexts depend on ``(seed, index)`` alone, so every planner given the same seed sees the same contexts,
     and asking for more contexts extends the list without changing the first ones.
     """
 
-    def __init__(self, spec: TaskSpec, source: str = "<memory>"):
+    def __init__(self, spec: TaskSpecLike, source: str = "<memory>"):
         self.spec = spec
         self.source = source
         self.action_space = ActionSpace(
@@ -34,11 +75,6 @@ class Task:
         piece = spec.object(spec.piece)
         self.piece_start: tuple[float, float, float] = tuple(map(float, piece.position))  # type: ignore[assignment]
         self.goal_size = tuple(spec.object(spec.goal).size)
-
-    @classmethod
-    def from_file(cls, path: str | Path) -> Task:
-        """Load and validate a task file."""
-        return cls(load_task_spec(path), str(path))
 
     @property
     def id(self) -> str:
@@ -106,12 +142,3 @@ class Task:
     def check_actions(self, actions: Sequence[float] | np.ndarray, who: str | None = None) -> np.ndarray:
         """Actions as a (B, n) array within bounds, or an ActionError naming the parameter (and ``who``)."""
         return self.action_space.check(actions, who=f"{who}: {self.id} action" if who else f"{self.id} action")
-
-
-def regret_curve(rewards: Sequence[float]) -> list[float]:
-    """Best-so-far regret after each trial: 1 - max_{i<=k} r_i."""
-    out, best = [], -math.inf
-    for r in rewards:
-        best = max(best, r)
-        out.append(1.0 - best)
-    return out

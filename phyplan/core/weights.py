@@ -6,17 +6,17 @@ from __future__ import annotations
 import json
 import os
 import tempfile
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from phyplan.core.errors import SimulationError, WeightsError
-from phyplan.run.provenance import note_weights
+from phyplan.core.errors import WeightsError
 
 if TYPE_CHECKING:
     import torch
 
-    from phyplan.core.task import Task
+#: called with the path of every weights file :func:`load_weights` reads (:mod:`phyplan.run.provenance` hashes them)
+on_read: list[Callable[[Path], None]] = []
 
 
 def atomic_write(path: Path, write: Any) -> None:
@@ -78,7 +78,8 @@ def load_weights(
         raise WeightsError(f"{path}: corrupt weights file ({type(exc).__name__}: {exc})") from None
     if not isinstance(state, dict):
         raise WeightsError(f"{path}: corrupt weights file (expected a state_dict, found {type(state).__name__})")
-    note_weights(path)
+    for hook in on_read:
+        hook(path)
     return meta, state
 
 
@@ -89,24 +90,3 @@ def restore(module: torch.nn.Module, state: Mapping[str, torch.Tensor], path: st
     except RuntimeError as exc:
         raise WeightsError(f"{path}: weights do not match {what} ({exc})") from None
     return module.eval()
-
-
-def weights_folder(task: Task) -> Path | None:
-    """Where a task's own skill weights live: its file's ``skill_weights`` folder, else ``<file stem>.skills`` beside
-    the task file (None for a task not read from a file)."""
-    source = Path(task.source)
-    if not source.is_file():
-        return None
-    return source.parent / (task.spec.skill_weights or f"{source.stem}.skills")
-
-
-def task_weights(task: Task, skill_id: str, variant: str) -> Path | None:
-    """The weights file of ``skill_id`` in the task's weights folder, if it holds one (the search path of
-    ``phyplan skills train --cover``); a ``skill_weights`` folder the file names must exist."""
-    folder = weights_folder(task)
-    if folder is None:
-        return None
-    if task.spec.skill_weights and not folder.is_dir():
-        raise SimulationError(f"{task.source}: skill_weights: no folder {folder}")
-    path = folder / f"{skill_id}-{variant}.pt"
-    return path if path.is_file() else None

@@ -1,5 +1,6 @@
 """Perception: simulated RGB-D cameras, the built-in colour detector, and the perception step for planners and
-skill data. The interface (:class:`~phyplan.perception.detection.Perception`) lives in :mod:`phyplan.perception.detection`."""
+skill data. The perception plugins' interface (:class:`~phyplan.perception.detection.Perception`) lives in
+:mod:`phyplan.perception.detection`."""
 
 from phyplan.core.camera import Camera
 from phyplan.perception.camera import default_camera, following_camera, framing_camera

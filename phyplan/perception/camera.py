@@ -11,6 +11,16 @@ import numpy as np
 from phyplan.core.camera import Camera
 from phyplan.core.task import Task
 from phyplan.taskfile.scene import extent
+from phyplan.taskfile.schema import CameraSpec
+
+
+def camera_from_spec(spec: CameraSpec) -> Camera:
+    """The camera a task file declares."""
+    return Camera.look_at(
+        spec.name, spec.position, spec.target, spec.up, width=spec.width, height=spec.height, fov=spec.fov,
+        fx=spec.fx, fy=spec.fy, near=spec.near, far=spec.far, fps=spec.fps, depth_noise=spec.noise.depth,
+        pixel_noise=spec.noise.pixel,
+    )  # fmt: skip
 
 
 def _top_down(
@@ -62,7 +72,7 @@ def default_camera(task: Task, *, width: int = 320, height: int = 240, fps: floa
     """The task's first declared camera, or one straight above that sees every goal the task can draw and every
     object (the region of :func:`~phyplan.taskfile.scene.extent`, with a margin)."""
     if task.spec.cameras:
-        return Camera.from_spec(task.spec.cameras[0])
+        return camera_from_spec(task.spec.cameras[0])
     floor, top = floor_and_top(task)
     return _top_down("overhead", extent(task, margin=0.25), floor, top, fps, width, height)
 

@@ -10,11 +10,13 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
 from phyplan.core.errors import PerceptionError
+from phyplan.core.factory import make_plugin
+from phyplan.core.registry import Registry
 from phyplan.core.types import Track
 
 if TYPE_CHECKING:
@@ -123,3 +125,8 @@ class Perception(ABC):
 
     def close(self) -> None:
         """Release resources. Safe to call twice."""
+
+
+def make_perception(id: str, registry: Registry | None = None, **options: Any) -> Perception:
+    """The perception plugin ``id`` built with its checked ``options``."""
+    return make_plugin("perception", Perception, id, registry, **options)

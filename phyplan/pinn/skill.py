@@ -17,6 +17,7 @@ Three variants share one architecture: ``pinn`` (data + physics loss), ``nn`` (d
 from __future__ import annotations
 
 import itertools
+import math
 import warnings
 from collections.abc import Mapping
 from pathlib import Path
@@ -270,3 +271,63 @@ class NetworkSkill(Skill):
         except (RuntimeError, TypeError, KeyError, ValueError) as exc:
             raise WeightsError(f"{where}: does not fit the network ({type(exc).__name__}: {exc})") from None
         self.training = dict(config.get("training", {}))
+
+    def estimate_latents(
+        self,
+        x: torch.Tensor,
+        observed: dict[str, torch.Tensor],
+        latents: dict[str, tuple[float, float]] | None = None,
+        *,
+        candidates: int = 256,
+        steps: int = 60,
+        restarts: int = 3,
+    ) -> dict[str, float]:
+        """Estimate input parameters that are constant over an observation (e.g. friction) from observed outputs.
+
+        ``x`` holds the query rows (the latent columns' values are ignored), ``observed`` maps output names to
+        (B,) observed values, ``latents`` maps the input names to estimate to the range to search (default: the
+        skill's ``latents`` over their ``input_ranges``). The fit minimises
+        the squared error between the skill's predictions and the observation: a batched search over
+        grid of ``candidates`` points, then L-BFGS through the skill from the best ``restarts`` of them.
+        """
+        if latents is None:
+            latents = {n: self.input_ranges[n] for n in self.latents}
+        if not latents:
+            raise PhyPlanError(f"skill {self.id!r} has no latent parameters to estimate")
+        cols = [self.inputs.index(n) for n in latents]
+        outs = [self.outputs.index(n) for n in observed]
+        target = torch.stack([observed[n].to(torch.float32) for n in observed], dim=1)
+        lo = torch.tensor([latents[n][0] for n in latents], dtype=torch.float32)
+        hi = torch.tensor([latents[n][1] for n in latents], dtype=torch.float32)
+        scale = target.abs().mean(dim=0).clamp_min(1e-6)
+
+        def loss_of(values: torch.Tensor) -> torch.Tensor:  # values: (K, n_latents) -> (K,)
+            k, b = len(values), len(x)
+            rows = x.to(torch.float32).repeat(k, 1)
+            rows[:, cols] = values.repeat_interleave(b, dim=0)
+            pred = self._forward(rows)[:, outs].reshape(k, b, len(outs))
+            return (((pred - target) / scale) ** 2).mean(dim=(1, 2))
+
+        side = max(2, round(candidates ** (1 / len(cols))))  # a regular grid over the box of ranges
+        axes = torch.meshgrid(*[torch.linspace(0, 1, side)] * len(cols), indexing="ij")
+        grid = torch.stack([a.flatten() for a in axes], dim=1)
+        with torch.no_grad():
+            starts = grid[torch.argsort(loss_of(lo + grid * (hi - lo)))[:restarts]]
+        best, best_loss = lo + starts[0] * (hi - lo), math.inf
+        for start in starts:  # refine the best few grid points by L-BFGS, keep the best fit
+            u = torch.logit(start.clamp(1e-3, 1 - 1e-3)).clone().requires_grad_(True)
+            opt = torch.optim.LBFGS([u], lr=1.0, max_iter=steps, line_search_fn="strong_wolfe")
+
+            def closure(u: torch.Tensor = u, opt: torch.optim.LBFGS = opt) -> torch.Tensor:
+                opt.zero_grad()
+                loss = loss_of(lo + torch.sigmoid(u)[None] * (hi - lo))[0]
+                loss.backward()
+                return loss
+
+            opt.step(closure)
+            with torch.no_grad():
+                value = lo + torch.sigmoid(u) * (hi - lo)
+                loss = float(loss_of(value[None])[0])
+            if loss < best_loss:
+                best, best_loss = value, loss
+        return {n: float(v) for n, v in zip(latents, best, strict=True)}

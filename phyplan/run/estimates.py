@@ -13,7 +13,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 
 from phyplan.core.task import Task
-from phyplan.core.types import TrialRecord
+from phyplan.run.results import TrialRecord
 from phyplan.run.stats import mean_ci
 
 

@@ -20,13 +20,15 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
+from phyplan.core import weights
+
 PACKAGES = (
     "phyplan", "torch", "pybullet", "gpytorch", "numpy", "pydantic", "pluggy", "rerun-sdk", "gymnasium",
     "stable-baselines3", "matplotlib", "ray",
 )  # fmt: skip
 _PACKAGE_DIR = Path(__file__).resolve().parents[1]
 
-# open collections of the weight files read (path -> sha256), filled by phyplan.core.weights.load_weights
+# open collections of the weight files read (path -> sha256), filled as phyplan.core.weights.load_weights reads
 _collectors: list[dict[str, str]] = []
 
 
@@ -49,6 +51,9 @@ def note_weights(path: str | Path) -> None:
     for found in _collectors:
         found[key] = digest
     logging.getLogger(__name__).debug("read weights %s (sha256 %s)", key, digest[:12])
+
+
+weights.on_read.append(note_weights)
 
 
 def version() -> str:

@@ -17,11 +17,12 @@ import json
 import math
 import os
 import warnings
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
 from phyplan.core.errors import ResultsError
-from phyplan.core.types import Context, LandingEvent, Outcome, Score, TrialRecord
+from phyplan.core.types import Context, LandingEvent, Outcome, Score
 from phyplan.core.weights import atomic_write
 
 try:
@@ -31,6 +32,39 @@ except ImportError:  # Windows: no advisory locks; one writer per folder is then
 
 RUN_FILE = "run.json"
 RESULTS_FILE = "results.jsonl"
+@dataclass(frozen=True, slots=True)
+class TrialRecord:
+    """One line of ``results.jsonl``."""
+
+    task: str
+    planner: str
+    seed: int
+    context: int
+    trial: int
+    action: dict[str, float]
+    reward: float
+    regret: float  # best-so-far regret after this trial: 1 - max_{i<=k} r_i
+    success: bool
+    solved: bool  # success at this or any earlier trial of the context
+    distance: float
+    landing: list[float]
+    event: str
+    goal: list[float]
+    plan_seconds: float  # propose(): the search for this trial's action
+    sim_seconds: float  # the real trial in the fine simulator
+    adapt_seconds: float = 0.0  # observe(): learning from the outcome (GP refit, latent inference)
+    notes: str = ""  # what the planner reported while planning (e.g. a fallback), empty if nothing
+    realised_action: dict[str, float] | None = None  # the action as the robot carried it out (``--robot``)
+    estimates: dict[str, float] = field(default_factory=dict)  # the planner's latent estimates it planned with
+    max_penetration_m: float | None = None  # ``--robot``: the deepest an arm or carried tool went into anything
+    min_clearance_m: float | None = None  # ``--robot``: the closest it came to anything (measured up to 5 cm)
+    # the skill chain's prediction of the action before the trial: landing, event, reward, out_of_range, handed_on
+    predicted: dict[str, Any] | None = None
+
+    def to_json(self) -> dict[str, Any]:
+        return asdict(self)
+
+
 _FIELDS = set(TrialRecord.__dataclass_fields__)
 _REQUIRED = {
     n

@@ -15,15 +15,16 @@ import numpy as np
 
 from phyplan.compose.chain import model_context, predict
 from phyplan.core.errors import ActionError, PhyPlanError, ResultsError, plugin_call
-from phyplan.core.factory import load_task, make_planner, make_simulator
+from phyplan.core.factory import make_planner, make_simulator
 from phyplan.core.planner import Planner
 from phyplan.core.registry import Registry
 from phyplan.core.simulator import Simulator
 from phyplan.core.task import Task
-from phyplan.core.types import Context, Observation, Outcome, PlanReport, Score, TrialRecord
+from phyplan.core.types import Context, Observation, Outcome, PlanReport, Score
 from phyplan.run.provenance import collect_weights
 from phyplan.run.recording import TrialRecorder, recording_ok, recording_path
-from phyplan.run.results import OutputLock, ResultsStore, check_out_dir, check_replay
+from phyplan.run.results import OutputLock, ResultsStore, TrialRecord, check_out_dir, check_replay
+from phyplan.taskfile.task import load_task
 
 log = logging.getLogger(__name__)
 _PLANNER_STREAM = 0x9E37  # planner randomness is independent of the context draws

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from phyplan.core.types import TrialRecord
+from phyplan.run.results import TrialRecord
 
 # Student t quantiles t_{0.975, df} for df = 1..30; beyond that the normal quantile is close enough.
 _T975 = (
@@ -61,6 +61,15 @@ def mean_ci(values: Sequence[float]) -> tuple[float, float]:
     if len(x) == 1:
         return float(x[0]), math.nan
     return float(x.mean()), float(t975(len(x) - 1) * x.std(ddof=1) / math.sqrt(len(x)))
+
+
+def regret_curve(rewards: Sequence[float]) -> list[float]:
+    """Best-so-far regret after each trial: 1 - max_{i<=k} r_i."""
+    out, best = [], -math.inf
+    for r in rewards:
+        best = max(best, r)
+        out.append(1.0 - best)
+    return out
 
 
 @dataclass(frozen=True, slots=True)

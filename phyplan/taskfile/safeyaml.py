@@ -20,7 +20,7 @@ from typing import Any
 
 import yaml
 
-from phyplan.core.errors import TaskFileError
+from phyplan.core.errors import TaskFileError, short_repr
 
 MAX_BYTES = 1 << 20
 MAX_DEPTH = 64
@@ -125,12 +125,6 @@ def _check_size(root: Any) -> None:
             open_.add(id(node))
             stack.append((node, True))
             stack.extend((c, False) for c in children if id(c) not in sizes)
-
-
-def short_repr(value: Any, limit: int = 80) -> str:
-    """``repr(value)``, cut to ``limit`` characters."""
-    text = repr(value)
-    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 def parse_yaml(text: str | bytes, file: str, kind: str = "task file") -> Any:

@@ -21,7 +21,7 @@ from phyplan.core.simulator import Simulator
 from phyplan.core.skill import Skill
 from phyplan.core.task import Task
 from phyplan.core.types import Context, LandingEvent, Outcome, Track
-from phyplan.core.weights import task_weights
+from phyplan.taskfile.task import task_weights
 
 
 class SkillsSimulator(Simulator):
