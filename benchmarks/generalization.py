@@ -303,7 +303,7 @@ def main(argv: list[str] | None = None) -> int:
         with tempfile.TemporaryDirectory() as tmp:
             for planner in ("phyplan", "random"):
                 cfg = RunConfig(str(path), planner, Path(tmp) / planner, contexts=args.contexts, trials=args.trials,
-                                seed=args.seed, log=False)  # fmt: skip
+                                seed=args.seed, log=False, simulator="pybullet")  # fmt: skip
                 res[planner] = run(cfg)
         f = report.fidelity
         row = {

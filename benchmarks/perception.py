@@ -179,7 +179,8 @@ def table(tasks: list[str], contexts: int, trials: int, seed: int) -> None:
             for i, (label, planner, options) in enumerate(ROWS):
                 t0 = time.perf_counter()
                 records = run(RunConfig(name, planner, Path(tmp) / f"{name}-{i}", contexts=contexts, trials=trials,
-                                        seed=seed, log=False, planner_options=options))  # fmt: skip
+                                        seed=seed, log=False, planner_options=options,
+                                        simulator="pybullet"))  # fmt: skip
                 wall = time.perf_counter() - t0
                 cells = []
                 for k in range(trials):

@@ -114,7 +114,9 @@ def compare(
                 base, options = VARIANTS.get(planner, (planner, {}))
                 t0 = time.perf_counter()
                 out = Path(tmp) / f"{task}-{planner}"
-                config = RunConfig(task, base, out, contexts=n, trials=trials, seed=seed, log=False)
+                config = RunConfig(
+                    task, base, out, contexts=n, trials=trials, seed=seed, log=False, simulator="pybullet"
+                )
                 config.planner_options.update(options)
                 records = run(config)
                 wall = time.perf_counter() - t0

@@ -131,7 +131,11 @@ def test_ppo_explores_only_with_adaptation(tasks, sim):
 @pytest.mark.parametrize("planner_id", ["dqn", "ppo"])
 def test_runs_are_reproducible_and_recorded(planner_id, tmp_path):
     def rewards(out):
-        records = run(RunConfig("bridge", planner_id, tmp_path / out, contexts=2, trials=2, seed=5, log=out == "a"))
+        records = run(
+            RunConfig(
+                "bridge", planner_id, tmp_path / out, contexts=2, trials=2, seed=5, log=out == "a", simulator="pybullet"
+            )
+        )
         return [r.reward for r in records]
 
     assert rewards("a") == rewards("b")

@@ -205,7 +205,18 @@ def test_phyplan_run_and_a_sweep_agree(tmp_path):
     sweep(experiment, tmp_path / "sweep", executor="inline")
     swept, _ = load_records(tmp_path / "sweep")
     options = {"iterations": 2, "samples": 4}
-    ran = run(RunConfig("bridge", "phyplan-noadapt", tmp_path / "run", 2, 2, planner_options=options, log=False))
+    ran = run(
+        RunConfig(
+            "bridge",
+            "phyplan-noadapt",
+            tmp_path / "run",
+            2,
+            2,
+            planner_options=options,
+            log=False,
+            simulator="pybullet",
+        )
+    )
     mine = [r for r in swept if r.task == "bridge" and r.planner == "noadapt"]
     assert [(r.context, r.trial, r.action, r.reward) for r in ran] == [
         (r.context, r.trial, r.action, r.reward) for r in mine

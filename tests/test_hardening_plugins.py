@@ -86,7 +86,16 @@ def reg(monkeypatch):
 
 @pytest.mark.parametrize("how", sorted(BEHAVIOURS))
 def test_any_failure_of_propose_names_the_planner_and_the_call(tmp_path, reg, how):
-    config = RunConfig("launch", "bad", tmp_path / "r", contexts=1, trials=1, log=False, planner_options={"how": how})
+    config = RunConfig(
+        "launch",
+        "bad",
+        tmp_path / "r",
+        contexts=1,
+        trials=1,
+        log=False,
+        planner_options={"how": how},
+        simulator="pybullet",
+    )
     with pytest.raises(PluginError, match=r"^planner 'bad' failed in propose\(\)"):
         run(config, registry=reg)
     assert not (tmp_path / "r" / "results.jsonl").exists()
@@ -95,7 +104,9 @@ def test_any_failure_of_propose_names_the_planner_and_the_call(tmp_path, reg, ho
 @pytest.mark.parametrize("how", ["raise", "exit"])
 def test_a_failing_observe_names_the_planner(tmp_path, reg, how):
     options = {"how": how, "when": "observe"}
-    config = RunConfig("launch", "bad", tmp_path / "r", contexts=1, trials=1, log=False, planner_options=options)
+    config = RunConfig(
+        "launch", "bad", tmp_path / "r", contexts=1, trials=1, log=False, planner_options=options, simulator="pybullet"
+    )
     with pytest.raises(PluginError, match=r"planner 'bad' failed in observe\(\)"):
         run(config, registry=reg)
 
@@ -234,7 +245,7 @@ def test_demo_never_deletes_other_runs_or_user_files(tmp_path, capsys):
 
 
 def test_report_on_a_run_folder_and_damaged_bench_lines(tmp_path, capsys):
-    run(RunConfig("launch", "random", tmp_path / "run", contexts=1, trials=1, log=False))
+    run(RunConfig("launch", "random", tmp_path / "run", contexts=1, trials=1, log=False, simulator="pybullet"))
     assert main(["report", str(tmp_path / "run")]) == 0  # a run folder has a report of its own
     assert "Traceback" not in capsys.readouterr().err
     experiment = _experiment(tmp_path, "[random]", contexts=2)
@@ -257,11 +268,16 @@ def test_report_on_a_run_folder_and_damaged_bench_lines(tmp_path, capsys):
 def test_a_run_that_failed_before_its_first_trial_does_not_block_a_retry(tmp_path, reg):
     out = tmp_path / "r"
     with pytest.raises(PluginError):
-        run(RunConfig("launch", "bad", out, contexts=1, trials=1, log=False), registry=reg)
+        run(RunConfig("launch", "bad", out, contexts=1, trials=1, log=False, simulator="pybullet"), registry=reg)
     assert (out / "run.json").exists()
-    assert len(run(RunConfig("launch", "random", out, contexts=1, trials=1, log=False), registry=reg)) == 1
+    assert (
+        len(
+            run(RunConfig("launch", "random", out, contexts=1, trials=1, log=False, simulator="pybullet"), registry=reg)
+        )
+        == 1
+    )
     with pytest.raises(ResultsError, match="already holds a run"):
-        run(RunConfig("launch", "random", out, contexts=1, trials=1, log=False), registry=reg)
+        run(RunConfig("launch", "random", out, contexts=1, trials=1, log=False, simulator="pybullet"), registry=reg)
 
 
 @pytest.mark.parametrize(

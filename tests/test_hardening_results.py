@@ -22,7 +22,19 @@ from .test_taskspec import GOOD
 
 
 def _run(out, *, contexts=2, trials=2, log=False, resume=False, planner="random"):
-    return run(RunConfig("launch", planner, out, contexts=contexts, trials=trials, seed=0, log=log, resume=resume))
+    return run(
+        RunConfig(
+            "launch",
+            planner,
+            out,
+            contexts=contexts,
+            trials=trials,
+            seed=0,
+            log=log,
+            resume=resume,
+            simulator="pybullet",
+        )
+    )
 
 
 def _lines(out):

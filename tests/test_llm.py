@@ -18,7 +18,9 @@ from phyplan.run.runner import RunConfig, run
 
 
 def test_the_stub_loop_runs_and_improves(tmp_path):
-    records = run(RunConfig("launch", "llm", tmp_path / "r", contexts=2, trials=4, seed=0, log=False))
+    records = run(
+        RunConfig("launch", "llm", tmp_path / "r", contexts=2, trials=4, seed=0, log=False, simulator="pybullet")
+    )
     assert len(records) == 8
     for c in (0, 1):
         regrets = [r.regret for r in records if r.context == c]
@@ -119,9 +121,23 @@ def test_the_http_client_with_good_bad_and_slow_replies(tasks):
 
 
 def test_a_resumed_llm_run_repeats_the_same_actions(tmp_path):
-    full = run(RunConfig("bridge", "llm", tmp_path / "full", contexts=1, trials=5, seed=0, log=False))
-    run(RunConfig("bridge", "llm", tmp_path / "part", contexts=1, trials=2, seed=0, log=False))
-    resumed = run(RunConfig("bridge", "llm", tmp_path / "part", contexts=1, trials=5, seed=0, log=False, resume=True))
+    full = run(
+        RunConfig("bridge", "llm", tmp_path / "full", contexts=1, trials=5, seed=0, log=False, simulator="pybullet")
+    )
+    run(RunConfig("bridge", "llm", tmp_path / "part", contexts=1, trials=2, seed=0, log=False, simulator="pybullet"))
+    resumed = run(
+        RunConfig(
+            "bridge",
+            "llm",
+            tmp_path / "part",
+            contexts=1,
+            trials=5,
+            seed=0,
+            log=False,
+            resume=True,
+            simulator="pybullet",
+        )
+    )
     assert [r.action for r in resumed] == [r.action for r in full]
 
 

@@ -372,7 +372,16 @@ def test_perception_mode_runs_every_task(tasks, tmp_path, name):
     options = {"samples": 6, "iterations": 3}
     out = tmp_path / name
     records = run(
-        RunConfig(name, "phyplan-perception", out, contexts=1, trials=2, planner_options=options, log=name == "slide")
+        RunConfig(
+            name,
+            "phyplan-perception",
+            out,
+            contexts=1,
+            trials=2,
+            planner_options=options,
+            log=name == "slide",
+            simulator="pybullet",
+        )
     )
     assert [r.trial for r in records] == [0, 1]
     truth = tasks[name].context(0, 0)

@@ -145,10 +145,16 @@ def test_coarse_outcomes_have_the_fine_simulator_type(tasks):
 
 
 def test_a_run_is_reproducible_and_beats_random(tmp_path):
-    a = run(RunConfig("launch", "phyplan", tmp_path / "a", contexts=3, trials=3, seed=1, log=False))
-    b = run(RunConfig("launch", "phyplan", tmp_path / "b", contexts=3, trials=3, seed=1, log=False))
+    a = run(
+        RunConfig("launch", "phyplan", tmp_path / "a", contexts=3, trials=3, seed=1, log=False, simulator="pybullet")
+    )
+    b = run(
+        RunConfig("launch", "phyplan", tmp_path / "b", contexts=3, trials=3, seed=1, log=False, simulator="pybullet")
+    )
     assert [(r.action, r.reward) for r in a] == [(r.action, r.reward) for r in b]
-    rnd = run(RunConfig("launch", "random", tmp_path / "r", contexts=3, trials=3, seed=1, log=False))
+    rnd = run(
+        RunConfig("launch", "random", tmp_path / "r", contexts=3, trials=3, seed=1, log=False, simulator="pybullet")
+    )
     last = [r.regret for r in a if r.trial == 2]
     assert np.mean(last) < np.mean([r.regret for r in rnd if r.trial == 2])
 
@@ -156,7 +162,7 @@ def test_a_run_is_reproducible_and_beats_random(tmp_path):
 @pytest.mark.parametrize("name", ["launch", "slide", "bounce", "bridge"])
 def test_planning_smoke_per_task(tmp_path, name):
     out = tmp_path / name
-    records = run(RunConfig(name, "phyplan", out, contexts=1, trials=2, seed=0))
+    records = run(RunConfig(name, "phyplan", out, contexts=1, trials=2, seed=0, simulator="pybullet"))
     assert len(records) == 2
     # the record's regret is best-so-far, 1 - max reward, and the second trial acts on what the first showed
     assert records[0].regret == pytest.approx(1 - records[0].reward)

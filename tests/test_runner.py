@@ -17,7 +17,7 @@ from phyplan.run.runner import RunConfig, run
 
 def test_bridge_run_writes_records_and_recordings(tmp_path):
     out = tmp_path / "bridge"
-    records = run(RunConfig("bridge", "random", out, contexts=3, trials=2, seed=0))
+    records = run(RunConfig("bridge", "random", out, contexts=3, trials=2, seed=0, simulator="pybullet"))
     assert len(records) == 6 and len(read_results(out)) == 6
     assert [(r.context, r.trial) for r in records] == [(c, k) for c in range(3) for k in range(2)]
     line = json.loads((out / "results.jsonl").read_text().splitlines()[0])
@@ -47,7 +47,9 @@ def test_bridge_run_writes_records_and_recordings(tmp_path):
 
 
 def test_regret_is_best_so_far_and_solved_is_cumulative(tmp_path):
-    records = run(RunConfig("launch", "random", tmp_path / "r", contexts=4, trials=4, seed=1, log=False))
+    records = run(
+        RunConfig("launch", "random", tmp_path / "r", contexts=4, trials=4, seed=1, log=False, simulator="pybullet")
+    )
     for c in range(4):
         recs = [r for r in records if r.context == c]
         assert [r.regret for r in recs] == pytest.approx([1 - max(x.reward for x in recs[: k + 1]) for k in range(4)])
@@ -60,10 +62,10 @@ def _numbers(records):
 
 
 def test_same_seed_same_numbers_and_shared_contexts(tmp_path):
-    a = run(RunConfig("slide", "random", tmp_path / "a", contexts=2, trials=2, seed=3, log=False))
-    b = run(RunConfig("slide", "random", tmp_path / "b", contexts=2, trials=2, seed=3, log=False))
+    a = run(RunConfig("slide", "random", tmp_path / "a", contexts=2, trials=2, seed=3, log=False, simulator="pybullet"))
+    b = run(RunConfig("slide", "random", tmp_path / "b", contexts=2, trials=2, seed=3, log=False, simulator="pybullet"))
     assert _numbers(a) == _numbers(b)
-    c = run(RunConfig("slide", "random", tmp_path / "c", contexts=2, trials=2, seed=4, log=False))
+    c = run(RunConfig("slide", "random", tmp_path / "c", contexts=2, trials=2, seed=4, log=False, simulator="pybullet"))
     assert _numbers(a) != _numbers(c)
     # every planner sees the same goals for the same seed
     reg = Registry(autoload=False, blocked=())
@@ -83,21 +85,26 @@ def test_same_seed_same_numbers_and_shared_contexts(tmp_path):
 
     globals()["_CENTRE"] = Centre
     reg.register(Plugin(), name="centre-plugin")
-    d = run(RunConfig("slide", "centre", tmp_path / "d", contexts=2, trials=2, seed=3, log=False), registry=reg)
+    d = run(
+        RunConfig("slide", "centre", tmp_path / "d", contexts=2, trials=2, seed=3, log=False, simulator="pybullet"),
+        registry=reg,
+    )
     assert [r.goal for r in d] == [r.goal for r in a]
 
 
 def test_resume_continues_and_loses_nothing(tmp_path):
     out = tmp_path / "run"
-    full = run(RunConfig("bounce", "random", tmp_path / "full", contexts=3, trials=3, seed=2))
-    run(RunConfig("bounce", "random", out, contexts=2, trials=2, seed=2))
+    full = run(RunConfig("bounce", "random", tmp_path / "full", contexts=3, trials=3, seed=2, simulator="pybullet"))
+    run(RunConfig("bounce", "random", out, contexts=2, trials=2, seed=2, simulator="pybullet"))
     # simulate a kill in the middle of writing a line
     with open(out / "results.jsonl", "a") as fh:
         fh.write('{"task": "bounce", "plan')
     with pytest.raises(ResultsError, match="pass --resume"):
-        run(RunConfig("bounce", "random", out, contexts=3, trials=3, seed=2))
+        run(RunConfig("bounce", "random", out, contexts=3, trials=3, seed=2, simulator="pybullet"))
     with pytest.warns(UserWarning, match="incomplete last line"):
-        resumed = run(RunConfig("bounce", "random", out, contexts=3, trials=3, seed=2, resume=True))
+        resumed = run(
+            RunConfig("bounce", "random", out, contexts=3, trials=3, seed=2, resume=True, simulator="pybullet")
+        )
     assert _numbers(resumed) == _numbers(full)
     assert len(read_results(out)) == 9
     assert recording_path(out, 2, 2).exists()
@@ -105,38 +112,52 @@ def test_resume_continues_and_loses_nothing(tmp_path):
 
 def test_resume_after_a_kill_between_a_record_and_its_newline(tmp_path):
     out = tmp_path / "run"
-    run(RunConfig("launch", "random", out, contexts=1, trials=2, seed=0, log=False))
+    run(RunConfig("launch", "random", out, contexts=1, trials=2, seed=0, log=False, simulator="pybullet"))
     path = out / "results.jsonl"
     path.write_bytes(path.read_bytes().rstrip(b"\n"))
-    records = run(RunConfig("launch", "random", out, contexts=2, trials=2, seed=0, log=False, resume=True))
+    records = run(
+        RunConfig("launch", "random", out, contexts=2, trials=2, seed=0, log=False, resume=True, simulator="pybullet")
+    )
     assert len(records) == 4 and len(read_results(out)) == 4
 
 
 def test_resume_refuses_a_different_run(tmp_path):
     out = tmp_path / "run"
-    run(RunConfig("launch", "random", out, contexts=1, trials=1, seed=0, log=False))
+    run(RunConfig("launch", "random", out, contexts=1, trials=1, seed=0, log=False, simulator="pybullet"))
     with pytest.raises(ResultsError, match="seed: was 0, now 1"):
-        run(RunConfig("launch", "random", out, contexts=1, trials=1, seed=1, log=False, resume=True))
+        run(
+            RunConfig(
+                "launch", "random", out, contexts=1, trials=1, seed=1, log=False, resume=True, simulator="pybullet"
+            )
+        )
 
 
 def test_resume_detects_a_changed_record(tmp_path):
     out = tmp_path / "run"
-    run(RunConfig("launch", "random", out, contexts=1, trials=2, seed=0, log=False))
+    run(RunConfig("launch", "random", out, contexts=1, trials=2, seed=0, log=False, simulator="pybullet"))
     lines = (out / "results.jsonl").read_text().splitlines()
     first = json.loads(lines[0])
     first["reward"] += 0.5
     (out / "results.jsonl").write_text(json.dumps(first) + "\n")
     with pytest.raises(ResultsError, match=r"replays to reward|regret .* is not 1 - best reward"):
-        run(RunConfig("launch", "random", out, contexts=1, trials=2, seed=0, log=False, resume=True))
+        run(
+            RunConfig(
+                "launch", "random", out, contexts=1, trials=2, seed=0, log=False, resume=True, simulator="pybullet"
+            )
+        )
 
 
 def test_corrupt_line_in_the_middle_names_the_line(tmp_path):
     out = tmp_path / "run"
-    run(RunConfig("launch", "random", out, contexts=2, trials=1, seed=0, log=False))
+    run(RunConfig("launch", "random", out, contexts=2, trials=1, seed=0, log=False, simulator="pybullet"))
     lines = (out / "results.jsonl").read_text().splitlines()
     (out / "results.jsonl").write_text("not json\n" + "\n".join(lines) + "\n")
     with pytest.raises(ResultsError, match="line 1: corrupt trial record"):
-        run(RunConfig("launch", "random", out, contexts=2, trials=1, seed=0, log=False, resume=True))
+        run(
+            RunConfig(
+                "launch", "random", out, contexts=2, trials=1, seed=0, log=False, resume=True, simulator="pybullet"
+            )
+        )
 
 
 def test_a_planner_proposing_out_of_bounds_gets_a_clear_error(tasks):

@@ -19,43 +19,28 @@ _GOAL_DRAWS = 100
 
 class TaskSpecLike(Protocol):
     """What a task file holds, as a :class:`Task` and plugins read it; :class:`phyplan.taskfile.schema.TaskSpec` is
-    the one implementation (core does not import the schema: :func:`phyplan.taskfile.task.load_task` builds tasks)."""
+    the one implementation (core does not import the schema: :func:`phyplan.taskfile.task.load_task` builds tasks).
+    The nested specs (objects, actions, context sampler, ...) are read by attribute."""
+
+    name: str
+    description: str
+    version: int
+    piece: str
+    goal: str
+    skill_weights: str | None
+    physics: Any
+    objects: Any
+    actions: Any
+    context: Any
+    latents: Any
+    ignore_collisions: Any
+    skills: Any
+    scoring: Any
+    robots: Any
+    cameras: Any
 
     @property
-    def name(self) -> str: ...
-    @property
-    def description(self) -> str: ...
-    @property
-    def version(self) -> int: ...
-    @property
-    def piece(self) -> str: ...
-    @property
-    def goal(self) -> str: ...
-    @property
-    def skill_weights(self) -> str | None: ...
-    @property
     def skill_ids(self) -> list[str]: ...
-    # the schema's nested specs (objects, actions, context, latents, ...), read by attribute
-    @property
-    def physics(self) -> Any: ...
-    @property
-    def objects(self) -> Sequence[Any]: ...
-    @property
-    def actions(self) -> Sequence[Any]: ...
-    @property
-    def context(self) -> Any: ...
-    @property
-    def latents(self) -> Sequence[Any]: ...
-    @property
-    def ignore_collisions(self) -> Sequence[tuple[str, str]]: ...
-    @property
-    def skills(self) -> Sequence[Any]: ...
-    @property
-    def scoring(self) -> Any: ...
-    @property
-    def robots(self) -> Sequence[Any]: ...
-    @property
-    def cameras(self) -> Sequence[Any]: ...
     def object(self, name: str) -> Any: ...
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from enum import StrEnum
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -50,6 +50,54 @@ class LandingEvent(StrEnum):
     TIMEOUT = "timeout"  # neither happened within the task's time limit
 
 
+class RerunLoggable(Protocol):
+    """A record that logs itself into a trial's Rerun recording (``rec``: a ``rerun.RecordingStream``)."""
+
+    def log_to(self, rec: Any) -> None: ...
+
+
+class ExecutionRecord(RerunLoggable, Protocol):
+    """What robots did to carry out an action: the scene where they left it (name -> placed object, as
+    :func:`phyplan.taskfile.scene.place` gives it) and when in their motion they released the piece (the rollout's
+    time 0)."""
+
+    def log_to(self, rec: Any, meshes: bool = True) -> None: ...
+    @property
+    def placed(self) -> Mapping[str, Any]: ...
+    @property
+    def release_time(self) -> float: ...
+
+
+class SeenFrame(Protocol):
+    """An RGB-D frame as the recording shows it: ``rgb`` (H, W, 3) uint8, ``depth`` (H, W) metres."""
+
+    @property
+    def rgb(self) -> np.ndarray: ...
+    @property
+    def depth(self) -> np.ndarray: ...
+
+
+class SeenObject(Protocol):
+    """A detected object: its position (world, m) and its box (u0, v0, u1, v1 in pixels)."""
+
+    @property
+    def position(self) -> np.ndarray: ...
+    @property
+    def box(self) -> tuple[int, int, int, int]: ...
+
+
+class PerceptionStep(Protocol):
+    """What a planner's camera showed in one perception step: the frame, the detections, the piece's track if a
+    rollout was filmed (:class:`phyplan.perception.Seen`)."""
+
+    @property
+    def frame(self) -> SeenFrame: ...
+    @property
+    def detections(self) -> Mapping[str, SeenObject]: ...
+    @property
+    def track(self) -> Track | None: ...
+
+
 @dataclass(frozen=True, slots=True)
 class Outcome:
     """What one action did: the piece's track, where and how it landed, and other moving bodies."""
@@ -61,9 +109,9 @@ class Outcome:
     surface: str | None = None  # the landing surface touched, for CONTACT
     tracks: Mapping[str, Track] = field(default_factory=dict)  # other moving bodies, for logging
     # robot execution: the action as the arms carried it out (measured at release), where it may differ from
-    # the commanded one, and what the arms did (a ``log_to(rec)``-able record, with ``release_time``)
+    # the commanded one, and what the arms did
     realised: np.ndarray | None = None
-    execution: Any = None
+    execution: ExecutionRecord | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -98,4 +146,4 @@ class PlanReport:
     latents: Mapping[str, float] = field(default_factory=dict)  # the planner's estimates of latent parameters
     predicted: Outcome | None = None  # the model's predicted outcome of the chosen action
     notes: str = ""  # what happened while planning, in words (e.g. a language model's unusable replies)
-    perception: Mapping[str, Any] = field(default_factory=dict)  # what the planner's camera showed (name -> Seen)
+    perception: Mapping[str, PerceptionStep] = field(default_factory=dict)  # what the planner's camera showed

@@ -20,7 +20,7 @@ import hashlib
 import math
 import os
 import warnings
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -28,7 +28,7 @@ import numpy as np
 
 from phyplan.core.errors import ResultsError
 from phyplan.core.task import Task
-from phyplan.core.types import Context, Outcome, PlanReport, Score
+from phyplan.core.types import Context, Outcome, PerceptionStep, PlanReport, Score
 from phyplan.core.weights import atomic_write
 from phyplan.taskfile.scene import WEDGE_TRIANGLES, Placed, goal_boxes, place, wedge_vertices, yaw_quaternion
 
@@ -308,7 +308,9 @@ class TrialRecorder:
         self._write_blueprint()
         return path
 
-    def _log_perception(self, rec: Any, perception: Any, context: Context, outcome: Outcome) -> None:
+    def _log_perception(
+        self, rec: Any, perception: Mapping[str, PerceptionStep], context: Context, outcome: Outcome
+    ) -> None:
         """The camera's frames (the scene, and the rollout's last frame), the detected boxes, and the perceived goal,
         piece and track beside the true ones, with their errors (m)."""
         import rerun as rr

@@ -32,7 +32,8 @@ _PLANNER_STREAM = 0x9E37  # planner randomness is independent of the context dra
 
 @dataclass(frozen=True)
 class RunConfig:
-    """What ``phyplan run`` runs."""
+    """What ``phyplan run`` runs. ``simulator`` (keyword only) is the fine simulator plugin the trials run on: the
+    command line or :func:`phyplan.solve` picks it, the runner assumes none."""
 
     task: str
     planner: str
@@ -40,7 +41,7 @@ class RunConfig:
     contexts: int = 10
     trials: int = 5
     seed: int = 0
-    simulator: str = "pybullet"
+    simulator: str = field(kw_only=True)
     planner_options: dict[str, Any] = field(default_factory=dict)
     simulator_options: dict[str, Any] = field(default_factory=dict)
     log: bool = True
