@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from phyplan.bench import episodes, load_experiment, load_records, sweep
-from phyplan.bench.pools import LocalExecutor
+from phyplan.bench.pools import LocalPool
 from phyplan.bench.report import auccess, build
 from phyplan.bench.sweep import RESULTS_FILE, safe_run_episode
 from phyplan.core import TaskFileError
@@ -156,7 +156,7 @@ def test_a_worker_that_dies_is_replaced_and_its_episode_retried(tmp_path, monkey
     monkeypatch.setenv(_MARKERS, str(tmp_path))
     experiment = load_experiment(experiment_file(tmp_path, TINY.replace("[launch, bridge]", "[launch]")))
     out = tmp_path / "out"
-    summary = sweep(experiment, out, executor=LocalExecutor(2, function=die_once))
+    summary = sweep(experiment, out, executor=LocalPool(2, function=die_once))
     assert (tmp_path / "died").exists() and summary["failed"] == []
     lines = [json.loads(x) for x in (out / RESULTS_FILE).read_text().splitlines()]
     assert len(lines) == 8 and all(x["status"] == "ok" for x in lines)

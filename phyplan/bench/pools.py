@@ -1,7 +1,9 @@
-"""Where episodes run: ``inline`` (this process), ``local`` (a process pool, one worker per core) or ``ray``.
+"""Where episodes run, the sweep's ``executor`` choice: a pool of workers ``inline`` (this process), ``local`` (a
+process pool, one worker per core) or on ``ray``.
 
-Every executor runs :func:`phyplan.bench.sweep.safe_run_episode`, which returns a failed result instead of
-raising; a worker process that dies is reported as a failed result too. Each worker keeps its own pybullet
+A pool runs the function it is given on each episode; the sweep gives it
+:func:`phyplan.bench.sweep.safe_run_episode`, which returns a failed result instead of raising, and a worker process
+that dies is reported as a failed result too. Each worker keeps its own pybullet
 client and runs each episode with one torch thread and one BLAS thread (so results do not depend on the
 executor).
 """
@@ -43,13 +45,18 @@ def _failed(episode: Any, error: str) -> dict[str, Any]:
     return {"key": episode.key, "status": "failed", "error": error}
 
 
-class Executor(ABC):
-    """Runs episodes asynchronously: :meth:`submit` returns a handle, :meth:`wait` returns finished ones."""
+Episodic = Callable[[Any], dict[str, Any]]  # what a pool runs: an episode in, its result (a JSON object) out
+
+
+class Pool(ABC):
+    """Runs ``function`` on episodes asynchronously: :meth:`submit` returns a handle, :meth:`wait` returns finished
+    ones."""
 
     name = ""
 
-    def __init__(self, workers: int):
+    def __init__(self, workers: int, function: Episodic):
         self.workers = workers
+        self.function = function
 
     @abstractmethod
     def submit(self, episode: Any) -> Any: ...
@@ -62,35 +69,32 @@ class Executor(ABC):
         """Release workers. Safe to call twice."""
 
 
-class InlineExecutor(Executor):
+class InlinePool(Pool):
     """Runs each episode in this process when it is submitted: no parallelism, easy to debug."""
 
     name = "inline"
 
-    def __init__(self, workers: int = 1):
-        super().__init__(1)
+    def __init__(self, workers: int = 1, *, function: Episodic):
+        super().__init__(1, function)
         self._results: dict[int, dict[str, Any]] = {}
 
     def submit(self, episode: Any) -> int:
-        from phyplan.bench.sweep import safe_run_episode
-
         handle = len(self._results)
-        self._results[handle] = safe_run_episode(episode)
+        self._results[handle] = self.function(episode)
         return handle
 
     def wait(self, handles: list[int]) -> list[tuple[int, dict[str, Any]]]:
         return [(h, self._results.pop(h)) for h in handles]
 
 
-class LocalExecutor(Executor):
+class LocalPool(Pool):
     """A pool of ``workers`` processes (spawned: no state inherited from the parent). A pool whose worker
     dies is replaced; the episodes it held come back as failed results."""
 
     name = "local"
 
-    def __init__(self, workers: int | None = None, function: Callable[[Any], dict[str, Any]] | None = None):
-        super().__init__(workers or os.cpu_count() or 1)
-        self._function = function  # what runs an episode: safe_run_episode unless a test says otherwise
+    def __init__(self, workers: int | None = None, *, function: Episodic):
+        super().__init__(workers or os.cpu_count() or 1, function)
         self._pool: cf.ProcessPoolExecutor | None = None
         self._episodes: dict[cf.Future, Any] = {}
 
@@ -103,14 +107,11 @@ class LocalExecutor(Executor):
         return self._pool
 
     def submit(self, episode: Any) -> cf.Future:
-        from phyplan.bench.sweep import safe_run_episode
-
-        function = self._function or safe_run_episode
         try:
-            future = self._live_pool().submit(function, episode)
+            future = self._live_pool().submit(self.function, episode)
         except cf.process.BrokenProcessPool:
             self._replace_pool()
-            future = self._live_pool().submit(function, episode)
+            future = self._live_pool().submit(self.function, episode)
         self._episodes[future] = episode
         return future
 
@@ -137,18 +138,16 @@ class LocalExecutor(Executor):
             self._pool = None
 
 
-class RayExecutor(Executor):
+class RayPool(Pool):
     """Episodes as Ray tasks, on the cluster at ``address`` or on a local Ray instance started here."""
 
     name = "ray"
 
-    def __init__(self, workers: int | None = None, address: str | None = None):
+    def __init__(self, workers: int | None = None, *, function: Episodic, address: str | None = None):
         try:
             import ray
         except ImportError:
             raise PhyPlanError('the ray executor needs Ray: pip install "phyplan[ray]"') from None
-        from phyplan.bench.sweep import safe_run_episode
-
         self._ray = ray
         self._started = not ray.is_initialized()
         if self._started:
@@ -160,9 +159,9 @@ class RayExecutor(Executor):
                 os.environ.setdefault("RAY_worker_niceness", "0")
                 ray.init(num_cpus=workers or os.cpu_count() or 1, **options)
         cpus = int(ray.cluster_resources().get("CPU", 1))
-        super().__init__(workers or cpus)
+        super().__init__(workers or cpus, function)
         # no Ray-level retries: the sweep retries once, the same way for every executor
-        self._remote = ray.remote(num_cpus=1, max_retries=0)(safe_run_episode)
+        self._remote = ray.remote(num_cpus=1, max_retries=0)(function)
         self._episodes: dict[Any, Any] = {}
 
     def submit(self, episode: Any) -> Any:
@@ -187,13 +186,13 @@ class RayExecutor(Executor):
             self._started = False
 
 
-def make_executor(name: str, workers: int | None = None, **options: Any) -> Executor:
+def make_pool(name: str, function: Episodic, workers: int | None = None, **options: Any) -> Pool:
     """An executor by name: inline, local or ray (``address=`` for an existing Ray cluster)."""
     check_workers(workers)
     if name == "inline":
-        return InlineExecutor()
+        return InlinePool(function=function)
     if name == "local":
-        return LocalExecutor(workers)
+        return LocalPool(workers, function=function)
     if name == "ray":
-        return RayExecutor(workers, **options)
+        return RayPool(workers, function=function, **options)
     raise PhyPlanError(f"unknown executor {name!r}; expected one of {', '.join(EXECUTORS)}")

@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from phyplan.bench.experiment import Episode, Experiment, episodes
-from phyplan.bench.pools import Executor, check_workers, make_executor
+from phyplan.bench.pools import Pool, check_workers, make_pool
 from phyplan.core.errors import ResultsError
 from phyplan.core.weights import atomic_write
 from phyplan.run.results import OutputLock, TrialRecord, append_line, check_contexts, check_out_dir, check_record
@@ -173,7 +173,7 @@ def sweep(
     experiment: Experiment,
     out: str | Path,
     *,
-    executor: str | Executor = "local",
+    executor: str | Pool = "local",
     workers: int | None = None,
     resume: bool = False,
     progress: Callable[[int, int], None] | None = None,
@@ -189,7 +189,7 @@ def sweep(
 def _sweep(
     experiment: Experiment,
     out: Path,
-    executor: str | Executor,
+    executor: str | Pool,
     workers: int | None,
     resume: bool,
     progress: Callable[[int, int], None] | None,
@@ -199,7 +199,10 @@ def _sweep(
     every = episodes(experiment)
     done = log.finished()
     todo = [e for e in every if e.key not in done]
-    runner = make_executor(executor, workers, **executor_options) if isinstance(executor, str) else executor
+    if isinstance(executor, str):
+        runner = make_pool(executor, safe_run_episode, workers, **executor_options)
+    else:
+        runner = executor
     started = time.time()
     start = time.perf_counter()
     failed: list[str] = []
@@ -248,7 +251,7 @@ def _provenance(experiment: Experiment, started: float) -> dict[str, Any]:
     )
 
 
-def _with_retries(runner: Executor, todo: list[Episode]) -> Iterator[tuple[Episode, dict[str, Any], int]]:
+def _with_retries(runner: Pool, todo: list[Episode]) -> Iterator[tuple[Episode, dict[str, Any], int]]:
     """Yield (episode, result, attempt) as results arrive; a failed episode is submitted again once.
 
     At most ``2 × workers`` episodes are in flight, so a killed sweep loses only those.
