@@ -20,12 +20,13 @@ def on_files(files, config):
 
 
 def on_page_markdown(markdown, page, config, files):
+    from phyplan.cli import parser
     from phyplan.docgen import cli_reference
 
     def fill(match):
         what = match.group(1)
         if what == "cli":
-            return cli_reference()
+            return cli_reference(parser)
         name = what.split()[1]
         return f"[`{name}.schema.json`](schemas/{name}.schema.json)"
 

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import argparse
 import os
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from typing import Any
 
 HELP_WIDTH = 100
@@ -26,10 +26,9 @@ def commands(parser: argparse.ArgumentParser, path: tuple[str, ...] = ()) -> Ite
                 yield from commands(sub, (*path, name))
 
 
-def cli_reference() -> str:
-    """Markdown: every command's help, as ``phyplan CMD --help`` prints it."""
-    from phyplan.cli import parser
-
+def cli_reference(parser: Callable[[], argparse.ArgumentParser]) -> str:
+    """Markdown: every command's help, as ``phyplan CMD --help`` prints it (``parser``: :func:`phyplan.cli.parser`,
+    passed in so that the CLI and this module do not import each other)."""
     old = os.environ.get("COLUMNS")
     os.environ["COLUMNS"] = str(HELP_WIDTH)  # argparse wraps to the terminal; the docs must not depend on it
     try:

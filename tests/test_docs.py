@@ -44,7 +44,7 @@ def test_every_hook_and_plugin_kind_is_documented():
 
 
 def test_every_cli_command_is_in_the_reference_and_used_in_the_docs():
-    reference = cli_reference()
+    reference = cli_reference(parser)
     text = _narrative()
     paths = [path for path, _ in commands(parser())]
     assert ("skills", "train") in paths and ("export",) in paths

@@ -21,7 +21,7 @@ import math
 import warnings
 from collections.abc import Mapping
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 import torch
@@ -29,9 +29,7 @@ from torch import nn
 
 from phyplan.core.errors import PhyPlanError, SimulationError, WeightsError
 from phyplan.core.skill import Skill
-
-if TYPE_CHECKING:
-    from phyplan.pinn.train import Dataset
+from phyplan.pinn.dataset import Dataset
 
 VARIANTS = ("pinn", "nn", "physics")
 
