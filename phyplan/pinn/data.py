@@ -17,7 +17,7 @@ from phyplan.taskfile.schema import validate_task_dict
 PIECE_COLOR = (30, 90, 220)
 
 
-def scene(
+def data_task(
     name: str,
     objects: list[dict[str, Any]],
     piece: str,

@@ -24,7 +24,7 @@ import torch
 
 from phyplan.core.types import Track
 from phyplan.pinn import Dataset, NetworkSkill
-from phyplan.pinn.data import first_impact, observed, rollouts, scene
+from phyplan.pinn.data import data_task, first_impact, observed, rollouts
 
 G = 9.8
 DEPTH = 0.2  # the wedge's extent along its slope direction
@@ -99,7 +99,7 @@ class Bounce(NetworkSkill):
             mu = r["mu"][0] if rng.random() < EDGE_SHARE else mu
             fall = v_in / G
             z_contact = (DEPTH / 2) * math.tan(alpha) + RADIUS / math.cos(alpha)
-            task = scene(
+            task = data_task(
                 "bounce_data",
                 [
                     {"name": "floor", "type": "plane"},

@@ -23,7 +23,7 @@ import torch
 
 from phyplan.core.types import Track
 from phyplan.pinn import Dataset, NetworkSkill
-from phyplan.pinn.data import observed, rollouts, scene
+from phyplan.pinn.data import data_task, observed, rollouts
 
 G = 9.8
 LENGTH = 0.3
@@ -116,7 +116,7 @@ class Hit(NetworkSkill):
             mb, mp = (float(np.exp(rng.uniform(np.log(r[k][0]), np.log(r[k][1])))) for k in ("m_bob", "m_piece"))
             e = rng.uniform(*r["e"])
             theta = math.acos(max(-1.0, 1 - u * u / (2 * G * LENGTH)))
-            task = scene(
+            task = data_task(
                 "hit_data",
                 [
                     {"name": "floor", "type": "plane"},

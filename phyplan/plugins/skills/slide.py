@@ -18,7 +18,7 @@ import numpy as np
 import torch
 
 from phyplan.pinn import Dataset, NetworkSkill
-from phyplan.pinn.data import observed, rollouts, scene, uniform
+from phyplan.pinn.data import data_task, observed, rollouts, uniform
 
 SAMPLES = 20
 START_X = -15.0
@@ -62,7 +62,7 @@ class Slide(NetworkSkill):
         cls, rollouts_: int, rng: np.random.Generator, r: Mapping[str, tuple[float, float]], seed: int, simulator: Any
     ) -> Dataset:
         draws = uniform(rng, r, ("v0", "mu"), rollouts_)
-        task = scene(
+        task = data_task(
             "slide_data",
             [
                 {"name": "floor", "type": "plane"},

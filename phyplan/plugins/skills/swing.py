@@ -19,7 +19,7 @@ import numpy as np
 import torch
 
 from phyplan.pinn import Dataset, NetworkSkill
-from phyplan.pinn.data import rollouts, scene, uniform
+from phyplan.pinn.data import data_task, rollouts, uniform
 
 SAMPLES = 20  # times sampled per rollout
 PIVOT = (0.0, 0.0, 1.5)
@@ -72,7 +72,7 @@ class Swing(NetworkSkill):
         xs, ys, ids = [], [], []
         for i in range(rollouts_):
             length = float(draws["length"][i])
-            task = scene(
+            task = data_task(
                 "swing_data",
                 [
                     {"name": "floor", "type": "plane"},

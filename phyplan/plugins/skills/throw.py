@@ -19,7 +19,7 @@ import torch
 from phyplan.compose.world import first_crossing
 from phyplan.core.types import LandingEvent
 from phyplan.pinn import Dataset, NetworkSkill
-from phyplan.pinn.data import rollouts, scene, uniform
+from phyplan.pinn.data import data_task, rollouts, uniform
 
 SAMPLES = 20
 START_Z = 20.0
@@ -52,7 +52,7 @@ class Throw(NetworkSkill):
         cls, rollouts_: int, rng: np.random.Generator, r: Mapping[str, tuple[float, float]], seed: int, simulator: Any
     ) -> Dataset:
         draws = uniform(rng, r, ("vh0", "vz0"), rollouts_)
-        task = scene(
+        task = data_task(
             "throw_data",
             [
                 {"name": "floor", "type": "plane"},
