@@ -87,5 +87,6 @@ nav:
       - Hardening: hardening.md
       - Robot execution in one world: robot.md
       - The MuJoCo backend: mujoco.md
+  - Architecture: architecture.md
   - Development: development.md
   - Changelog: changelog.md
