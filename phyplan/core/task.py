@@ -24,7 +24,6 @@ class TaskSpecLike(Protocol):
 
     name: str
     description: str
-    version: int
     piece: str
     goal: str
     skill_weights: str | None
@@ -42,6 +41,7 @@ class TaskSpecLike(Protocol):
     @property
     def skill_ids(self) -> list[str]: ...
     def object(self, name: str) -> Any: ...
+    def model_dump_json(self) -> str: ...  # the canonical JSON: a task's identity in run.json
 
 
 class Task:

@@ -647,7 +647,9 @@ class Executor:
     # -- running one trial --------------------------------------------------------------------------
     def execute(self, context: Context, action: np.ndarray) -> Execution:
         """Carry out ``action`` with the arms in ``context`` and run the scene to the landing: what the arms did."""
-        return self.trial(context, action).execution
+        execution = self.trial(context, action).execution
+        assert isinstance(execution, Execution)  # a trial of the arms always carries their execution
+        return execution
 
     def trial(self, context: Context, action: np.ndarray) -> Outcome:
         """Restore the world, carry out ``action`` with the arms, release, and step the scene with the arms in it
