@@ -148,3 +148,16 @@ def test_no_import_cycles():
     found = [c for c in cycles(through_inits(GRAPH)) if c not in CYCLES_ALLOWED]
     print("import cycles:", found)
     assert not found, f"modules that import each other (directly or round a loop): {found}"
+
+
+def test_the_version_is_written_once():
+    """pyproject.toml is the one place; the package and the citation file do not repeat it."""
+    from importlib import metadata
+
+    import phyplan
+
+    assert phyplan.__version__ == metadata.version("phyplan")
+    citation = (ROOT.parent / "CITATION.cff").read_text()
+    assert not [line for line in citation.splitlines() if line.startswith("version:")]
+    literal = f'"{metadata.version("phyplan")}"'
+    assert not [p for p in MODULES.values() if literal in p.read_text()], f"{literal} written in the package"
