@@ -149,7 +149,8 @@ def test_a_reused_model_gives_the_outcome_of_a_fresh_one_bitwise(tasks, mj):
 
 SCRIPT = """
 import numpy as np
-from phyplan.core import load_task, make_simulator
+from phyplan.core import make_simulator
+from phyplan.taskfile.task import load_task
 task = load_task("{task}")
 actions = task.action_space.sample(np.random.default_rng(7), 3)
 with make_simulator("mujoco") as sim:
