@@ -63,13 +63,31 @@ def test_core_imports_nothing_outside_core():
     assert not offenders, f"phyplan.core imports outside core: {offenders}"
 
 
+def plugin_strings(path: Path) -> set[str]:
+    """Lazy targets in ``path``: strings (f-strings' text included, docstrings not) naming ``phyplan.plugins``."""
+    tree = ast.parse(path.read_text(), str(path))
+    docs = {
+        id(n.body[0].value)
+        for n in ast.walk(tree)
+        if isinstance(n, ast.Module | ast.ClassDef | ast.FunctionDef | ast.AsyncFunctionDef)
+        and n.body
+        and isinstance(n.body[0], ast.Expr)
+    }
+    return {
+        n.value
+        for n in ast.walk(tree)
+        if isinstance(n, ast.Constant) and isinstance(n.value, str) and id(n) not in docs
+        and n.value.startswith("phyplan.plugins")
+    }
+
+
 def test_only_plugins_import_plugins():
     offenders = {}
     for path in MODULES.values():
         rel = path.relative_to(ROOT).as_posix()
         if rel.startswith("plugins/"):
             continue
-        bad = sorted(m for m in imports(path) if m.startswith("phyplan.plugins"))
+        bad = sorted(m for m in imports(path) if m.startswith("phyplan.plugins")) + sorted(plugin_strings(path))
         if bad:
             offenders[rel] = bad
     print("outside phyplan/plugins, importing phyplan.plugins:", offenders)
