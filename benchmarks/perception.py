@@ -138,8 +138,8 @@ def time_frames(studio: Studio, perceiver: Perceiver, cam: Camera, names: list[s
 def skills(rollouts: int) -> None:
     """Perceived training data against the truth, then the shipped skills trained on each, on held-out truth."""
     from phyplan.cli import _network_skills
-    from phyplan.perception.simulator import PerceivedSimulator
     from phyplan.pinn import SHIPPED_VARIANTS, relative_l2, validation_data
+    from phyplan.plugins.simulators.pybullet.perceived import PerceivedSimulator
 
     head = "skill | rollouts | rows truth | rows perceived | s/rollout truth | s/rollout perceived"
     print(f"{head} | truth-trained pinn rel L2 on perceived / on truth rows")

@@ -13,12 +13,12 @@ from phyplan.core import WeightsError, make_planner
 from phyplan.core.runner import RunConfig, run
 from phyplan.core.types import Observation
 from phyplan.plugins.planners import dqn, ppo
-from phyplan.plugins.simulators.pybullet_sim import Engine
+from phyplan.plugins.simulators.pybullet import PybulletSimulator
 
 
 @pytest.fixture(scope="module")
 def engine():
-    e = Engine()
+    e = PybulletSimulator()  # renders the top-down image the image-based planners see
     yield e
     e.close()
 

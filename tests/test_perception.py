@@ -30,9 +30,10 @@ from phyplan.core.perception import Appearance, Detection, Frame, Perception, ap
 from phyplan.core.registry import get_registry
 from phyplan.core.runner import RunConfig, run
 from phyplan.core.taskspec import validate_task_dict
-from phyplan.perception import Camera, ColorDetector, Perceiver, default_camera
-from phyplan.perception.simulator import PerceivedSimulator
+from phyplan.perception import Camera, Perceiver, default_camera
 from phyplan.pinn.data import first_impact
+from phyplan.plugins.perception.color import ColorDetector
+from phyplan.plugins.simulators.pybullet.perceived import PerceivedSimulator
 
 from .conftest import BUILTIN_TASKS
 

@@ -57,24 +57,7 @@ class Detection:
 
 def appearances(task: Task) -> list[Appearance]:
     """Every object of the task, as a camera would know it from the task file (never from a simulator)."""
-    out = []
-    for obj in task.spec.objects:
-        kind = obj.type
-        if kind == "sphere":
-            offset = 2 * obj.radius / 3  # the mean of a sphere's visible cap lies 2r/3 in front of its centre
-        elif kind == "cylinder":
-            offset = obj.height / 2
-        elif kind == "box":
-            offset = obj.size[2] / 2
-        elif kind == "pendulum":
-            offset = obj.bob_size / 2
-        elif kind == "goal":
-            offset = obj.thickness
-
-        else:
-            offset = 0.0
-        out.append(Appearance(obj.name, tuple(obj.color), float(offset)))
-    return out
+    return [Appearance(obj.name, tuple(obj.color), float(obj.look_offset)) for obj in task.spec.objects]
 
 
 def differentiate(times: np.ndarray, points: np.ndarray) -> Track:

@@ -372,99 +372,127 @@ class TrialRecorder:
                 self._scalar(rec, f"latents/{name}/truth", context.latents[name])
 
     def _log_piece(self, rec: Any, piece: Placed, outcome: Outcome, start: float = 0.0) -> None:
-        import rerun as rr
-
-        spec = piece.spec
-        color = [list(spec.color)]
-        if spec.type == "sphere":
-            shape = rr.Ellipsoids3D(half_sizes=[[spec.radius] * 3], colors=color, fill_mode="solid")
-        elif spec.type == "cylinder":
-            shape = rr.Cylinders3D(lengths=[spec.height], radii=[spec.radius], colors=color, fill_mode="solid")
-        else:
-            shape = rr.Boxes3D(half_sizes=[[s / 2 for s in spec.size]], colors=color, fill_mode="solid")
-        rec.log(PIECE, shape, static=True)
-        self._animate(rec, PIECE, outcome.piece.times + start, outcome.piece.positions)
-
-    @staticmethod
-    def _animate(rec: Any, entity: str, times: np.ndarray, positions: np.ndarray) -> None:
-        import rerun as rr
-
-        rec.send_columns(
-            entity,
-            indexes=[rr.TimeColumn("sim_time", duration=times)],
-            columns=rr.Transform3D.columns(translation=positions),
-        )
+        draw(rec, PIECE, piece, None, start, local=True)
+        _animate(rec, PIECE, outcome.piece.times + start, outcome.piece.positions)
 
     def _log_object(self, rec: Any, name: str, obj: Placed, outcome: Outcome, start: float = 0.0) -> None:
+        draw(rec, f"{SCENE}/{name}", obj, outcome.tracks.get(name), start)
+
+
+# -- how each object type is drawn ----------------------------------------------------------------------------------
+def _animate(rec: Any, entity: str, times: np.ndarray, positions: np.ndarray) -> None:
+    import rerun as rr
+
+    rec.send_columns(
+        entity,
+        indexes=[rr.TimeColumn("sim_time", duration=times)],
+        columns=rr.Transform3D.columns(translation=positions),
+    )
+
+
+def _at(placed: Placed, local: bool, turned: bool = False) -> dict[str, Any]:
+    """Where a shape is drawn: nowhere (``local``: in its entity's own frame, moved by a transform), or at the
+    placed position (and ``turned`` by its yaw)."""
+    if local:
+        return {}
+    at: dict[str, Any] = {"centers": [list(placed.position)]}
+    if turned:
+        at["quaternions"] = [yaw_quaternion(placed.yaw)]
+    return at
+
+
+def _static(shape: Any) -> Any:
+    """A drawer for an object that is drawn once: ``shape(rr, placed, local)`` is its archetype."""
+
+    def draw(rec: Any, path: str, placed: Placed, track: Any, start: float, local: bool = False) -> None:
         import rerun as rr
 
-        spec, path = obj.spec, f"{SCENE}/{name}"
-        color = [list(spec.color)]
-        pos, q = list(obj.position), [yaw_quaternion(obj.yaw)]
-        if spec.type == "plane":
-            rec.log(
-                path,
-                rr.Boxes3D(centers=[[0, 0, pos[2] - 0.005]], half_sizes=[[3, 3, 0.005]], colors=color),
-                static=True,
-            )
-        elif spec.type == "box":
-            rec.log(
-                path,
-                rr.Boxes3D(
-                    centers=[pos],
-                    half_sizes=[[s / 2 for s in spec.size]],
-                    quaternions=q,
-                    colors=color,
-                    fill_mode="solid",
-                ),
-                static=True,
-            )
-        elif spec.type == "sphere":
-            rec.log(
-                path,
-                rr.Ellipsoids3D(centers=[pos], half_sizes=[[spec.radius] * 3], colors=color, fill_mode="solid"),
-                static=True,
-            )
-        elif spec.type == "cylinder":
-            rec.log(
-                path,
-                rr.Cylinders3D(
-                    centers=[pos], lengths=[spec.height], radii=[spec.radius], colors=color, fill_mode="solid"
-                ),
-                static=True,
-            )
-        elif spec.type == "wedge":
-            verts = _rot(obj.yaw, wedge_vertices(spec.size, spec.incline)) + np.array(pos)
-            rec.log(
-                path,
-                rr.Mesh3D(vertex_positions=verts, triangle_indices=WEDGE_TRIANGLES, albedo_factor=list(spec.color)),
-                static=True,
-            )
-        elif spec.type == "goal":
-            boxes = goal_boxes(spec.size, spec.thickness, spec.wall_height)
-            rec.log(
-                path,
-                rr.Boxes3D(
-                    centers=[np.add(pos, c) for c, _ in boxes],
-                    half_sizes=[h for _, h in boxes],
-                    colors=color,
-                    fill_mode="solid",
-                ),
-                static=True,
-            )
-        elif spec.type == "pendulum":
-            rec.log(f"{path}/pivot", rr.Points3D([pos], radii=0.006, colors=color), static=True)
-            rec.log(
-                f"{path}/bob",
-                rr.Boxes3D(half_sizes=[[spec.bob_size / 2] * 3], colors=color, fill_mode="solid"),
-                static=True,
-            )
-            track = outcome.tracks.get(name)
-            if track is not None:
-                self._animate(rec, f"{path}/bob", track.times + start, track.positions)
-                rod = np.stack([np.broadcast_to(pos, track.positions.shape), track.positions], axis=1)
-                rec.send_columns(
-                    f"{path}/rod",
-                    indexes=[rr.TimeColumn("sim_time", duration=track.times + start)],
-                    columns=rr.LineStrips3D.columns(strips=list(rod)),
-                )
+        rec.log(path, shape(rr, placed, local), static=True)
+
+    return draw
+
+
+def _plane(rr: Any, placed: Placed, local: bool) -> Any:
+    z = placed.position[2]
+    return rr.Boxes3D(centers=[[0, 0, z - 0.005]], half_sizes=[[3, 3, 0.005]], colors=[list(placed.spec.color)])
+
+
+def _box(rr: Any, placed: Placed, local: bool) -> Any:
+    spec = placed.spec
+    half = [[s / 2 for s in spec.size]]
+    return rr.Boxes3D(half_sizes=half, colors=[list(spec.color)], fill_mode="solid", **_at(placed, local, True))
+
+
+def _sphere(rr: Any, placed: Placed, local: bool) -> Any:
+    spec = placed.spec
+    half = [[spec.radius] * 3]
+    return rr.Ellipsoids3D(half_sizes=half, colors=[list(spec.color)], fill_mode="solid", **_at(placed, local))
+
+
+def _cylinder(rr: Any, placed: Placed, local: bool) -> Any:
+    spec = placed.spec
+    return rr.Cylinders3D(
+        lengths=[spec.height], radii=[spec.radius], colors=[list(spec.color)], fill_mode="solid", **_at(placed, local)
+    )
+
+
+def _wedge(rr: Any, placed: Placed, local: bool) -> Any:
+    spec = placed.spec
+    verts = wedge_vertices(spec.size, spec.incline)
+    if not local:
+        verts = _rot(placed.yaw, verts) + np.array(list(placed.position))
+    return rr.Mesh3D(vertex_positions=verts, triangle_indices=WEDGE_TRIANGLES, albedo_factor=list(spec.color))
+
+
+def _goal(rr: Any, placed: Placed, local: bool) -> Any:
+    spec = placed.spec
+    boxes = goal_boxes(spec.size, spec.thickness, spec.wall_height)
+    origin = (0.0, 0.0, 0.0) if local else list(placed.position)
+    return rr.Boxes3D(
+        centers=[np.add(origin, c) for c, _ in boxes],
+        half_sizes=[h for _, h in boxes],
+        colors=[list(spec.color)],
+        fill_mode="solid",
+    )
+
+
+def _pendulum(rec: Any, path: str, placed: Placed, track: Any, start: float, local: bool = False) -> None:
+    """The pivot, the bob (animated from its track) and the rod between them."""
+    import rerun as rr
+
+    spec, pos, color = placed.spec, list(placed.position), [list(placed.spec.color)]
+    rec.log(f"{path}/pivot", rr.Points3D([pos], radii=0.006, colors=color), static=True)
+    bob = rr.Boxes3D(half_sizes=[[spec.bob_size / 2] * 3], colors=color, fill_mode="solid")
+    rec.log(f"{path}/bob", bob, static=True)
+    if track is not None:
+        _animate(rec, f"{path}/bob", track.times + start, track.positions)
+        rod = np.stack([np.broadcast_to(pos, track.positions.shape), track.positions], axis=1)
+        rec.send_columns(
+            f"{path}/rod",
+            indexes=[rr.TimeColumn("sim_time", duration=track.times + start)],
+            columns=rr.LineStrips3D.columns(strips=list(rod)),
+        )
+
+
+#: object type -> how a recording draws it: ``draw(rec, path, placed, track, start, local=False)`` logs the object
+#: at entity ``path`` (``track``: its motion, or None; ``start``: when its rollout starts on ``sim_time``; ``local``:
+#: in the entity's own frame, for the piece, which is moved by a transform). A new object type is one entry.
+DRAWERS: dict[str, Any] = {
+    "plane": _static(_plane),
+    "box": _static(_box),
+    "sphere": _static(_sphere),
+    "cylinder": _static(_cylinder),
+    "wedge": _static(_wedge),
+    "goal": _static(_goal),
+    "pendulum": _pendulum,
+}
+
+
+def draw(rec: Any, path: str, placed: Placed, track: Any, start: float, local: bool = False) -> None:
+    """Log one object with its type's entry of :data:`DRAWERS`; an object type without one is left out, with a
+    warning (a recording shows what it can)."""
+    drawer = DRAWERS.get(placed.spec.type)
+    if drawer is None:
+        warnings.warn(f"the recording has no drawing for object type {placed.spec.type!r}", stacklevel=2)
+        return
+    drawer(rec, path, placed, track, start, local)

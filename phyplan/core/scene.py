@@ -56,14 +56,9 @@ def place(task: Task, context: Context, action: np.ndarray | None, *, need_laten
 
     state: dict[str, dict[str, Any]] = {}
     for obj in spec.objects:
-        if obj.type == "pendulum":
-            pos = list(obj.pivot)
-        elif obj.type == "plane":
-            pos = [0.0, 0.0, obj.height]
-        elif obj.name == spec.goal:
-            pos = [context.goal[0], context.goal[1], obj.z]
-        else:
-            pos = list(obj.position)
+        pos = list(obj.anchor)
+        if obj.name == spec.goal:
+            pos[:2] = context.goal[:2]
         state[obj.name] = {
             "position": [float(v) for v in pos],
             "yaw": float(getattr(obj, "yaw", 0.0)),
@@ -112,11 +107,7 @@ def place(task: Task, context: Context, action: np.ndarray | None, *, need_laten
 def extent(task: Task, margin: float = 0.1) -> tuple[float, float, float, float]:
     """(x_min, x_max, y_min, y_max) around every object but the floor and every goal the context sampler can draw."""
     spec = task.spec
-    points = [
-        (obj.pivot if obj.type == "pendulum" else obj.position)[:2]
-        for obj in spec.objects
-        if obj.type not in ("plane", "goal")
-    ]
+    points = [obj.anchor[:2] for obj in spec.objects if obj.framed]
     sampler = spec.context.goal
     if sampler.polar is not None:
         p = sampler.polar

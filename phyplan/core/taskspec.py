@@ -14,9 +14,11 @@ import operator
 import reprlib
 import typing
 from pathlib import Path
-from typing import Annotated, Any, Literal, TypeVar
+from typing import Annotated, Any, ClassVar, Literal, TypeVar
 
+import numpy as np
 from pydantic import AfterValidator, BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, model_validator
+from pydantic.fields import FieldInfo
 
 from phyplan.core.errors import TaskFileError
 from phyplan.core.safeyaml import load_yaml
@@ -149,7 +151,60 @@ class PhysicsSpec(_Strict):
         return self
 
 
-class _Body(_Strict):
+class _Object(_Strict):
+    """What every object type states about itself: the geometry facts that simulators, recorders, cameras and robots
+    read from the spec instead of switching on its ``type`` (see docs/reference/objects.md).
+
+    Lengths are metres in the object's own frame (its anchor at the origin, unturned)."""
+
+    #: the action modes an action parameter may set on an object of this type (none: it cannot be acted on)
+    modes: ClassVar[tuple[str, ...]] = ()
+    #: whether it may be the task's piece
+    can_be_piece: ClassVar[bool] = False
+    #: whether it stands somewhere: it bounds the region a camera frames (:func:`phyplan.core.scene.extent`); the
+    #: floor and the goal (placed by the context) do not
+    framed: ClassVar[bool] = True
+    #: whether it is the floor, the lowest surface a camera looks down on
+    ground: ClassVar[bool] = False
+
+    @property
+    def anchor(self) -> tuple[float, float, float]:
+        """Where the task file places it: its position (a pendulum's pivot, a plane's height)."""
+        raise NotImplementedError
+
+    @property
+    def moves(self) -> bool:
+        """Whether a rollout moves it (its track is recorded)."""
+        return False
+
+    @property
+    def support_height(self) -> float:
+        """Height of its centre above a surface it rests on (a piece on a table)."""
+        raise NotImplementedError(f"a {self.type} does not rest on a surface")  # type: ignore[attr-defined]
+
+    @property
+    def reach(self) -> float:
+        """Horizontal distance from its centre to its edge (the least, for a box)."""
+        raise NotImplementedError(f"a {self.type} has no horizontal reach")  # type: ignore[attr-defined]
+
+    @property
+    def grasp_point(self) -> tuple[float, float, float]:
+        """Where a hand takes hold of it from above: the top centre (a sphere's centre)."""
+        return (0.0, 0.0, 0.0)
+
+    @property
+    def grip_width(self) -> float:
+        """Half the width a parallel gripper closes on."""
+        raise NotImplementedError(f"a {self.type} cannot be gripped")  # type: ignore[attr-defined]
+
+    @property
+    def look_offset(self) -> float:
+        """How far its reference point lies behind the mean of its visible surface along a camera's ray
+        (:class:`phyplan.core.perception.Appearance`)."""
+        return 0.0
+
+
+class _Body(_Object):
     name: Name
     position: Vec3 = (0.0, 0.0, 0.0)
     yaw: Num = 0.0
@@ -161,16 +216,43 @@ class _Body(_Strict):
     inertia: tuple[Positive, Positive, Positive] | None = None  # principal moments; None: from the shape
     color: Color = (160, 160, 160)
 
+    modes: ClassVar[tuple[str, ...]] = ("x", "y", "z", "yaw", "vx", "vy", "vz")
+    can_be_piece: ClassVar[bool] = True
+
     @model_validator(mode="after")
     def _mass_if_moving(self) -> _Body:
         if not self.fixed and self.mass is None:
             raise ValueError("a body that is not fixed needs a mass (kg); set `mass:` or `fixed: true`")
         return self
 
+    @property
+    def anchor(self) -> tuple[float, float, float]:
+        return self.position
+
+    @property
+    def moves(self) -> bool:
+        return not self.fixed
+
 
 class SphereSpec(_Body):
     type: Literal["sphere"]
     radius: Size
+
+    @property
+    def support_height(self) -> float:
+        return self.radius
+
+    @property
+    def reach(self) -> float:
+        return self.radius
+
+    @property
+    def grip_width(self) -> float:
+        return self.radius
+
+    @property
+    def look_offset(self) -> float:
+        return 2 * self.radius / 3  # the mean of a sphere's visible cap lies 2r/3 in front of its centre
 
 
 class CylinderSpec(_Body):
@@ -180,10 +262,50 @@ class CylinderSpec(_Body):
     radius: Size
     height: Size
 
+    @property
+    def support_height(self) -> float:
+        return self.height / 2
+
+    @property
+    def reach(self) -> float:
+        return self.radius
+
+    @property
+    def grasp_point(self) -> tuple[float, float, float]:
+        return (0.0, 0.0, self.height / 2)
+
+    @property
+    def grip_width(self) -> float:
+        return self.radius
+
+    @property
+    def look_offset(self) -> float:
+        return self.height / 2
+
 
 class BoxSpec(_Body):
     type: Literal["box"]
     size: tuple[Size, Size, Size]
+
+    @property
+    def support_height(self) -> float:
+        return self.size[2] / 2
+
+    @property
+    def reach(self) -> float:
+        return min(self.size[:2]) / 2
+
+    @property
+    def grasp_point(self) -> tuple[float, float, float]:
+        return (0.0, 0.0, self.size[2] / 2)
+
+    @property
+    def grip_width(self) -> float:
+        return self.size[1] / 2
+
+    @property
+    def look_offset(self) -> float:
+        return self.size[2] / 2
 
 
 class WedgeSpec(_Body):
@@ -194,8 +316,19 @@ class WedgeSpec(_Body):
     incline: Annotated[Num, Field(gt=0, lt=math.pi / 2)]
     fixed: bool = True
 
+    modes: ClassVar[tuple[str, ...]] = ("x", "y", "yaw")
+    can_be_piece: ClassVar[bool] = False
 
-class PendulumSpec(_Strict):
+    @property
+    def grasp_point(self) -> tuple[float, float, float]:
+        return (0.0, 0.0, self.size[1] / 2 * math.tan(self.incline))  # the incline above the centre
+
+    @property
+    def grip_width(self) -> float:
+        return self.size[0] / 2
+
+
+class PendulumSpec(_Object):
     """A bob on a massless rod, hinged at ``pivot``; it swings in the plane of yaw ``yaw`` (0: the x-z plane).
 
     Released at angle theta from the vertical on the +x side of its plane, it swings toward -x.
@@ -212,8 +345,32 @@ class PendulumSpec(_Strict):
     restitution: Annotated[Num, Field(ge=0, le=1.5)] = 1.0
     color: Color = (90, 90, 200)
 
+    modes: ClassVar[tuple[str, ...]] = ("yaw", "release_angle", "release_velocity")
 
-class PlaneSpec(_Strict):
+    @property
+    def anchor(self) -> tuple[float, float, float]:
+        return self.pivot
+
+    @property
+    def moves(self) -> bool:
+        return True
+
+    @property
+    def grip_width(self) -> float:
+        return self.bob_size / 2
+
+    @property
+    def look_offset(self) -> float:
+        return self.bob_size / 2
+
+    @staticmethod
+    def swing_angle(pivot: Any, yaw: float, bob: Any) -> float:
+        """The angle from the vertical, in the swing plane of ``yaw``, at which the bob is at ``bob`` (xyz)."""
+        dx = float((np.asarray(bob[:2]) - np.asarray(pivot)[:2]) @ [math.cos(yaw), math.sin(yaw)])
+        return math.atan2(dx, -(float(bob[2]) - float(pivot[2])))
+
+
+class PlaneSpec(_Object):
     """An infinite horizontal plane at ``height``: the floor."""
 
     type: Literal["plane"]
@@ -223,8 +380,15 @@ class PlaneSpec(_Strict):
     restitution: Annotated[Num, Field(ge=0, le=1.5)] = 0.0
     color: Color = (200, 200, 200)
 
+    framed: ClassVar[bool] = False
+    ground: ClassVar[bool] = True
 
-class GoalSpec(_Strict):
+    @property
+    def anchor(self) -> tuple[float, float, float]:
+        return (0.0, 0.0, self.height)
+
+
+class GoalSpec(_Object):
     """The goal region: a ``size`` (x, y) footprint whose xy comes from the context, base at ``z``.
 
     With ``wall_height`` > 0 it is a box the piece falls into; ``collide: false`` makes it a marked patch.
@@ -241,21 +405,30 @@ class GoalSpec(_Strict):
     restitution: Annotated[Num, Field(ge=0, le=1.5)] = 0.0
     color: Color = (220, 40, 40)
 
+    framed: ClassVar[bool] = False
 
+    @property
+    def anchor(self) -> tuple[float, float, float]:
+        return (0.0, 0.0, self.z)  # the task's goal stands where the context draws it
+
+    @property
+    def look_offset(self) -> float:
+        return self.thickness
+
+
+#: object type -> its spec class: the task-file schema's object types (:func:`register_object_type` adds one)
+OBJECT_SPECS: dict[str, type[_Object]] = {
+    cls.model_fields["type"].annotation.__args__[0]: cls  # type: ignore[union-attr]
+    for cls in (SphereSpec, CylinderSpec, BoxSpec, WedgeSpec, PendulumSpec, PlaneSpec, GoalSpec)
+}
 ObjectSpec = Annotated[
     SphereSpec | CylinderSpec | BoxSpec | WedgeSpec | PendulumSpec | PlaneSpec | GoalSpec,
     Field(discriminator="type"),
 ]
-OBJECT_TYPES = ("sphere", "cylinder", "box", "wedge", "pendulum", "plane", "goal")
+OBJECT_TYPES = tuple(OBJECT_SPECS)
 
 #: The modes an action parameter may set, by object type.
-MODES: dict[str, tuple[str, ...]] = {
-    "sphere": ("x", "y", "z", "yaw", "vx", "vy", "vz"),
-    "cylinder": ("x", "y", "z", "yaw", "vx", "vy", "vz"),
-    "box": ("x", "y", "z", "yaw", "vx", "vy", "vz"),
-    "wedge": ("x", "y", "yaw"),
-    "pendulum": ("yaw", "release_angle", "release_velocity"),
-}
+MODES: dict[str, tuple[str, ...]] = {kind: cls.modes for kind, cls in OBJECT_SPECS.items() if cls.modes}
 
 
 class _Bounded(_Strict):
@@ -500,7 +673,7 @@ def _cross_check(spec: TaskSpec) -> list[tuple[str, str]]:
             return obj
         return None
 
-    piece = ref("piece", spec.piece, ("sphere", "cylinder", "box"))
+    piece = ref("piece", spec.piece, tuple(t for t, cls in OBJECT_SPECS.items() if cls.can_be_piece))
     if piece is not None and piece.fixed:
         problems.append(("piece", f"the piece {spec.piece!r} must not be fixed"))
     ref("goal", spec.goal, ("goal",))
@@ -644,3 +817,30 @@ def validate_task_dict(data: Any, file: str) -> TaskSpec:
 def load_task_spec(path: str | Path) -> TaskSpec:
     """Read and validate a task file."""
     return validate_task_dict(read_yaml(path), str(path))
+
+
+def register_object_type(cls: type[_Object]) -> None:
+    """Make ``cls`` (a spec class with a ``type: Literal["name"]`` field and the facts of :class:`_Object`) an
+    object type of the task-file schema. Each backend then needs its own entry for the type (its builder table)."""
+    field = cls.model_fields.get("type")
+    kinds = typing.get_args(field.annotation) if field is not None else ()
+    if len(kinds) != 1 or not isinstance(kinds[0], str):
+        raise TypeError(f"{cls.__name__} needs a field `type: Literal['<name>']`")
+    OBJECT_SPECS[kinds[0]] = cls
+    _rebuild()
+
+
+def unregister_object_type(kind: str) -> None:
+    """Take object type ``kind`` out of the schema again (a test's toy type)."""
+    OBJECT_SPECS.pop(kind, None)
+    _rebuild()
+
+
+def _rebuild() -> None:
+    global OBJECT_TYPES
+    OBJECT_TYPES = tuple(OBJECT_SPECS)
+    MODES.clear()
+    MODES.update({kind: cls.modes for kind, cls in OBJECT_SPECS.items() if cls.modes})
+    union = typing.Union[tuple(OBJECT_SPECS.values())]  # type: ignore[valid-type]  # noqa: UP007
+    TaskSpec.model_fields["objects"] = FieldInfo.from_annotation(list[Annotated[union, Field(discriminator="type")]])
+    TaskSpec.model_rebuild(force=True)

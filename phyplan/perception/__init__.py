@@ -1,16 +1,15 @@
-"""Perception: simulated RGB-D cameras, the built-in colour detector, and the perception step for planners and
-skill data. The interface (:class:`~phyplan.core.perception.Perception`) lives in :mod:`phyplan.core.perception`."""
+"""Perception: simulated RGB-D cameras and the perception step for planners and skill data (the built-in colour
+detector is the ``color`` plugin). The interface (:class:`~phyplan.core.perception.Perception`) lives in
+:mod:`phyplan.core.perception`."""
 
 from phyplan.core.camera import Camera
 from phyplan.core.perception import Appearance, Detection, Frame, Perception, appearances
 from phyplan.perception.camera import default_camera, following_camera, framing_camera
-from phyplan.perception.detector import ColorDetector
 from phyplan.perception.perceiver import Perceiver, Seen
 
 __all__ = [
     "Appearance",
     "Camera",
-    "ColorDetector",
     "Detection",
     "Frame",
     "Perceiver",

@@ -46,14 +46,9 @@ def following_camera(
 
 def floor_and_top(task: Task) -> tuple[float, float]:
     spec = task.spec
-    floors = [o.height for o in spec.objects if o.type == "plane"]
+    floors = [o.anchor[2] for o in spec.objects if o.ground]
     floor = min(floors) if floors else 0.0
-    tops = [floor]
-    for obj in spec.objects:
-        if obj.type == "pendulum":
-            tops.append(obj.pivot[2])
-        elif obj.type not in ("plane", "goal"):
-            tops.append(obj.position[2])
+    tops = [floor] + [obj.anchor[2] for obj in spec.objects if obj.framed]
     tops += [a.high for a in spec.actions if a.mode == "z"]
     return floor, max(tops)
 

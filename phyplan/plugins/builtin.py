@@ -23,7 +23,7 @@ def phyplan_simulators() -> list[PluginSpec]:
     return [
         PluginSpec(
             "pybullet",
-            "phyplan.plugins.simulators.pybullet_sim:PybulletSimulator",
+            "phyplan.plugins.simulators.pybullet:PybulletSimulator",
             "fine simulator: pybullet, DIRECT mode, 240 Hz",
         ),
         PluginSpec(
@@ -33,7 +33,7 @@ def phyplan_simulators() -> list[PluginSpec]:
         ),
         PluginSpec(
             "pybullet-perceived",
-            "phyplan.perception.simulator:PerceivedSimulator",
+            "phyplan.plugins.simulators.pybullet.perceived:PerceivedSimulator",
             "pybullet, with every outcome's tracks as a tracking camera perceives them (skill data from perception)",
         ),
         PluginSpec(
@@ -120,7 +120,7 @@ def phyplan_perceptions() -> list[PluginSpec]:
     return [
         PluginSpec(
             "color",
-            "phyplan.perception.detector:ColorDetector",
+            "phyplan.plugins.perception.color:ColorDetector",
             "classical: segment by the objects' declared colours, back-project the mask with the depth",
         )
     ]

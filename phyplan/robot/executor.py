@@ -49,7 +49,7 @@ from phyplan.core.scene import Placed, place, yaw_quaternion
 from phyplan.core.space import ActionParam
 from phyplan.core.task import Task
 from phyplan.core.types import Context, Outcome
-from phyplan.plugins.simulators.pybullet_sim import Engine
+from phyplan.plugins.simulators.pybullet.engine import Engine
 from phyplan.robot.arm import FINGER_OPEN, GRASP_LINK, LINKS, REACH, Arm, link_hulls, top_down
 from phyplan.robot.collision import (
     FAR,

@@ -75,9 +75,7 @@ class MujocoStudio(Studio):
                 continue
             q = m.jnt_qposadr[m.body(name).jntadr[0]]
             if p.spec.type == "pendulum":  # by the bob's angle about the pivot, in the swing plane
-                pivot = np.asarray(p.position)
-                dx = float((np.asarray(position[:2]) - pivot[:2]) @ [math.cos(p.yaw), math.sin(p.yaw)])
-                d.qpos[q] = math.atan2(dx, -(float(position[2]) - pivot[2]))
+                d.qpos[q] = p.spec.swing_angle(p.position, p.yaw, position)
             else:
                 d.qpos[q : q + 3] = position
         mujoco.mj_kinematics(m, d)
