@@ -151,7 +151,7 @@ class PhysicsSpec(_Strict):
         return self
 
 
-class _Object(_Strict):
+class ObjectBase(_Strict):
     """What every object type states about itself: the geometry facts that simulators, recorders, cameras and robots
     read from the spec instead of switching on its ``type`` (see docs/reference/objects.md).
 
@@ -204,7 +204,7 @@ class _Object(_Strict):
         return 0.0
 
 
-class _Body(_Object):
+class _Body(ObjectBase):
     name: Name
     position: Vec3 = (0.0, 0.0, 0.0)
     yaw: Num = 0.0
@@ -232,6 +232,11 @@ class _Body(_Object):
     @property
     def moves(self) -> bool:
         return not self.fixed
+
+
+#: the base of a rigid body's spec (position, yaw, mass, friction, restitution, colour, ...): a new object type that is
+#: a rigid body subclasses it (docs/reference/objects.md)
+BodySpec = _Body
 
 
 class SphereSpec(_Body):
@@ -328,7 +333,7 @@ class WedgeSpec(_Body):
         return self.size[0] / 2
 
 
-class PendulumSpec(_Object):
+class PendulumSpec(ObjectBase):
     """A bob on a massless rod, hinged at ``pivot``; it swings in the plane of yaw ``yaw`` (0: the x-z plane).
 
     Released at angle theta from the vertical on the +x side of its plane, it swings toward -x.
@@ -370,7 +375,7 @@ class PendulumSpec(_Object):
         return math.atan2(dx, -(float(bob[2]) - float(pivot[2])))
 
 
-class PlaneSpec(_Object):
+class PlaneSpec(ObjectBase):
     """An infinite horizontal plane at ``height``: the floor."""
 
     type: Literal["plane"]
@@ -388,7 +393,7 @@ class PlaneSpec(_Object):
         return (0.0, 0.0, self.height)
 
 
-class GoalSpec(_Object):
+class GoalSpec(ObjectBase):
     """The goal region: a ``size`` (x, y) footprint whose xy comes from the context, base at ``z``.
 
     With ``wall_height`` > 0 it is a box the piece falls into; ``collide: false`` makes it a marked patch.
@@ -417,7 +422,7 @@ class GoalSpec(_Object):
 
 
 #: object type -> its spec class: the task-file schema's object types (:func:`register_object_type` adds one)
-OBJECT_SPECS: dict[str, type[_Object]] = {
+OBJECT_SPECS: dict[str, type[ObjectBase]] = {
     cls.model_fields["type"].annotation.__args__[0]: cls  # type: ignore[union-attr]
     for cls in (SphereSpec, CylinderSpec, BoxSpec, WedgeSpec, PendulumSpec, PlaneSpec, GoalSpec)
 }
@@ -819,8 +824,8 @@ def load_task_spec(path: str | Path) -> TaskSpec:
     return validate_task_dict(read_yaml(path), str(path))
 
 
-def register_object_type(cls: type[_Object]) -> None:
-    """Make ``cls`` (a spec class with a ``type: Literal["name"]`` field and the facts of :class:`_Object`) an
+def register_object_type(cls: type[ObjectBase]) -> None:
+    """Make ``cls`` (a spec class with a ``type: Literal["name"]`` field and the facts of :class:`ObjectBase`) an
     object type of the task-file schema. Each backend then needs its own entry for the type (its builder table)."""
     field = cls.model_fields.get("type")
     kinds = typing.get_args(field.annotation) if field is not None else ()
