@@ -70,6 +70,7 @@ nav:
       - Plugin hooks: reference/hooks.md
       - Interfaces: reference/interfaces.md
       - Task files: reference/task-file.md
+      - Object types: reference/objects.md
       - Experiment files: reference/experiment-file.md
       - Results files: reference/results-files.md
       - Python API: reference/api.md
