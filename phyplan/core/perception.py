@@ -57,7 +57,7 @@ class Detection:
 
 def appearances(task: Task) -> list[Appearance]:
     """Every object of the task, as a camera would know it from the task file (never from a simulator)."""
-    return [Appearance(obj.name, tuple(obj.color), float(obj.look_offset)) for obj in task.spec.objects]
+    return [Appearance(obj.name, obj.color, float(obj.look_offset)) for obj in task.spec.objects]
 
 
 def differentiate(times: np.ndarray, points: np.ndarray) -> Track:
