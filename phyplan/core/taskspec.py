@@ -846,6 +846,7 @@ def _rebuild() -> None:
     OBJECT_TYPES = tuple(OBJECT_SPECS)
     MODES.clear()
     MODES.update({kind: cls.modes for kind, cls in OBJECT_SPECS.items() if cls.modes})
-    union = typing.Union[tuple(OBJECT_SPECS.values())]  # type: ignore[valid-type]  # noqa: UP007
-    TaskSpec.model_fields["objects"] = FieldInfo.from_annotation(list[Annotated[union, Field(discriminator="type")]])
+    union: Any = typing.Union[tuple(OBJECT_SPECS.values())]  # noqa: UP007  # a union built at run time
+    annotation: Any = list[Annotated[union, Field(discriminator="type")]]
+    TaskSpec.model_fields["objects"] = FieldInfo.from_annotation(annotation)
     TaskSpec.model_rebuild(force=True)
