@@ -3,6 +3,8 @@ registered from here, with no framework file edited, is loaded from a task file,
 
 from __future__ import annotations
 
+import math
+import xml.etree.ElementTree as ET
 from typing import Any, Literal
 
 import numpy as np
@@ -12,13 +14,15 @@ import rerun as rr
 import yaml
 
 from phyplan.core import TaskFileError
-from phyplan.core.factory import load_task, make_perception
+from phyplan.core.factory import load_task, make_perception, make_simulator
 from phyplan.core.perception import Frame, appearances
 from phyplan.core.recording import DRAWERS
 from phyplan.core.runner import RunConfig, run
 from phyplan.core.scene import Placed, extent
 from phyplan.core.taskspec import BodySpec, Size, register_object_type, unregister_object_type, validate_task_dict
 from phyplan.perception import default_camera
+from phyplan.plugins.simulators.mujoco.builders import BUILDERS as MJCF_BUILDERS
+from phyplan.plugins.simulators.mujoco.builders import Built
 from phyplan.plugins.simulators.pybullet import BUILDERS, Builder, PybulletSimulator, make_body
 
 
@@ -57,6 +61,15 @@ def build_post(client: int, placed: Placed, drawn: bool) -> int:
     return make_body(client, placed, shape, 0.0 if spec.fixed else float(spec.mass))
 
 
+def mjcf_post(placed: Placed, name: str) -> Built:
+    """A fixed post's MJCF body: one capsule geom (MuJoCo's size: radius, half the cylinder's length)."""
+    spec, (x, y, z), half_yaw = placed.spec, placed.position, placed.yaw / 2
+    body = ET.Element("body", name=name, pos=f"{x} {y} {z}", quat=f"{math.cos(half_yaw)} 0 0 {math.sin(half_yaw)}")
+    size = f"{spec.radius} {spec.length / 2}"
+    ET.SubElement(body, "geom", name=f"{name}/0", type="capsule", size=size, contype="0", conaffinity="0")
+    return Built(body, moves=False)
+
+
 def draw_post(rec: Any, path: str, placed: Placed, track: Any, start: float, local: bool = False) -> None:
     spec = placed.spec
     bottom = np.array(placed.position) - [0.0, 0.0, spec.length / 2]  # a Capsules3D runs up from its translation
@@ -68,10 +81,11 @@ def draw_post(rec: Any, path: str, placed: Placed, track: Any, start: float, loc
 def post_type():
     register_object_type(PostSpec)
     BUILDERS["post"] = Builder(build_post)
+    MJCF_BUILDERS["post"] = mjcf_post
     DRAWERS["post"] = draw_post
     yield
     unregister_object_type("post")
-    del BUILDERS["post"], DRAWERS["post"]
+    del BUILDERS["post"], MJCF_BUILDERS["post"], DRAWERS["post"]
 
 
 POST_TOP = 0.05 + 0.02 + 0.03  # centre + half the cylinder + the cap
@@ -114,13 +128,11 @@ def test_the_schema_knows_a_registered_type_and_forgets_it_again(post_type):
         register_object_type(PostSpec)
 
 
-def test_a_ball_dropped_on_the_post_lands_on_its_top(task_file):
+@pytest.mark.parametrize("backend", ["pybullet", "mujoco"])
+def test_a_ball_dropped_on_the_post_lands_on_its_top(task_file, backend):
     task = load_task(task_file)
-    sim = PybulletSimulator()
-    try:
+    with make_simulator(backend) as sim:
         on, beside = sim.rollout(task, task.context(0, 0), [[0.0], [0.15]])
-    finally:
-        sim.close()
     assert on.surface == "post" and on.landing[2] == pytest.approx(POST_TOP + 0.02, abs=0.015)
     assert beside.surface == "floor" and beside.landing[2] == pytest.approx(0.02, abs=0.015)
 
