@@ -10,9 +10,10 @@ from __future__ import annotations
 import argparse
 
 import numpy as np
+from phyplan.taskfile.task import load_task
 
 import phyplan
-from phyplan.core import load_task, make_simulator
+from phyplan.core import make_simulator
 
 
 def main() -> None:

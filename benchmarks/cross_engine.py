@@ -17,11 +17,12 @@ import statistics
 import time
 
 import numpy as np
+from phyplan.taskfile.task import load_task
 
-from phyplan.core import load_task, make_planner, make_simulator
-from phyplan.core.runner import Trial, play, single_threaded
-from phyplan.core.stats import mean_ci
-from phyplan.core.types import TrialRecord
+from phyplan.core import make_planner, make_simulator
+from phyplan.run.results import TrialRecord
+from phyplan.run.runner import Trial, play, single_threaded
+from phyplan.run.stats import mean_ci
 
 #: (row, planner, fine simulator of the real trials)
 ROWS = (

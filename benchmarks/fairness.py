@@ -28,12 +28,13 @@ from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
+from phyplan.taskfile.task import load_task
 
 from phyplan.bench.sweep import load_records
-from phyplan.core.estimates import format_estimates, summarize_estimates
-from phyplan.core.factory import load_task, make_simulator
-from phyplan.core.stats import mean_ci
-from phyplan.core.types import TrialRecord
+from phyplan.core.factory import make_simulator
+from phyplan.run.estimates import format_estimates, summarize_estimates
+from phyplan.run.results import TrialRecord
+from phyplan.run.stats import mean_ci
 
 # (method, planner on the landing point, planner on the reward only)
 REGIMES = (

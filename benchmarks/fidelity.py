@@ -24,9 +24,10 @@ from __future__ import annotations
 import argparse
 
 import numpy as np
+from phyplan.taskfile.task import load_task
 
-from phyplan.core import load_task, make_simulator
-from phyplan.core.compose import PieceBatch, World
+from phyplan.compose.world import PieceBatch, World
+from phyplan.core import make_simulator
 from phyplan.core.types import Outcome
 
 TASKS = ("launch", "slide", "bounce", "bridge")

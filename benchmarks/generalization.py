@@ -22,11 +22,11 @@ from pathlib import Path
 
 import numpy as np
 import yaml
+from phyplan.taskfile.task import load_task
 
-from phyplan.core import load_task
-from phyplan.core.chaincheck import analyse
+from phyplan.compose.check import analyse
 from phyplan.core.errors import PhyPlanError
-from phyplan.core.runner import RunConfig, run
+from phyplan.run.runner import RunConfig, run
 
 Variant = tuple[str, dict]
 

@@ -28,13 +28,14 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+from phyplan.taskfile.task import load_task
 
-from phyplan.core import Studio, load_task, make_simulator
+from phyplan.core import Studio, make_simulator
 from phyplan.core.camera import Camera
-from phyplan.core.perception import Frame
-from phyplan.core.runner import RunConfig, run
-from phyplan.core.stats import mean_ci
 from phyplan.perception import Perceiver, default_camera
+from phyplan.perception.detection import Frame
+from phyplan.run.runner import RunConfig, run
+from phyplan.run.stats import mean_ci
 
 TASKS = ("launch", "slide", "bounce", "bridge")
 PARTS = ("positions", "trajectories", "speed", "skills", "table")

@@ -28,10 +28,11 @@ import time
 from pathlib import Path
 
 import numpy as np
+from phyplan.taskfile.task import load_task
 
-from phyplan.core import load_task, make_simulator
-from phyplan.core.runner import RunConfig, run
-from phyplan.core.stats import efficiency, mean_ci
+from phyplan.core import make_simulator
+from phyplan.run.runner import RunConfig, run
+from phyplan.run.stats import efficiency, mean_ci
 
 PLANNERS = ("phyplan", "phyplan-point", "phyplan-noadapt", "phyplan-nolatent", "phyplan-nn", "hifi-mcts", "random")
 VARIANTS = {"phyplan-point": ("phyplan", {"belief": "point"})}  # ablations that are options, not presets
@@ -68,8 +69,8 @@ def planning_cpu(task_name: str, options: dict, contexts: int, trials: int, seed
     import torch
 
     from phyplan.core import make_planner
-    from phyplan.core.runner import planner_rng
     from phyplan.core.types import Observation
+    from phyplan.run.runner import planner_rng
 
     torch.set_num_threads(1)
     task = load_task(task_name)

@@ -10,7 +10,7 @@ from __future__ import annotations
 import logging
 
 from phyplan import _quiet
-from phyplan.core.provenance import version
+from phyplan.run.provenance import version
 
 __version__ = version()
 __all__ = ["Table", "__version__", "solve"]

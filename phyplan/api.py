@@ -14,7 +14,7 @@ from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
-from phyplan.core.types import TrialRecord
+from phyplan.run.results import TrialRecord
 
 
 class Table:
@@ -43,7 +43,7 @@ class Table:
 
     def summary(self) -> str:
         """The table ``phyplan run`` prints: regret (mean ± 95% CI) and the fraction solved after each trial."""
-        from phyplan.core.stats import format_table, summarize
+        from phyplan.run.stats import format_table, summarize
 
         return format_table(summarize(self.records), "")
 
@@ -76,7 +76,7 @@ def solve(
     ``out`` keeps the results folder (``run.json``, ``results.jsonl`` and, with ``log=True``, Rerun recordings);
     without it the results go to a temporary folder that is removed.
     """
-    from phyplan.core.runner import RunConfig, run
+    from phyplan.run.runner import RunConfig, run
 
     def config(directory: Path) -> RunConfig:
         return RunConfig(

@@ -87,7 +87,7 @@ def _short_forms(schema: dict[str, Any]) -> dict[str, Any]:
 def schemas() -> dict[str, dict[str, Any]]:
     """JSON schemas (draft 2020-12) of the task file and the experiment file, by name."""
     from phyplan.bench.experiment import Experiment
-    from phyplan.core.taskspec import TaskSpec
+    from phyplan.taskfile.schema import TaskSpec
 
     out = {}
     for name, model in (("task", TaskSpec), ("experiment", Experiment)):

@@ -27,8 +27,9 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from phyplan.core.factory import load_task, make_simulator
+from phyplan.core.factory import make_simulator
 from phyplan.core.types import Context
+from phyplan.taskfile.task import load_task
 
 TASKS = ("launch", "slide", "bounce", "bridge")
 OBSERVATION = ("goal_x", "goal_y", "goal_z", "piece_x", "piece_y", "piece_z", "init_distance")
@@ -187,7 +188,7 @@ def observation(context: Context) -> np.ndarray:
 
 def _mark(image: np.ndarray, task: Any, point: np.ndarray) -> None:
     """Draw a small cross at world ``point`` (x, y) on a top-down render (rows +y to -y, columns -x to +x)."""
-    from phyplan.core.scene import extent
+    from phyplan.taskfile.scene import extent
 
     x0, x1, y0, y1 = extent(task)
     cx, cy, half = (x0 + x1) / 2, (y0 + y1) / 2, max(x1 - x0, y1 - y0) / 2

@@ -6,8 +6,9 @@ import textwrap
 from pathlib import Path
 
 import pytest
+from phyplan.taskfile.task import load_task
 
-from phyplan.core import Task, load_task, make_simulator
+from phyplan.core import Task, make_simulator
 
 BUILTIN_TASKS = ("launch", "slide", "bounce", "bridge")
 

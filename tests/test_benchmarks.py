@@ -6,7 +6,8 @@ import subprocess
 import sys
 from pathlib import Path
 
-from phyplan.core import load_task
+from phyplan.taskfile.task import load_task
+
 from phyplan.perception import Perceiver
 
 ROOT = Path(__file__).resolve().parents[1]

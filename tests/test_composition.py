@@ -11,7 +11,7 @@ import pytest
 
 from phyplan.core import Task, make_simulator
 from phyplan.core.errors import TaskFileError
-from phyplan.core.taskspec import MODES, validate_task_dict
+from phyplan.taskfile.schema import MODES, validate_task_dict
 
 FLOOR = {"name": "floor", "type": "plane", "height": 0.0, "friction": 1.0}
 GOAL = {"name": "goal", "type": "goal", "size": [0.1, 0.1], "z": 0.0, "collide": False}

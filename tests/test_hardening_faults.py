@@ -13,8 +13,8 @@ import time
 import pytest
 
 from phyplan.bench.sweep import load_records
-from phyplan.core.recording import recording_ok, recording_path
-from phyplan.core.results import read_results
+from phyplan.run.recording import recording_ok, recording_path
+from phyplan.run.results import read_results
 
 TIMING = {"plan_seconds", "sim_seconds", "adapt_seconds"}
 ENV = {**os.environ, "PYTHONPATH": os.getcwd(), "PYTHONWARNINGS": "ignore"}

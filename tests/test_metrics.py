@@ -6,8 +6,8 @@ import math
 
 import pytest
 
-from phyplan.core import TrialRecord
-from phyplan.core.stats import auccess, efficiency, format_efficiency
+from phyplan.run.results import TrialRecord
+from phyplan.run.stats import auccess, efficiency, format_efficiency
 
 
 def _episode(context: int, successes: list[bool]) -> list[TrialRecord]:

@@ -6,9 +6,10 @@ import math
 
 import numpy as np
 import pytest
+from phyplan.taskfile.task import load_task
 
-from phyplan.core import load_task, make_simulator
-from phyplan.core.compose import World
+from phyplan.compose.world import World
+from phyplan.core import make_simulator
 
 
 def test_a_piece_touches_the_goal_walls_as_in_the_fine_simulator():

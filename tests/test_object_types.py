@@ -12,18 +12,19 @@ import pybullet as pb
 import pytest
 import rerun as rr
 import yaml
+from phyplan.taskfile.task import load_task
 
 from phyplan.core import TaskFileError
-from phyplan.core.factory import load_task, make_perception, make_simulator
-from phyplan.core.perception import Frame, appearances
-from phyplan.core.recording import DRAWERS
-from phyplan.core.runner import RunConfig, run
-from phyplan.core.scene import Placed, extent
-from phyplan.core.taskspec import BodySpec, Size, register_object_type, unregister_object_type, validate_task_dict
+from phyplan.core.factory import make_simulator
 from phyplan.perception import default_camera
+from phyplan.perception.detection import Frame, appearances, make_perception
 from phyplan.plugins.simulators.mujoco.builders import BUILDERS as MJCF_BUILDERS
 from phyplan.plugins.simulators.mujoco.builders import Built
 from phyplan.plugins.simulators.pybullet import BUILDERS, Builder, PybulletSimulator, make_body
+from phyplan.run.recording import DRAWERS
+from phyplan.run.runner import RunConfig, run
+from phyplan.taskfile.scene import Placed, extent
+from phyplan.taskfile.schema import BodySpec, Size, register_object_type, unregister_object_type, validate_task_dict
 
 
 class PostSpec(BodySpec):

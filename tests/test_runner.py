@@ -10,9 +10,9 @@ import pytest
 import rerun as rr
 
 from phyplan.core import ActionError, Planner, Registry, ResultsError
-from phyplan.core.recording import recording_path
-from phyplan.core.results import read_results
-from phyplan.core.runner import RunConfig, run
+from phyplan.run.recording import recording_path
+from phyplan.run.results import read_results
+from phyplan.run.runner import RunConfig, run
 
 
 def test_bridge_run_writes_records_and_recordings(tmp_path):

@@ -7,7 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from phyplan.core import ActionError, LandingEvent, Outcome, Track, regret_curve
+from phyplan.core import ActionError, LandingEvent, Outcome, Track
+from phyplan.run.stats import regret_curve
 
 
 def test_out_of_bounds_action_names_the_parameter(tasks):

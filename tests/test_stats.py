@@ -6,8 +6,8 @@ import math
 
 import pytest
 
-from phyplan.core import TrialRecord
-from phyplan.core.stats import format_table, mean_ci, summarize, t975
+from phyplan.run.results import TrialRecord
+from phyplan.run.stats import format_table, mean_ci, summarize, t975
 
 
 def test_mean_ci():

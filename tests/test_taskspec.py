@@ -5,10 +5,11 @@ from __future__ import annotations
 import math
 
 import pytest
+from phyplan.taskfile.task import load_task
 
 from phyplan.cli import main
-from phyplan.core import TaskFileError, load_task
-from phyplan.core.taskspec import parse_number
+from phyplan.core import TaskFileError
+from phyplan.taskfile.schema import parse_number
 
 from .conftest import BUILTIN_TASKS, write_task
 

@@ -29,7 +29,7 @@ def test_rgb_array_renders_the_scene_and_marks_the_landing():
     env.step(env.action_space.sample())
     after = env.render()
     landing = env._landing
-    from phyplan.core.scene import extent
+    from phyplan.taskfile.scene import extent
 
     x0, x1, y0, y1 = extent(env.task)
     inside = x0 <= landing[0] <= x1 and y0 <= landing[1] <= y1

@@ -24,7 +24,7 @@ from typing import Annotated, Any
 from pydantic import BeforeValidator, Field, field_validator
 
 from phyplan.core.errors import TaskFileError, UnknownPluginError
-from phyplan.core.taskspec import PluginId, _Strict, read_yaml, validate_model
+from phyplan.taskfile.schema import PluginId, _Strict, read_yaml, validate_model
 
 KIND = "experiment file"
 PositiveInt = Annotated[int, Field(gt=0)]

@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from phyplan.core.errors import PhyPlanError
-from phyplan.core.types import TrialRecord
+from phyplan.run.results import TrialRecord
 
 FORMATS = ("csv", "parquet")
 _AXES = ("x", "y", "z")

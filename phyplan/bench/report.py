@@ -20,9 +20,9 @@ from typing import Any
 import numpy as np
 
 from phyplan.bench.results import Results, load_results
-from phyplan.core.provenance import describe
-from phyplan.core.stats import mean_ci
-from phyplan.core.types import TrialRecord
+from phyplan.run.provenance import describe
+from phyplan.run.results import TrialRecord
+from phyplan.run.stats import mean_ci
 
 REPORT_FILE = "report.md"
 FIGURE_FORMATS = ("png", "pdf")
@@ -110,7 +110,7 @@ def _save(plt: Any, fig: Any, path: Path) -> None:
 def _goal_size(task: str) -> tuple[float, float] | None:
     """The goal's (x, y) footprint from the task file, or None if the task cannot be loaded here."""
     from phyplan.core.errors import PhyPlanError
-    from phyplan.core.factory import load_task
+    from phyplan.taskfile.task import load_task
 
     try:
         spec = load_task(task).spec

@@ -13,8 +13,7 @@ from typing import Any
 
 from phyplan.bench.sweep import EXPERIMENT_FILE, SWEEPS_FILE, load_records
 from phyplan.core.errors import ResultsError
-from phyplan.core.results import RUN_FILE, read_results
-from phyplan.core.types import TrialRecord
+from phyplan.run.results import RUN_FILE, TrialRecord, read_results
 
 
 @dataclass

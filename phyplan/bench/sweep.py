@@ -20,12 +20,13 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
-from phyplan.bench.executors import Executor, check_workers, make_executor
 from phyplan.bench.experiment import Episode, Experiment, episodes
+from phyplan.bench.pools import Pool as Executor
+from phyplan.bench.pools import check_workers
+from phyplan.bench.pools import make_pool as make_executor
 from phyplan.core.errors import ResultsError
-from phyplan.core.results import OutputLock, append_line, check_contexts, check_out_dir, check_record
-from phyplan.core.types import TrialRecord
 from phyplan.core.weights import atomic_write
+from phyplan.run.results import OutputLock, TrialRecord, append_line, check_contexts, check_out_dir, check_record
 
 EXPERIMENT_FILE = "experiment.json"
 RESULTS_FILE = "results.jsonl"
@@ -38,15 +39,16 @@ _SIMULATORS: dict[tuple[str, str], Any] = {}
 
 def run_episode(episode: Episode) -> dict[str, Any]:
     """Play one episode in this process: a fresh planner; the task and fine simulator are cached per process."""
-    from phyplan.core.runner import single_threaded
+    from phyplan.run.runner import single_threaded
 
     with single_threaded():
         return _play(episode)
 
 
 def _play(episode: Episode) -> dict[str, Any]:
-    from phyplan.core.factory import load_task, make_planner, make_simulator
-    from phyplan.core.runner import play
+    from phyplan.core.factory import make_planner, make_simulator
+    from phyplan.run.runner import play
+    from phyplan.taskfile.task import load_task
 
     start = time.perf_counter()
     if episode.task not in _TASKS:
@@ -235,7 +237,7 @@ def _sweep(
 
 def _provenance(experiment: Experiment, started: float) -> dict[str, Any]:
     """The sweep's provenance; its weights are every shipped weight file (episodes read theirs in workers)."""
-    from phyplan.core.provenance import provenance, resolved_options, shipped_weights
+    from phyplan.run.provenance import provenance, resolved_options, shipped_weights
 
     return provenance(
         planners={p.label: resolved_options("planner", p.id, p.options) for p in experiment.planners},

@@ -16,25 +16,19 @@ from phyplan.core.errors import (
     UnknownPluginError,
     WeightsError,
 )
-from phyplan.core.factory import load_task, make_planner, make_simulator, make_skill
+from phyplan.core.factory import make_planner, make_simulator, make_skill
 from phyplan.core.hookspecs import PluginSpec, hookimpl
 from phyplan.core.planner import Planner
 from phyplan.core.registry import Registry, get_registry
 from phyplan.core.simulator import Simulator, Studio
 from phyplan.core.skill import Skill
 from phyplan.core.space import ActionParam, ActionSpace
-from phyplan.core.task import Task, regret_curve
-from phyplan.core.taskspec import TaskSpec, load_task_spec
-from phyplan.core.types import (
-    Context,
-    LandingEvent,
-    Observation,
-    Outcome,
-    PlanReport,
-    Score,
-    Track,
-    TrialRecord,
-)
+from phyplan.core.task import Task
+from phyplan.core.types import Context, LandingEvent, Observation, Outcome, PlanReport, Score, Track
+from phyplan.run.results import TrialRecord
+from phyplan.run.stats import regret_curve
+from phyplan.taskfile.schema import TaskSpec, load_task_spec
+from phyplan.taskfile.task import load_task
 
 __all__ = [
     "ActionError",

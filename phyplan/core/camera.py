@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from phyplan.core.taskspec import CameraSpec
+from phyplan.taskfile.schema import CameraSpec
 
 _U0, _V0 = 0.0, 1.0  # where pixel (0, 0) samples the image plane
 

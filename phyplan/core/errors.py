@@ -88,4 +88,4 @@ class ResultsError(PhyPlanError):
 
 
 class ConformanceError(PhyPlanError, AssertionError):
-    """A plugin does not behave as its interface promises (raised by ``phyplan.core.conformance``)."""
+    """A plugin does not behave as its interface promises (raised by ``phyplan.conformance``)."""

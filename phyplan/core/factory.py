@@ -18,14 +18,13 @@ from typing import Any
 
 from pydantic import BaseModel, ConfigDict, ValidationError, create_model
 
-from phyplan.core.errors import PluginLoadError
-from phyplan.core.perception import Perception
+from phyplan.core.errors import PluginLoadError, short_repr
 from phyplan.core.planner import Planner
 from phyplan.core.registry import Registry, get_registry
-from phyplan.core.safeyaml import short_repr
 from phyplan.core.simulator import Simulator
 from phyplan.core.skill import Skill
 from phyplan.core.task import Task
+from phyplan.perception.detection import Perception
 
 
 def load_task(name_or_path: str | Path, registry: Registry | None = None) -> Task:

@@ -10,8 +10,8 @@ import numpy as np
 
 from phyplan.core.errors import PhyPlanError
 from phyplan.core.space import ActionParam, ActionSpace
-from phyplan.core.taskspec import TaskSpec, load_task_spec
 from phyplan.core.types import Context, Outcome, Score
+from phyplan.taskfile.schema import TaskSpec, load_task_spec
 
 _CONTEXT_STREAM = 0x7A5C  # keeps context draws independent of any other use of the same seed
 MIN_INIT_DISTANCE = 1e-3  # m: a goal closer to the piece's start makes r = 1 - d / d_init meaningless

@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from phyplan.core.errors import SimulationError, WeightsError
-from phyplan.core.provenance import note_weights
+from phyplan.run.provenance import note_weights
 
 if TYPE_CHECKING:
     import torch

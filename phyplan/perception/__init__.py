@@ -1,10 +1,10 @@
 """Perception: simulated RGB-D cameras and the perception step for planners and skill data (the built-in colour
-detector is the ``color`` plugin). The interface (:class:`~phyplan.core.perception.Perception`) lives in
-:mod:`phyplan.core.perception`."""
+detector is the ``color`` plugin). The interface (:class:`~phyplan.perception.detection.Perception`) lives in
+:mod:`phyplan.perception.detection`."""
 
 from phyplan.core.camera import Camera
-from phyplan.core.perception import Appearance, Detection, Frame, Perception, appearances
 from phyplan.perception.camera import default_camera, following_camera, framing_camera
+from phyplan.perception.detection import Appearance, Detection, Frame, Perception, appearances
 from phyplan.perception.perceiver import Perceiver, Seen
 
 __all__ = [

@@ -9,8 +9,8 @@ from typing import Any
 import numpy as np
 
 from phyplan.core.camera import Camera
-from phyplan.core.scene import extent
 from phyplan.core.task import Task
+from phyplan.taskfile.scene import extent
 
 
 def _top_down(
@@ -55,7 +55,7 @@ def floor_and_top(task: Task) -> tuple[float, float]:
 
 def default_camera(task: Task, *, width: int = 320, height: int = 240, fps: float = 30.0) -> Camera:
     """The task's first declared camera, or one straight above that sees every goal the task can draw and every
-    object (the region of :func:`~phyplan.core.scene.extent`, with a margin)."""
+    object (the region of :func:`~phyplan.taskfile.scene.extent`, with a margin)."""
     if task.spec.cameras:
         return Camera.from_spec(task.spec.cameras[0])
     floor, top = floor_and_top(task)

@@ -17,12 +17,12 @@ import numpy as np
 
 from phyplan.core.camera import Camera
 from phyplan.core.errors import PerceptionError
-from phyplan.core.factory import make_perception, make_simulator
-from phyplan.core.perception import Detection, Frame, Perception, appearances, differentiate
+from phyplan.core.factory import make_simulator
 from phyplan.core.simulator import Simulator, Studio
 from phyplan.core.task import Task
 from phyplan.core.types import Context, Outcome, Track
 from phyplan.perception.camera import default_camera, floor_and_top, following_camera
+from phyplan.perception.detection import Detection, Frame, Perception, appearances, differentiate, make_perception
 
 _NOISE_STREAM = 0x7E1E
 

@@ -45,7 +45,6 @@ import numpy as np
 import pybullet as pb
 
 from phyplan.core.errors import TaskFileError
-from phyplan.core.scene import Placed, place, yaw_quaternion
 from phyplan.core.space import ActionParam
 from phyplan.core.task import Task
 from phyplan.core.types import Context, Outcome
@@ -64,6 +63,7 @@ from phyplan.robot.collision import (
     joint_line,
     rrt_connect,
 )
+from phyplan.taskfile.scene import Placed, place, yaw_quaternion
 
 SPEED = 0.5  # m/s of the hand along a path
 TURN = 2.5  # rad/s of the hand's yaw

@@ -15,8 +15,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pybullet as pb
 
-from phyplan.core.recording import LOG, METRICS, PIECE, SCENE
 from phyplan.robot.arm import LINKS, LinkMesh, link_meshes
+from phyplan.run.recording import LOG, METRICS, PIECE, SCENE
 
 if TYPE_CHECKING:
     from phyplan.robot.executor import Execution

@@ -24,7 +24,8 @@ import torch
 
 from phyplan.core.types import Track
 from phyplan.pinn import Dataset, NetworkSkill
-from phyplan.pinn.data import first_impact, observed, rollouts, scene
+from phyplan.pinn.data import data_task as scene
+from phyplan.pinn.data import first_impact, observed, rollouts
 
 G = 9.8
 DEPTH = 0.2  # the wedge's extent along its slope direction

@@ -23,7 +23,8 @@ import torch
 
 from phyplan.core.types import Track
 from phyplan.pinn import Dataset, NetworkSkill
-from phyplan.pinn.data import observed, rollouts, scene
+from phyplan.pinn.data import data_task as scene
+from phyplan.pinn.data import observed, rollouts
 
 G = 9.8
 LENGTH = 0.3

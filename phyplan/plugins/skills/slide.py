@@ -18,7 +18,8 @@ import numpy as np
 import torch
 
 from phyplan.pinn import Dataset, NetworkSkill
-from phyplan.pinn.data import observed, rollouts, scene, uniform
+from phyplan.pinn.data import data_task as scene
+from phyplan.pinn.data import observed, rollouts, uniform
 
 SAMPLES = 20
 START_X = -15.0

@@ -19,7 +19,8 @@ import numpy as np
 import torch
 
 from phyplan.pinn import Dataset, NetworkSkill
-from phyplan.pinn.data import rollouts, scene, uniform
+from phyplan.pinn.data import data_task as scene
+from phyplan.pinn.data import rollouts, uniform
 
 SAMPLES = 20  # times sampled per rollout
 PIVOT = (0.0, 0.0, 1.5)

@@ -14,10 +14,10 @@ import mujoco
 import numpy as np
 
 from phyplan.core.errors import SimulationError
-from phyplan.core.scene import place
 from phyplan.core.simulator import Studio
 from phyplan.core.task import Task
 from phyplan.core.types import Context
+from phyplan.taskfile.scene import place
 
 from .builders import scene
 

@@ -19,9 +19,9 @@ from typing import Any
 import numpy as np
 import pybullet as pb
 
-from phyplan.core.scene import WEDGE_TRIANGLES, Placed, goal_boxes, place, wedge_vertices, yaw_quaternion
 from phyplan.core.task import Task
 from phyplan.core.types import Context, LandingEvent, Outcome, Track
+from phyplan.taskfile.scene import WEDGE_TRIANGLES, Placed, goal_boxes, place, wedge_vertices, yaw_quaternion
 
 Vec = tuple[float, float, float]
 

@@ -10,10 +10,10 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pybullet as pb
 
-from phyplan.core.scene import Placed, extent, place
 from phyplan.core.simulator import Studio
 from phyplan.core.task import Task
 from phyplan.core.types import Context
+from phyplan.taskfile.scene import Placed, extent, place
 
 from .engine import Engine, builder, goal_shape
 
@@ -40,7 +40,7 @@ def render(
 ) -> np.ndarray:
     """A top-down RGB image (size, size, 3) of the scene, uint8, every object in its declared colour.
 
-    The view covers :func:`~phyplan.core.scene.extent`: every goal the task's sampler can draw. Image rows
+    The view covers :func:`~phyplan.taskfile.scene.extent`: every goal the task's sampler can draw. Image rows
     run from +y (top) to -y, columns from -x to +x.
     """
     cid = engine.cid

@@ -21,8 +21,9 @@ from pathlib import Path
 from typing import Any
 
 from phyplan.core.errors import ResultsError
-from phyplan.core.types import Context, LandingEvent, Outcome, Score, TrialRecord
+from phyplan.core.types import Context, LandingEvent, Outcome, Score
 from phyplan.core.weights import atomic_write
+from phyplan.run.results import TrialRecord
 
 try:
     import fcntl

@@ -1,5 +1,5 @@
 """What a task's skill chain predicts: the coarse prediction each trial record keeps, and the one-line summary of the
-skills' out-of-range queries over a run. ``phyplan check``'s analysis of a chain is :mod:`phyplan.core.chaincheck`.
+skills' out-of-range queries over a run. ``phyplan check``'s analysis of a chain is :mod:`phyplan.compose.check`.
 """
 
 from __future__ import annotations

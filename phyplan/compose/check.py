@@ -156,7 +156,7 @@ def _pendulum_reach(task: Task, world: Any, batch: Any, report: ChainReport) -> 
 
 def _sampled(task: Task, report: ChainReport, samples: int, contexts: int, seed: int) -> None:
     """Run sampled actions in sampled contexts through the chain: query ranges and where the chain leaves pieces."""
-    from phyplan.core.chain import coarse_simulator
+    from phyplan.compose.chain import coarse_simulator
 
     sim = coarse_simulator()
     spec = task.spec
@@ -250,7 +250,7 @@ def _sampled(task: Task, report: ChainReport, samples: int, contexts: int, seed:
 
 def fidelity(task: Task, n: int, seed: int = 0, fine: str = "pybullet") -> dict[str, Any]:
     """Coarse-vs-fine landing error (xy, m) of ``n`` random actions, each in its own context (true latents)."""
-    from phyplan.core.chain import coarse_simulator
+    from phyplan.compose.chain import coarse_simulator
     from phyplan.core.factory import make_simulator
 
     coarse, sim = coarse_simulator(), make_simulator(fine)

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from phyplan.core.types import TrialRecord
+from phyplan.run.results import TrialRecord
 
 # Student t quantiles t_{0.975, df} for df = 1..30; beyond that the normal quantile is close enough.
 _T975 = (

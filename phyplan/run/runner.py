@@ -12,18 +12,19 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from phyplan.taskfile.task import load_task
 
-from phyplan.core.chain import model_context, predict
+from phyplan.compose.chain import model_context, predict
 from phyplan.core.errors import ActionError, PhyPlanError, ResultsError, plugin_call
-from phyplan.core.factory import load_task, make_planner, make_simulator
+from phyplan.core.factory import make_planner, make_simulator
 from phyplan.core.planner import Planner
-from phyplan.core.provenance import collect_weights
-from phyplan.core.recording import TrialRecorder, recording_ok, recording_path
 from phyplan.core.registry import Registry
-from phyplan.core.results import OutputLock, ResultsStore, check_out_dir, check_replay
 from phyplan.core.simulator import Simulator
 from phyplan.core.task import Task
-from phyplan.core.types import Context, Observation, Outcome, PlanReport, Score, TrialRecord
+from phyplan.core.types import Context, Observation, Outcome, PlanReport, Score
+from phyplan.run.provenance import collect_weights
+from phyplan.run.recording import TrialRecorder, recording_ok, recording_path
+from phyplan.run.results import OutputLock, ResultsStore, TrialRecord, check_out_dir, check_replay
 
 log = logging.getLogger(__name__)
 _PLANNER_STREAM = 0x9E37  # planner randomness is independent of the context draws
@@ -211,7 +212,7 @@ def run(
 
 
 def _provenance(config: RunConfig, registry: Registry | None) -> dict[str, Any]:
-    from phyplan.core.provenance import provenance, resolved_options
+    from phyplan.run.provenance import provenance, resolved_options
 
     return provenance(
         planners={config.planner: resolved_options("planner", config.planner, config.planner_options, registry)},

@@ -12,9 +12,9 @@ import math
 from collections.abc import Iterable
 from dataclasses import dataclass
 
-from phyplan.core.stats import mean_ci
 from phyplan.core.task import Task
-from phyplan.core.types import TrialRecord
+from phyplan.run.results import TrialRecord
+from phyplan.run.stats import mean_ci
 
 
 @dataclass(frozen=True, slots=True)

@@ -27,10 +27,10 @@ from typing import Any
 import numpy as np
 
 from phyplan.core.errors import ResultsError
-from phyplan.core.scene import WEDGE_TRIANGLES, Placed, goal_boxes, place, wedge_vertices, yaw_quaternion
 from phyplan.core.task import Task
 from phyplan.core.types import Context, Outcome, PlanReport, Score
 from phyplan.core.weights import atomic_write
+from phyplan.taskfile.scene import WEDGE_TRIANGLES, Placed, goal_boxes, place, wedge_vertices, yaw_quaternion
 
 APPLICATION_ID = "phyplan"
 RECORDINGS = "recordings"

@@ -3,7 +3,7 @@
 A task file is YAML read with ``yaml.safe_load`` and validated here. Unknown keys are rejected and every
 problem is reported with the file, the YAML path (``objects[2].mass``), what was expected and what was found.
 Numbers may be written as arithmetic on ``pi`` (``pi/2``, ``-3*pi/4``, ``0.835*pi/2``). Files are read under the
-limits of :mod:`phyplan.core.safeyaml`, and physical quantities must lie in sane ranges (:data:`LIMITS`).
+limits of :mod:`phyplan.taskfile.safeyaml`, and physical quantities must lie in sane ranges (:data:`LIMITS`).
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ from pydantic import AfterValidator, BaseModel, BeforeValidator, ConfigDict, Fie
 from pydantic.fields import FieldInfo
 
 from phyplan.core.errors import TaskFileError
-from phyplan.core.safeyaml import load_yaml
+from phyplan.taskfile.safeyaml import load_yaml
 
 #: Sanity limits on physical quantities (SI units): a value outside is a typo, not an experiment.
 LIMITS = {
@@ -161,7 +161,7 @@ class ObjectBase(_Strict):
     modes: ClassVar[tuple[str, ...]] = ()
     #: whether it may be the task's piece
     can_be_piece: ClassVar[bool] = False
-    #: whether it stands somewhere: it bounds the region a camera frames (:func:`phyplan.core.scene.extent`); the
+    #: whether it stands somewhere: it bounds the region a camera frames (:func:`phyplan.taskfile.scene.extent`); the
     #: floor and the goal (placed by the context) do not
     framed: ClassVar[bool] = True
     #: whether it is the floor, the lowest surface a camera looks down on
@@ -200,7 +200,7 @@ class ObjectBase(_Strict):
     @property
     def look_offset(self) -> float:
         """How far its reference point lies behind the mean of its visible surface along a camera's ray
-        (:class:`phyplan.core.perception.Appearance`)."""
+        (:class:`phyplan.perception.detection.Appearance`)."""
         return 0.0
 
 
@@ -803,7 +803,7 @@ def validate_model(root: type[M], data: Any, file: str, kind: str = "task file")
 
 
 def read_yaml(path: str | Path, kind: str = "task file") -> Any:
-    """Parse a YAML file safely and within bounds (:func:`phyplan.core.safeyaml.load_yaml`); errors name the file
+    """Parse a YAML file safely and within bounds (:func:`phyplan.taskfile.safeyaml.load_yaml`); errors name the file
     and the line."""
     return load_yaml(path, kind)
 
