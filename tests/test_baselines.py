@@ -12,13 +12,13 @@ import pytest
 from phyplan.core import WeightsError, make_planner
 from phyplan.core.types import Observation
 from phyplan.plugins.planners import dqn, ppo
-from phyplan.plugins.simulators.pybullet_sim import Engine
+from phyplan.plugins.simulators.pybullet import PybulletSimulator
 from phyplan.run.runner import RunConfig, run
 
 
 @pytest.fixture(scope="module")
 def engine():
-    e = Engine()
+    e = PybulletSimulator()  # renders the top-down image the image-based planners see
     yield e
     e.close()
 

@@ -212,6 +212,7 @@ def test_a_goal_on_the_piece_start_is_refused(tmp_path):
     from phyplan.core import PhyPlanError
     from phyplan.taskfile.task import load_task
 
+
     task = load_task(write_task(tmp_path, text))
     with pytest.raises(PhyPlanError, match=r"context.goal: 100 goals drawn .* within 0.001 m of the piece's start"):
         task.context(0, 0)

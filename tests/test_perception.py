@@ -25,10 +25,11 @@ from phyplan.core import (
     make_planner,
 )
 from phyplan.core.registry import get_registry
-from phyplan.perception import Camera, ColorDetector, Perceiver, default_camera
+from phyplan.perception import Camera, Perceiver, default_camera
 from phyplan.perception.detection import Appearance, Detection, Frame, Perception, appearances, make_perception
-from phyplan.perception.simulator import PerceivedSimulator
 from phyplan.pinn.data import first_impact
+from phyplan.plugins.perception.color import ColorDetector
+from phyplan.plugins.simulators.pybullet.perceived import PerceivedSimulator
 from phyplan.run.runner import RunConfig, run
 from phyplan.taskfile.schema import validate_task_dict
 from phyplan.taskfile.task import load_task

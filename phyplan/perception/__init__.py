@@ -1,17 +1,15 @@
-"""Perception: simulated RGB-D cameras, the built-in colour detector, and the perception step for planners and
-skill data. The perception plugins' interface (:class:`~phyplan.perception.detection.Perception`) lives in
-:mod:`phyplan.perception.detection`."""
+"""Perception: simulated RGB-D cameras and the perception step for planners and skill data (the built-in colour
+detector is the ``color`` plugin). The perception plugins' interface
+(:class:`~phyplan.perception.detection.Perception`) lives in :mod:`phyplan.perception.detection`."""
 
 from phyplan.core.camera import Camera
 from phyplan.perception.camera import default_camera, following_camera, framing_camera
 from phyplan.perception.detection import Appearance, Detection, Frame, Perception, appearances
-from phyplan.perception.detector import ColorDetector
 from phyplan.perception.perceiver import Perceiver, Seen
 
 __all__ = [
     "Appearance",
     "Camera",
-    "ColorDetector",
     "Detection",
     "Frame",
     "Perceiver",
