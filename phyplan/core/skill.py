@@ -41,6 +41,18 @@ class Skill(ABC):
     #: (object type, property) pairs that :meth:`infer` estimates from an observed track
     infers: ClassVar[tuple[tuple[str, str], ...]] = ()
 
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        """Check the declaration when the class is defined: ``inputs`` may be a mapping {name: (low, high)} (it
+        becomes ``inputs`` and ``input_ranges``), and every name the class gives (ranges, latents) is one of its
+        inputs; a mistake is a PhyPlanError naming the skill."""
+        super().__init_subclass__(**kwargs)
+        if isinstance(cls.__dict__.get("inputs"), dict):
+            ranges = cls.__dict__["inputs"]
+            cls.inputs = tuple(ranges)
+            cls.input_ranges = {k: (float(v[0]), float(v[1])) for k, v in ranges.items()}
+        if cls.inputs:
+            declaration_errors(cls)
+
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """Evaluate a batch; raises PhyPlanError on a wrong shape or a non-finite prediction."""
         if x.ndim != 2 or x.shape[1] != len(self.inputs):
@@ -183,3 +195,31 @@ class Skill(ABC):
             if loss < best_loss:
                 best, best_loss = value, loss
         return {n: float(v) for n, v in zip(latents, best, strict=True)}
+
+
+def declaration_errors(cls: type[Skill]) -> None:
+    """Raise a PhyPlanError naming the skill class for names its declaration gets wrong."""
+    who = f"skill {cls.id!r} ({cls.__module__}.{cls.__qualname__})"
+    inputs = tuple(cls.inputs)
+
+    def unknown(names: Any, what: str) -> None:
+        wrong = [n for n in names if n not in inputs]
+        if wrong:
+            raise PhyPlanError(f"{who}: {what} names {wrong}, which are not among its inputs {list(inputs)}")
+
+    for names, what in ((cls.inputs, "inputs"), (cls.outputs, "outputs")):
+        if len(set(names)) != len(names):
+            raise PhyPlanError(f"{who}: {what} {list(names)} repeat a name")
+    unknown(cls.input_ranges, "input_ranges")
+    missing = [n for n in inputs if n not in cls.input_ranges]
+    if missing:
+        raise PhyPlanError(f"{who}: input_ranges gives no (low, high) for inputs {missing}")
+    for name, (lo, hi) in cls.input_ranges.items():
+        if not lo <= hi:
+            raise PhyPlanError(f"{who}: input_ranges[{name!r}] = ({lo}, {hi}); expected low <= high")
+    unknown(cls.latents, "latents")
+    for attr in ("time_input",):
+        value = getattr(cls, attr, None)
+        if value is not None:
+            unknown([value], attr)
+    unknown(getattr(cls, "extrapolation_ranges", {}), "extrapolation_ranges")

@@ -139,6 +139,9 @@ class PhysicsSpec(_Strict):
     gravity: Annotated[Num, _within("gravity")] = 9.8
     timestep: Annotated[Num, _within("timestep")] = 1 / 240
     max_time: Annotated[Num, _within("max_time")] = 4.0
+    #: rad/s: the fine simulator caps every body's angular speed here (pybullet's default, 100, limits a ball of
+    #: radius r to rolling at 100·r m/s); raise it for small, fast-rolling pieces
+    max_angular_speed: Positive = 100.0
 
     @model_validator(mode="after")
     def _steps(self) -> PhysicsSpec:
@@ -156,6 +159,10 @@ class _Body(_Strict):
     fixed: bool = False
     mass: Mass | None = None
     friction: NonNegative = 0.5
+    #: resistance to rolling and to spinning about the contact normal (pybullet's rollingFriction and
+    #: spinningFriction, in metres: torque per unit normal force; a contact combines the two bodies' values)
+    rolling_friction: NonNegative = 0.0
+    spinning_friction: NonNegative = 0.0
     restitution: Annotated[Num, Field(ge=0, le=1.5)] = 0.0
     velocity: Vec3 = (0.0, 0.0, 0.0)
     inertia: tuple[Positive, Positive, Positive] | None = None  # principal moments; None: from the shape
@@ -220,6 +227,8 @@ class PlaneSpec(_Strict):
     name: Name
     height: Num = 0.0
     friction: NonNegative = 1.0
+    rolling_friction: NonNegative = 0.0
+    spinning_friction: NonNegative = 0.0
     restitution: Annotated[Num, Field(ge=0, le=1.5)] = 0.0
     color: Color = (200, 200, 200)
 
@@ -320,7 +329,7 @@ class LatentSpec(_Bounded):
 
     name: Name
     object: Name
-    property: Literal["friction", "restitution", "mass"]
+    property: Literal["friction", "restitution", "mass", "rolling_friction", "spinning_friction"]
     low: NonNegative
     high: NonNegative
     description: str = ""

@@ -27,15 +27,17 @@ def scene(
     landing: Sequence[str] = (),
     max_time: float = 4.0,
     ignore: Sequence[tuple[str, str]] = (),
+    physics: Mapping[str, Any] | None = None,
 ) -> Task:
     """A task for data generation: the given objects, a marker goal far away, no context distribution to speak of.
 
-    The piece is drawn in its own colour (unless it has one), so that a camera can tell it apart (``--perception``).
+    ``physics`` sets more of the physics block (it overrides ``max_time``). The piece is drawn in its own colour
+    (unless it has one), so that a camera can tell it apart (``--perception``).
     """
     objects = [{"color": list(PIECE_COLOR), **o} if o["name"] == piece else o for o in objects]
     spec = {
         "name": name,
-        "physics": {"max_time": max_time},
+        "physics": {"max_time": max_time, **(physics or {})},
         "objects": [*objects, {"name": "goal", "type": "goal", "size": [0.1, 0.1], "z": 0.0, "collide": False}],
         "piece": piece,
         "goal": "goal",

@@ -1,22 +1,29 @@
 """NetworkSkill: a Skill whose prediction is an MLP inside a hard-constrained ansatz.
 
-A subclass states the problem:
+A subclass declares the problem, in the spirit of a PDE library's problem class:
 
-* ``inputs``, ``outputs``, ``input_ranges`` (the training range), ``time_input`` for ODE skills;
-* ``features(x)``: the network's inputs (normalised or dimensionless);
+* ``inputs``: a mapping {name: (low, high)} of the inputs and their training ranges (or ``inputs`` and
+  ``input_ranges`` apart), ``outputs``, ``time_input`` for an ODE skill, ``latents`` (inputs that are hidden
+  physical parameters); names are checked when the class is defined;
 * ``ansatz(x, n)``: the outputs from the inputs and the raw network output ``n``; initial conditions are built
-  in here, so they hold exactly;
-* ``physics(x, y, dy_dt)``: the governing equations' residual, scaled to order one (omit it for a data-driven
-  skill); ``dy_dt`` is the time derivative of the outputs, by forward-mode automatic differentiation;
-* ``generate(rollouts, seed, ranges)``: training data from the fine simulator.
+  in here, so they hold exactly (``features(x)``, the network's inputs, defaults to the inputs scaled to [-1, 1]);
+* ``physics(x, y, dy_dt)``: the governing equations' residual as one pure function, scaled to order one (omit it
+  for a data-driven skill); ``dy_dt`` is the time derivative of the outputs, by forward-mode automatic
+  differentiation; :meth:`named` reads columns by name;
+* ``source``: its training data, a :class:`~phyplan.pinn.source.Rollouts` (a scene and what to measure in it), or
+  an override of ``_generate(rollouts, rng, ranges, seed, simulator)``.
 
-Three variants share one architecture: ``pinn`` (data + physics loss), ``nn`` (data only) and ``physics``
-(physics only).
+The framework does the rest: data generation, training (``phyplan skills train``), validation (``phyplan skills
+eval``) and weights discovery (:meth:`NetworkSkill.find_weights`: the ``PHYPLAN_SKILL_WEIGHTS`` search path, then
+the ``weights/`` folder beside the skill's module). Three variants share one architecture: ``pinn`` (data +
+physics loss), ``nn`` (data only) and ``physics`` (physics only).
 """
 
 from __future__ import annotations
 
 import itertools
+import os
+import sys
 import warnings
 from collections.abc import Mapping
 from pathlib import Path
@@ -57,6 +64,12 @@ def mlp(n_in: int, n_out: int, hidden: tuple[int, ...], seed: int) -> nn.Sequent
 
 
 DATA_SOURCES = ("truth", "perception")
+WEIGHTS_PATH_VAR = "PHYPLAN_SKILL_WEIGHTS"
+
+
+def weights_search_path() -> list[Path]:
+    """The folders :envvar:`PHYPLAN_SKILL_WEIGHTS` names, in order (empty entries skipped)."""
+    return [Path(p).expanduser() for p in os.environ.get(WEIGHTS_PATH_VAR, "").split(os.pathsep) if p]
 
 
 class NetworkSkill(Skill):
@@ -72,6 +85,19 @@ class NetworkSkill(Skill):
     extrapolation_ranges: ClassVar[dict[str, tuple[float, float]]] = {}
     default_rollouts: ClassVar[int] = 100  # rollouts the shipped weights were trained on
     eps: ClassVar[float] = 1.0  # weight of the physics loss in the pinn variant
+    #: the training data: a :class:`phyplan.pinn.source.Rollouts` (a scene and what to measure), or None where
+    #: the class overrides :meth:`_generate`
+    source: ClassVar[Any] = None
+    steps: ClassVar[int] = 2000  # Adam steps of `phyplan skills train` (its --steps overrides them)
+    lbfgs_steps: ClassVar[int] = 500  # L-BFGS iterations after Adam (--lbfgs-steps)
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        if cls.weights_dir is None and "weights_dir" not in cls.__dict__:
+            module = sys.modules.get(cls.__module__)
+            where = getattr(module, "__file__", None)
+            if where and cls.id:  # by default, the weights/ folder beside the skill's module
+                cls.weights_dir = Path(where).parent / "weights"
 
     def __init__(
         self,
@@ -99,7 +125,7 @@ class NetworkSkill(Skill):
         self._t = self.inputs.index(self.time_input) if self.time_input else None
         hint = None
         if weights == "shipped":
-            weights = self.shipped_weights(variant, data)
+            weights = self.find_weights(variant, data)
             flag = " --perception" if data == "perception" else ""
             hint = f"regenerate it with `phyplan skills train --skill {self.id} --variant {variant}{flag}`"
             if data == "perception":
@@ -115,15 +141,34 @@ class NetworkSkill(Skill):
     def shipped_weights(cls, variant: str, data: str = "truth") -> Path:
         """The package's weights file for ``variant`` trained on ``data`` (perception: in ``perception/``)."""
         if cls.weights_dir is None:
-            raise WeightsError(f"skill {cls.id!r} ships no weights; train it with `phyplan skills train`")
+            raise WeightsError(
+                f"skill {cls.id!r} has no weights folder (its class sets weights_dir = None); train it with "
+                f"`phyplan skills train --skill {cls.id} --out DIR` and put DIR on PHYPLAN_SKILL_WEIGHTS"
+            )
         folder = cls.weights_dir / "perception" if data == "perception" else cls.weights_dir
         return folder / f"{cls.id}-{variant}.pt"
+
+    @classmethod
+    def find_weights(cls, variant: str, data: str = "truth") -> Path:
+        """The weights file a run loads: the first folder of the search path :envvar:`PHYPLAN_SKILL_WEIGHTS`
+        (folders separated by ``os.pathsep``, e.g. those ``phyplan skills train --out`` wrote) that holds
+        ``<id>-<variant>.pt``, else the skill's own weights (:meth:`shipped_weights`)."""
+        name = f"{cls.id}-{variant}.pt"
+        for folder in weights_search_path():
+            found = folder / "perception" / name if data == "perception" else folder / name
+            if found.is_file():
+                return found
+        return cls.shipped_weights(variant, data)
 
     @classmethod
     def has_physics(cls) -> bool:
         return cls.physics is not NetworkSkill.physics
 
     # -- the problem a subclass states ------------------------------------------------------------------
+    def named(self, x: torch.Tensor) -> dict[str, torch.Tensor]:
+        """The columns of a batch of inputs, by input name."""
+        return dict(zip(self.inputs, x.unbind(dim=1), strict=True))
+
     def features(self, x: torch.Tensor) -> torch.Tensor:
         """Network inputs; by default each input mapped from its training range to [-1, 1]."""
         return 2 * (x - self._lo) / (self._hi - self._lo) - 1
@@ -158,8 +203,13 @@ class NetworkSkill(Skill):
         seed: int,
         simulator: Any,
     ) -> Dataset:
-        """Override: the rollouts and their measurement; ``seed`` only labels the dataset."""
-        raise NotImplementedError(f"skill {cls.id!r} has no data generator")
+        """The rollouts and their measurement (by default, from the class's ``source``); ``seed`` only labels the
+        dataset. Override it for data a :class:`~phyplan.pinn.source.Rollouts` cannot describe."""
+        if cls.source is None:
+            raise NotImplementedError(
+                f"skill {cls.id!r} has no training data: set `source = Rollouts(scene, measure)` or override _generate"
+            )
+        return cls.source.generate(cls, rollouts, rng, ranges, seed, simulator)
 
     # -- the Skill interface ----------------------------------------------------------------------------
     def _forward(self, x: torch.Tensor) -> torch.Tensor:

@@ -43,8 +43,8 @@ class Engine:
             link,
             lateralFriction=spec.friction,
             restitution=spec.restitution,
-            rollingFriction=0.0,
-            spinningFriction=0.0,
+            rollingFriction=getattr(spec, "rolling_friction", 0.0),
+            spinningFriction=getattr(spec, "spinning_friction", 0.0),
             linearDamping=0.0,
             angularDamping=0.0,
             physicsClientId=self.cid,
@@ -174,6 +174,9 @@ class Engine:
         if placed is None:
             placed = place(task, context, action, need_latents=action is not None)
         bodies = {name: self.build(p, drawn=drawn) for name, p in placed.items()}
+        for body in bodies.values():  # the angular-speed cap (pybullet's default is 100 rad/s)
+            if body is not None and spec.physics.max_angular_speed != 100.0:
+                pb.changeDynamics(body, -1, maxJointVelocity=spec.physics.max_angular_speed, physicsClientId=cid)
         for a, b in spec.ignore_collisions:
             if bodies[a] is not None and bodies[b] is not None:
                 for link_a in range(-1, pb.getNumJoints(bodies[a], physicsClientId=cid)):
