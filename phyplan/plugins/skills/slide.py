@@ -17,13 +17,13 @@ from typing import Any, ClassVar
 import numpy as np
 import torch
 
+from phyplan.core.compose import glide, on_surface
 from phyplan.pinn import Dataset, NetworkSkill
 from phyplan.pinn.data import observed, rollouts, scene, uniform
 
 SAMPLES = 20
 START_X = -15.0
 TAU_MAX = 1.25  # past the ideal stop (τ = 1) by more than the fine simulator's one-step lag
-STOPPED = 1e-3  # m/s: a piece this slow is at rest
 
 
 class Slide(NetworkSkill):
@@ -108,94 +108,7 @@ class Slide(NetworkSkill):
     def compose(self, world: Any, batch: Any, rows: np.ndarray) -> None:
         """The piece slides on its support, and on to any support of the same height it crosses onto, until it
         stops (a landing at rest) or leaves the last one's edge (in flight, for the next skill)."""
-        t = np.linspace(*self.input_ranges["t"], 65)
-        active = rows[batch.support[rows] != ""]
-        if batch.target:  # the chain entry names the surface: pieces on another one are left for the chain's end
-            active = active[batch.support[active] == batch.target]
-        self._slide(world, batch, active, t, world.gravity / self.gravity)
-
-    def _slide(self, world: Any, batch: Any, active: np.ndarray, t: np.ndarray, scale: float) -> None:
-        """Slide ``active`` over the trained time grid ``t``; under g' = scale·g a slide is the trained one at time
-        scale·t with its distances / scale (as a flight: see throw), so real times are ``t / scale``."""
-        from phyplan.core.types import LandingEvent
-
-        radius, piece = world.piece_radius(), world.piece.spec
-        reach = world.piece_reach()
-        m = len(t)
-        for _ in range(
-            8 + int(np.ceil(world.max_time * scale / t[-1]))
-        ):  # hand-overs between supports, pieces of a slide
-            if len(active) == 0:
-                break
-            v = batch.velocity[active]
-            v0 = np.linalg.norm(v[:, :2], axis=1)
-            slow = v0 < STOPPED
-            if slow.any():  # at rest where it is
-                batch.land(active[slow], batch.position[active[slow]], LandingEvent.REST)
-                active, v, v0 = active[~slow], v[~slow], v0[~slow]
-            if len(active) == 0:
-                break
-            heading = v[:, :2] / v0[:, None]
-            p = batch.position[active]
-            mu = np.array([world.bodies[s].spec.friction for s in batch.support[active]]) * piece.friction
-            edge = np.empty(len(active))
-            for support in set(batch.support[active]):  # one vectorised query per support
-                on = batch.support[active] == support
-                edge[on] = world.exit_distance(support, p[on, :2], heading[on], active[on])
-            n = len(active)
-            x = np.stack([np.tile(t, n), np.repeat(v0, m), np.repeat(mu, m)], axis=1)
-            y = batch.query(self, np.repeat(active, m), x).reshape(n, m, 2)
-            s, speed = y[..., 0] / scale, y[..., 1]
-            crosses = (s >= edge[:, None]) & (np.arange(m)[None, :] > 0)
-            k = np.where(crosses.any(axis=1), crosses.argmax(axis=1), -1)
-            r = np.arange(n)
-            kk = np.maximum(k, 1)
-            frac = np.where(k > 0, (edge - s[r, kk - 1]) / np.maximum(s[r, kk] - s[r, kk - 1], 1e-12), 1.0)
-            dist = np.where(k > 0, edge, s[:, -1])
-            v_end = np.where(k > 0, speed[r, kk - 1] + frac * (speed[r, kk] - speed[r, kk - 1]), 0.0)
-            rest = speed <= STOPPED
-            t_rest = np.where(rest.any(axis=1), t[rest.argmax(axis=1)], t[-1])
-            t_end = np.where(k > 0, t[kk - 1] + frac * (t[1] - t[0]), t_rest) / scale
-            end_k = np.where(k > 0, kk, m - 1)
-            mask = np.arange(m)[None, :] <= end_k[:, None]
-            along = np.minimum(s, dist[:, None])
-            seg = np.concatenate(
-                [p[:, None, :2] + along[..., None] * heading[:, None, :], np.broadcast_to(p[:, None, 2:], (n, m, 1))],
-                axis=2,
-            )
-            seg_v = np.concatenate([speed[..., None] * heading[:, None, :], np.zeros((n, m, 1))], axis=2)
-            batch.add_segment(
-                active,
-                np.where(mask, batch.time[active, None] + t / scale, np.nan),
-                np.where(mask[..., None], seg, np.nan),
-                np.where(mask[..., None], seg_v, np.nan),
-            )
-            end = p.copy()
-            end[:, :2] += dist[:, None] * heading
-            batch.time[active] += t_end
-            stopped = (k < 0) & (speed[:, -1] < STOPPED)
-            still = (k < 0) & ~stopped  # slid past the skill's time range: the next piece starts here, same support
-            batch.land(active[stopped], end[stopped], LandingEvent.REST)
-            batch.position[active[still]] = end[still]
-            batch.velocity[active[still]] = np.concatenate(
-                [speed[still, -1:] * heading[still], np.zeros((int(still.sum()), 1))], axis=1
-            )
-            stopped |= still
-            moving = active[~stopped]
-            batch.position[moving] = end[~stopped]
-            batch.velocity[moving] = np.concatenate(
-                [v_end[~stopped, None] * heading[~stopped], np.zeros((len(moving), 1))], axis=1
-            )
-            # onto another support of the same height just past the edge, or off into the air
-            current = batch.support[moving].copy()
-            nxt = np.full(len(moving), "", dtype=object)
-            for gap in (0.05, 0.25, 0.5, 0.75, 1.0):  # a piece bridges a gap narrower than itself
-                look = end[~stopped].copy()
-                look[:, :2] += gap * reach * heading[~stopped]
-                found = world.support(look[:, :2], look[:, 2], moving, radius)
-                nxt = np.where((nxt == "") & (found != current), found, nxt)
-            batch.support[moving] = nxt
-            active = np.concatenate([active[still], moving[nxt != ""]])
+        glide(self, world, batch, on_surface(batch, rows), lambda v0, on: {"v0": v0, "mu": world.friction(on)})
 
     def infer(self, world: Any, track: Any) -> dict[tuple[str, str], float]:
         """The friction of each surface the piece was seen sliding on: (v0, mu) fitted to its distance over time,
