@@ -229,6 +229,13 @@ def _variants(cls: type, wanted: list[str] | None) -> list[str]:
 
 
 def cmd_skills_train(args: argparse.Namespace) -> int:
+    from phyplan.core.runner import single_threaded
+
+    with single_threaded():  # as `run`: extra threads only contend for the cores with other work
+        return _train(args)
+
+
+def _train(args: argparse.Namespace) -> int:
     from phyplan.core.factory import make_simulator
 
     if args.cover:
@@ -248,6 +255,8 @@ def cmd_skills_train(args: argparse.Namespace) -> int:
     finally:
         if simulator is not None:
             simulator.close()
+    if args.out:
+        print(f"runs use these weights with PHYPLAN_SKILL_WEIGHTS={Path(args.out).resolve()}")
     return 0
 
 
@@ -289,19 +298,18 @@ def _train_variants(
 
     validation, _ = validation_data(cls)  # held-out ground truth, also for perception-trained weights
     data = cls.generate(args.rollouts or cls.default_rollouts, args.seed, ranges, simulator=simulator)
+    steps = cls.steps if args.steps is None else args.steps
+    lbfgs = cls.lbfgs_steps if args.lbfgs_steps is None else args.lbfgs_steps
     for variant in _variants(cls, args.variant):
-        with tqdm(
-            total=args.steps + args.lbfgs_steps, desc=f"{cls.id} {variant}", unit="step", disable=None, leave=False
-        ) as bar:
+        with tqdm(total=steps + lbfgs, desc=f"{cls.id} {variant}", unit="step", disable=None, leave=False) as bar:
 
             def progress(done: int, total: int) -> None:
                 bar.n = done
                 bar.refresh()
 
             skill = train_skill(
-                cls, variant, data=data, seed=args.seed, steps=args.steps, lbfgs_steps=args.lbfgs_steps,
-                progress=progress,
-            )  # fmt: skip
+                cls, variant, data=data, seed=args.seed, steps=steps, lbfgs_steps=lbfgs, progress=progress
+            )
         out = Path(args.out) / f"{cls.id}-{variant}.pt" if args.out else cls.shipped_weights(variant, source)
         skill.training = {**skill.training, "data_source": source}
         if ranges:  # what the data covered, beyond the declared training range
@@ -524,10 +532,16 @@ def parser() -> argparse.ArgumentParser:
         help="variant (repeatable; default: pinn and nn, the shipped ones)",
     )
     p.add_argument("--rollouts", type=int, help="fine-simulator rollouts of training data (default: per skill)")
-    p.add_argument("--steps", type=int, default=2000, help="Adam steps (default %(default)s)")
-    p.add_argument("--lbfgs-steps", type=int, default=500, help="L-BFGS iterations after Adam (default %(default)s)")
+    p.add_argument("--steps", type=int, help="Adam steps (default: the skill's, 2000 unless it sets `steps`)")
+    p.add_argument(
+        "--lbfgs-steps", type=int, help="L-BFGS iterations after Adam (default: the skill's, 500 unless it sets it)"
+    )
     p.add_argument("--seed", type=int, default=0, help="seed of the data and the initialisation")
-    p.add_argument("--out", help="write weights here (default: the package's shipped weights)")
+    p.add_argument(
+        "--out",
+        help="write weights here (default: the skill's own weights/ folder); a run finds them with "
+        "PHYPLAN_SKILL_WEIGHTS=DIR",
+    )
     p.add_argument(
         "--cover",
         metavar="TASK",

@@ -162,8 +162,10 @@ def check_planner(
         )
 
 
-def check_skill(skill: Skill, seed: int = 0) -> None:
-    """Named inputs and outputs, batched shapes, determinism, residual shape, save/load and NaN errors."""
+def check_skill(skill: Skill, seed: int = 0, task: Task | None = None) -> None:
+    """Named inputs and outputs, batched shapes, determinism, residual shape, save/load and NaN errors; with
+    ``task``, also the task's skill chain with this very skill in it (``compose`` runs and lands every piece of a
+    batch of sampled actions at finite places)."""
     import torch
 
     who = f"skill {skill.id!r}"
@@ -201,3 +203,19 @@ def check_skill(skill: Skill, seed: int = 0) -> None:
         pass
     else:
         raise ConformanceError(f"{who}: returned a NaN prediction without raising an error")
+    if task is not None:
+        _chain_with(skill, task, seed)
+
+
+def _chain_with(skill: Skill, task: Task, seed: int) -> None:
+    """Run ``task``'s chain in the coarse simulator with ``skill`` standing in for its id."""
+    from phyplan.core.factory import make_simulator
+
+    who = f"skill {skill.id!r} in task {task.id!r}'s chain {task.spec.skill_ids}"
+    _require(skill.id in task.spec.skill_ids, who, "is not in the chain")
+    _require(type(skill).compose is not Skill.compose, who, "cannot be chained: it does not implement compose()")
+    sim = make_simulator("skills")
+    sim.use(skill)  # the instance under test, not a fresh one from the registry
+    actions = task.action_space.sample(np.random.default_rng(seed), 16)
+    landings = sim.landings(task, task.context(seed, 0), actions)
+    _require(bool(np.isfinite(landings).all()), who, "landed pieces at non-finite places")

@@ -38,10 +38,17 @@ class SkillsSimulator(Simulator):
             raise ValueError(f"data must be one of {list(DATA_SOURCES)}, not {data!r}")
         self.variant, self.data = variant, data
         self._skills: dict[tuple[str, str], Skill] = {}
+        self._chosen: dict[str, Skill] = {}
+
+    def use(self, skill: Skill) -> None:
+        """Chain this skill instance wherever a task names its id (a skill under test, or one trained in memory)."""
+        self._chosen[skill.id] = skill
 
     def skill(self, skill_id: str, task: Task | None = None) -> Skill:
         """The skill ``skill_id``, with the weights the task's weights folder holds for it (see
-        :func:`task_weights`), else the shipped ones."""
+        :func:`task_weights`), else the shipped ones (or the instance given to :meth:`use`)."""
+        if skill_id in self._chosen:
+            return self._chosen[skill_id]
         found = task_weights(task, skill_id, self.variant) if task is not None else None
         key = (skill_id, str(found) if found else "")
         if key not in self._skills:
@@ -127,7 +134,7 @@ class SkillsSimulator(Simulator):
             skill = self.skill(skill_id, task)
             if skill.infers and not wanted & set(skill.infers):
                 continue  # it declares what it infers, and the task hides none of that
-            found.update(skill.infer(world, outcome.piece))
+            found.update(plugin_call(f"skill {skill.id!r}", "infer", skill.infer, world, outcome.piece))
         return {
             lat.name: float(np.clip(found[(lat.object, lat.property)], lat.low, lat.high))
             for lat in task.spec.latents
