@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
+from collections.abc import Mapping
 from pathlib import Path
+from types import MappingProxyType
 from typing import TYPE_CHECKING, Any, ClassVar
 
 from phyplan.core.errors import PhyPlanError, WeightsError
@@ -42,11 +44,11 @@ class Skill(ABC):
     infers: ClassVar[tuple[tuple[str, str], ...]] = ()
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
-        """Check the declaration when the class is defined: ``inputs`` may be a mapping {name: (low, high)} (it
-        becomes ``inputs`` and ``input_ranges``), and every name the class gives (ranges, latents) is one of its
-        inputs; a mistake is a PhyPlanError naming the skill."""
+        """Check the declaration when the class is defined: ``inputs`` may be a mapping {name: (low, high)}, e.g.
+        from :func:`ranges` (it becomes ``inputs`` and ``input_ranges``), and every name the class gives (ranges,
+        latents) is one of its inputs; a mistake is a PhyPlanError naming the skill."""
         super().__init_subclass__(**kwargs)
-        if isinstance(cls.__dict__.get("inputs"), dict):
+        if isinstance(cls.__dict__.get("inputs"), Mapping):
             ranges = cls.__dict__["inputs"]
             cls.inputs = tuple(ranges)
             cls.input_ranges = {k: (float(v[0]), float(v[1])) for k, v in ranges.items()}
@@ -195,6 +197,11 @@ class Skill(ABC):
             if loss < best_loss:
                 best, best_loss = value, loss
         return {n: float(v) for n, v in zip(latents, best, strict=True)}
+
+
+def ranges(**named: tuple[float, float]) -> Mapping[str, tuple[float, float]]:
+    """A skill's inputs with their ranges, in order: ``inputs = ranges(t=(0, 3), v0=(0.2, 4.5))``."""
+    return MappingProxyType({k: (float(lo), float(hi)) for k, (lo, hi) in named.items()})
 
 
 def declaration_errors(cls: type[Skill]) -> None:

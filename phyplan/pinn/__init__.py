@@ -4,6 +4,7 @@ Following DeepXDE's split, a skill states its problem (inputs, ranges, hard-cons
 its data generator; :mod:`phyplan.pinn.train` fits any of them the same way.
 """
 
+from phyplan.core.skill import ranges
 from phyplan.pinn.skill import VARIANTS, NetworkSkill, OutOfRangeWarning
 from phyplan.pinn.train import SHIPPED_VARIANTS, Dataset, fit, relative_l2, train_skill, validation_data
 
@@ -14,6 +15,7 @@ __all__ = [
     "NetworkSkill",
     "OutOfRangeWarning",
     "fit",
+    "ranges",
     "relative_l2",
     "train_skill",
     "validation_data",
