@@ -55,6 +55,7 @@ nav:
       - A tour: tutorials/tour.md
       - Your first plugin: tutorials/first-plugin.md
       - Your first task file: tutorials/first-task-file.md
+      - Write a learned skill: tutorials/learned-skill.md
   - How-to guides:
       - Results, reports and exports: how-to/results.md
       - Experiments and the paper's comparison: how-to/experiments.md

@@ -12,6 +12,7 @@ The scene is a mapping (or a YAML file beside the skill's module) with a task fi
 
 from __future__ import annotations
 
+import re
 import sys
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -87,7 +88,7 @@ class Rollouts:
             )
         t_hi = skill.input_ranges[skill.time_input][1]
         task = scene(
-            f"{skill.id}_data",
+            "data_" + re.sub(r"[^a-z0-9_]", "_", skill.id.lower()),
             list(spec["objects"]),
             spec["piece"],
             list(spec.get("actions", [])),
