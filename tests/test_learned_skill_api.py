@@ -9,9 +9,10 @@ import numpy as np
 import pytest
 import torch
 
-from phyplan.core import load_task, make_simulator, make_skill
+from phyplan.core import PluginSpec, get_registry, hookimpl, load_task, make_simulator, make_skill
 from phyplan.core.conformance import check_skill
 from phyplan.core.errors import ConformanceError, PhyPlanError, PluginError
+from phyplan.core.registry import reset_registry
 from phyplan.core.types import LandingEvent
 from phyplan.pinn import NetworkSkill, ranges
 from phyplan.pinn.data import rollouts, scene
@@ -181,3 +182,38 @@ def test_a_latent_may_target_rolling_friction():
         context={"goal": {"polar": {"angle": [0, 1], "distance": [1, 2]}}}, scoring={"landing_surfaces": ["floor"]},
     )  # fmt: skip
     assert validate_task_dict(spec, "<t>").latents[0].property == "rolling_friction"
+
+
+class Unchained(Slide):
+    """A skill that cannot be chained: it keeps Skill's compose()."""
+
+    id = "unchained-test"
+    compose = NetworkSkill.compose
+
+
+class _Plugin:
+    @hookimpl
+    def phyplan_skills(self):
+        return [PluginSpec("unchained-test", f"{__name__}:Unchained")]
+
+
+@pytest.fixture
+def unchained():
+    get_registry().register(_Plugin(), name="test-unchained")
+    yield
+    reset_registry()
+
+
+def test_phyplan_check_resolves_every_skill_of_the_chain_and_needs_compose(tmp_path, capsys, unchained):
+    import yaml
+
+    from phyplan.cli import main
+
+    data = load_task("slide").spec.model_dump(mode="json")
+    data["skills"] = ["swing", "hit", "no-such-skill", "unchained-test", "throw"]
+    path = tmp_path / "task.yaml"
+    path.write_text(yaml.safe_dump(data))
+    assert main(["check", str(path)]) == 1
+    err = capsys.readouterr().err
+    assert "skills[2]" in err and "no-such-skill" in err
+    assert "skills[3]: skill 'unchained-test' cannot be chained: it has no compose()" in err
