@@ -279,10 +279,23 @@ class PieceBatch:
         self.event[rows] = event.value
         self.surface[rows] = surface
 
-    def add_segment(self, rows: np.ndarray, times: np.ndarray, positions: np.ndarray, velocities: np.ndarray) -> None:
-        """Record a stretch of trajectory for ``rows`` (times (R, T), positions and velocities (R, T, 3))."""
+    def add_segment(
+        self,
+        rows: np.ndarray,
+        times: np.ndarray,
+        positions: np.ndarray,
+        velocities: np.ndarray,
+        last: np.ndarray | None = None,
+    ) -> None:
+        """Record a stretch of trajectory for ``rows`` (times (R, T), positions and velocities (R, T, 3)); with
+        ``last`` (R,), each row's stretch ends at that index (an event: the samples after it are dropped)."""
         if not self.record:
             return
+        if last is not None:
+            keep = np.arange(times.shape[1])[None, :] <= last[:, None]
+            times = np.where(keep, times, np.nan)
+            positions = np.where(keep[..., None], positions, np.nan)
+            velocities = np.where(keep[..., None], velocities, np.nan)
         n, t = len(self.time), times.shape[1]
         full_t = np.full((n, t), np.nan)
         full_p = np.full((n, t, 3), np.nan)
@@ -369,19 +382,13 @@ def glide(
         t_rest = np.where(rest.any(axis=1), t[rest.argmax(axis=1)], t[-1])
         t_end = np.where(k > 0, t[kk - 1] + frac * (t[1] - t[0]), t_rest) / scale
         end_k = np.where(k > 0, kk, m - 1)
-        mask = np.arange(m)[None, :] <= end_k[:, None]
         along = np.minimum(s, dist[:, None])
         seg = np.concatenate(
             [p[:, None, :2] + along[..., None] * heading[:, None, :], np.broadcast_to(p[:, None, 2:], (n, m, 1))],
             axis=2,
         )
         seg_v = np.concatenate([speed[..., None] * heading[:, None, :], np.zeros((n, m, 1))], axis=2)
-        batch.add_segment(
-            active,
-            np.where(mask, batch.time[active, None] + t / scale, np.nan),
-            np.where(mask[..., None], seg, np.nan),
-            np.where(mask[..., None], seg_v, np.nan),
-        )
+        batch.add_segment(active, batch.time[active, None] + t / scale, seg, seg_v, last=end_k)
         end = p.copy()
         end[:, :2] += dist[:, None] * heading
         batch.time[active] += t_end

@@ -130,13 +130,7 @@ class Throw(NetworkSkill):
             end_k = np.where(met, kk, m - 1)
             at = np.where(met[:, None], pos[r, kk - 1] + f * (pos[r, kk] - pos[r, kk - 1]), pos[r, -1])
             v_at = np.where(met[:, None], vel[r, kk - 1] + f * (vel[r, kk] - vel[r, kk - 1]), vel[r, -1])
-            mask = np.arange(m)[None, :] <= end_k[:, None]
-            batch.add_segment(
-                rows[go],
-                np.where(mask, batch.time[rows[go], None] + t, np.nan),
-                np.where(mask[..., None], pos, np.nan),
-                np.where(mask[..., None], vel, np.nan),
-            )
+            batch.add_segment(rows[go], batch.time[rows[go], None] + t, pos, vel, last=end_k)
             batch.time[rows[go]] += np.where(met, t[kk - 1] + f[:, 0] * (t[1] - t[0]), t[-1])
             batch.position[rows[go]], batch.velocity[rows[go]] = at, v_at
             late = ~met & (batch.time[rows[go]] >= world.max_time)
