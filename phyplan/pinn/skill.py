@@ -9,7 +9,7 @@ A subclass declares the problem, in the spirit of a PDE library's problem class:
   in here, so they hold exactly (``features(x)``, the network's inputs, defaults to the inputs scaled to [-1, 1]);
 * ``physics(x, y, dy_dt)``: the governing equations' residual as one pure function, scaled to order one (omit it
   for a data-driven skill); ``dy_dt`` is the time derivative of the outputs, by forward-mode automatic
-  differentiation; :meth:`named` reads columns by name;
+  differentiation;
 * ``source``: its training data, a :class:`~phyplan.pinn.source.Rollouts` (a scene and what to measure in it), or
   an override of ``_generate(rollouts, rng, ranges, seed, simulator)``.
 
@@ -165,10 +165,6 @@ class NetworkSkill(Skill):
         return cls.physics is not NetworkSkill.physics
 
     # -- the problem a subclass states ------------------------------------------------------------------
-    def named(self, x: torch.Tensor) -> dict[str, torch.Tensor]:
-        """The columns of a batch of inputs, by input name."""
-        return dict(zip(self.inputs, x.unbind(dim=1), strict=True))
-
     def features(self, x: torch.Tensor) -> torch.Tensor:
         """Network inputs; by default each input mapped from its training range to [-1, 1]."""
         return 2 * (x - self._lo) / (self._hi - self._lo) - 1
