@@ -2,9 +2,10 @@
 task plans with it, against random, on the same seeded contexts.
 
 The example is installed into a temporary folder as pip would; ``phyplan skills train --skill roll --out DIR`` is
-timed end to end (a fresh process: data generation, both shipped variants, validation); then ``roll_off`` is run
-with PhyPlan (planning with the weights just trained, found through PHYPLAN_SKILL_WEIGHTS) and with random, and the
-table gives regret after each trial (mean ± 95% CI over the contexts) and the fraction solved.
+timed end to end (a fresh process: data generation, both shipped variants, validation; wall and CPU seconds);
+then ``roll_off`` is run with PhyPlan (planning with the weights just trained, found through
+PHYPLAN_SKILL_WEIGHTS) and with random, and the table gives regret after each trial (mean ± 95% CI over the
+contexts) and the fraction solved.
 
     python benchmarks/learned_skill.py [--contexts 20] [--trials 5] [--seed 0] [--shipped]
 
@@ -15,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import subprocess
 import sys
 import tempfile
@@ -24,6 +26,13 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "examples" / "phyplan-learned-skill"
 TASK, SKILL = "roll_off", "roll"
+
+
+def _child_cpu() -> float:
+    """CPU seconds (user + system) of the finished child processes so far: on a shared machine, the wall time
+    also counts the others' work."""
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
 
 
 def phyplan(env: dict[str, str], *args: str) -> subprocess.CompletedProcess:
@@ -51,10 +60,10 @@ def main() -> None:
         path = os.pathsep.join(p for p in (str(site), str(ROOT), os.environ.get("PYTHONPATH", "")) if p)
         env = {**os.environ, "PYTHONPATH": path}
         if not args.shipped:
-            started = time.perf_counter()
+            started, cpu = time.perf_counter(), _child_cpu()
             out = phyplan(env, "skills", "train", "--skill", SKILL, "--out", str(weights), "--seed", str(args.seed))
-            seconds = time.perf_counter() - started
-            print(f"`phyplan skills train --skill {SKILL}`: {seconds:.1f} s wall (target <= 60 s)")
+            seconds, cpu = time.perf_counter() - started, _child_cpu() - cpu
+            print(f"`phyplan skills train --skill {SKILL}`: {seconds:.1f} s wall, {cpu:.1f} s CPU (target <= 60 s)")
             print("\n".join("  " + line for line in out.stdout.splitlines()))
             env["PHYPLAN_SKILL_WEIGHTS"] = str(weights)
         rows = {}
