@@ -217,3 +217,23 @@ def test_phyplan_check_resolves_every_skill_of_the_chain_and_needs_compose(tmp_p
     err = capsys.readouterr().err
     assert "skills[2]" in err and "no-such-skill" in err
     assert "skills[3]: skill 'unchained-test' cannot be chained: it has no compose()" in err
+
+
+def test_skills_train_runs_on_one_thread_and_takes_the_skills_own_step_counts(tmp_path, monkeypatch):
+    import phyplan.pinn
+    from phyplan.cli import main
+
+    seen = {}
+
+    def spy(cls, variant, **kw):
+        seen.update(threads=torch.get_num_threads(), steps=kw["steps"], lbfgs=kw["lbfgs_steps"])
+        return real(cls, variant, **{**kw, "steps": 2, "lbfgs_steps": 0})
+
+    real = phyplan.pinn.train_skill
+    monkeypatch.setattr(phyplan.pinn, "train_skill", spy)
+    monkeypatch.setattr(Slide, "steps", 123)
+    before = torch.get_num_threads()
+    args = ["skills", "train", "--skill", "slide", "--variant", "nn", "--rollouts", "3", "--out", str(tmp_path)]
+    assert main(args) == 0
+    assert seen == {"threads": 1, "steps": 123, "lbfgs": 500}
+    assert torch.get_num_threads() == before and (tmp_path / "slide-nn.pt").is_file()
