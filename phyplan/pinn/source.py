@@ -55,7 +55,7 @@ class Rollouts:
     scene: str | Path | Mapping[str, Any]
     measure: Mapping[str, str | Callable[[np.ndarray, np.ndarray], np.ndarray]]
     samples: int = 20
-    _tasks: dict[str, Task] = field(default_factory=dict, compare=False, repr=False)
+    _tasks: dict[str, Task] = field(default_factory=dict, init=False, compare=False, repr=False)
 
     def task(self, skill: type[NetworkSkill]) -> Task:
         """The data scene as a task, checked against the skill's declaration."""
