@@ -50,8 +50,8 @@ def main() -> None:
     ap.add_argument("--shipped", action="store_true", help="plan with the shipped weights; do not train")
     args = ap.parse_args()
 
-    from phyplan.core.results import read_results
-    from phyplan.core.stats import summarize
+    from phyplan.run.results import read_results
+    from phyplan.run.stats import summarize
 
     with tempfile.TemporaryDirectory() as tmp:
         site, weights = Path(tmp) / "site", Path(tmp) / "weights"

@@ -8,14 +8,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from phyplan.taskfile.task import load_task
 
-from phyplan.core import PluginSpec, get_registry, hookimpl, load_task, make_simulator, make_skill
-from phyplan.core.conformance import check_skill
+from phyplan.conformance import check_skill
+from phyplan.core import PluginSpec, get_registry, hookimpl, make_simulator, make_skill
 from phyplan.core.errors import ConformanceError, PhyPlanError, PluginError
 from phyplan.core.registry import reset_registry
 from phyplan.core.types import LandingEvent
 from phyplan.pinn import NetworkSkill, ranges
-from phyplan.pinn.data import rollouts, scene
+from phyplan.pinn.data import data_task as scene
+from phyplan.pinn.data import rollouts
 from phyplan.pinn.source import Rollouts
 from phyplan.plugins.skills.slide import Slide
 
@@ -173,7 +175,7 @@ def test_rolling_friction_slows_a_rolling_ball_and_the_spin_cap_is_the_schemas()
 
 
 def test_a_latent_may_target_rolling_friction():
-    from phyplan.core.taskspec import validate_task_dict
+    from phyplan.taskfile.schema import validate_task_dict
 
     spec = dict(
         name="t", objects=BALL_SCENE["objects"] + [{"name": "goal", "type": "goal", "size": [0.1, 0.1], "z": 0}],

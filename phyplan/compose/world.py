@@ -15,9 +15,9 @@ from typing import Any
 
 import numpy as np
 
-from phyplan.core.scene import place
 from phyplan.core.task import Task
 from phyplan.core.types import Context, LandingEvent
+from phyplan.taskfile.scene import place
 
 SURFACE_TYPES = ("plane", "box", "cylinder", "wedge", "goal")
 STOPPED = 1e-3  # m/s: a piece this slow is at rest
@@ -143,7 +143,7 @@ class World:
     def _rim_height(spec: Any, local: np.ndarray, base: np.ndarray, radius: float) -> np.ndarray:
         """Height of a round piece's centre when it touches the top edge of a goal's walls (NaN beyond reach):
         the walls (``goal_boxes``) fill the band between the footprint's edge and ``wall`` inside it."""
-        from phyplan.core.scene import goal_boxes
+        from phyplan.taskfile.scene import goal_boxes
 
         (_, (hx, hy, _)), (_, (_, hw, _)) = goal_boxes(spec.size, spec.thickness, spec.wall_height)[:2]
         ax, ay = np.abs(local[..., 0]), np.abs(local[..., 1])

@@ -16,7 +16,7 @@ if TYPE_CHECKING:
     import numpy as np
     import torch
 
-    from phyplan.core.compose import PieceBatch, World
+    from phyplan.compose.world import PieceBatch, World
     from phyplan.core.types import Track
 
 

@@ -5,8 +5,9 @@ its data generator; :mod:`phyplan.pinn.train` fits any of them the same way.
 """
 
 from phyplan.core.skill import ranges
+from phyplan.pinn.dataset import Dataset
 from phyplan.pinn.skill import VARIANTS, NetworkSkill, OutOfRangeWarning
-from phyplan.pinn.train import SHIPPED_VARIANTS, Dataset, fit, relative_l2, train_skill, validation_data
+from phyplan.pinn.train import SHIPPED_VARIANTS, fit, relative_l2, train_skill, validation_data
 
 __all__ = [
     "SHIPPED_VARIANTS",

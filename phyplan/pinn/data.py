@@ -11,8 +11,8 @@ from phyplan.core.errors import PerceptionError
 from phyplan.core.factory import make_simulator
 from phyplan.core.simulator import Simulator
 from phyplan.core.task import Task
-from phyplan.core.taskspec import validate_task_dict
 from phyplan.core.types import Outcome
+from phyplan.taskfile.schema import validate_task_dict
 
 PIECE_COLOR = (30, 90, 220)
 

@@ -37,7 +37,7 @@ from phyplan.core.errors import PhyPlanError, SimulationError, WeightsError
 from phyplan.core.skill import Skill
 
 if TYPE_CHECKING:
-    from phyplan.pinn.train import Dataset
+    from phyplan.pinn.dataset import Dataset
 
 VARIANTS = ("pinn", "nn", "physics")
 
@@ -230,7 +230,7 @@ class NetworkSkill(Skill):
 
         A chain asks about states it cannot choose (e.g. the speed a hit produced); outside the training range
         the skill's own extrapolation answers (its hard-constrained ansatz keeps that close to the physics), and
-        the chain logs such queries (:meth:`phyplan.core.compose.PieceBatch.query`); :meth:`in_range` tells them
+        the chain logs such queries (:meth:`phyplan.compose.world.PieceBatch.query`); :meth:`in_range` tells them
         beforehand. Nothing is clamped.
         """
         with torch.inference_mode():

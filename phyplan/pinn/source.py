@@ -22,14 +22,15 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from phyplan.core.errors import PhyPlanError, TaskFileError
-from phyplan.core.safeyaml import load_yaml
 from phyplan.core.types import Track
-from phyplan.pinn.data import observed, rollouts, scene
+from phyplan.pinn.data import data_task as scene
+from phyplan.pinn.data import observed, rollouts
+from phyplan.taskfile.safeyaml import load_yaml
 
 if TYPE_CHECKING:
     from phyplan.core.task import Task
+    from phyplan.pinn.dataset import Dataset
     from phyplan.pinn.skill import NetworkSkill
-    from phyplan.pinn.train import Dataset
 
 #: what a measurement reads from the piece's displacement ``d`` (n, 3) and velocity ``v`` (n, 3) since its start
 MEASURES: dict[str, Callable[[np.ndarray, np.ndarray], np.ndarray]] = {
@@ -116,7 +117,7 @@ class Rollouts:
         simulator: Any,
     ) -> Dataset:
         """``n`` rollouts with inputs drawn from ``rng`` within ``ranges``, each read at ``samples`` times."""
-        from phyplan.pinn.train import Dataset
+        from phyplan.pinn.dataset import Dataset
 
         task = self.task(skill)
         time = skill.time_input

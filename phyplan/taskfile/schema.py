@@ -3,7 +3,7 @@
 A task file is YAML read with ``yaml.safe_load`` and validated here. Unknown keys are rejected and every
 problem is reported with the file, the YAML path (``objects[2].mass``), what was expected and what was found.
 Numbers may be written as arithmetic on ``pi`` (``pi/2``, ``-3*pi/4``, ``0.835*pi/2``). Files are read under the
-limits of :mod:`phyplan.core.safeyaml`, and physical quantities must lie in sane ranges (:data:`LIMITS`).
+limits of :mod:`phyplan.taskfile.safeyaml`, and physical quantities must lie in sane ranges (:data:`LIMITS`).
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ from typing import Annotated, Any, Literal, TypeVar
 from pydantic import AfterValidator, BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, model_validator
 
 from phyplan.core.errors import TaskFileError
-from phyplan.core.safeyaml import load_yaml
+from phyplan.taskfile.safeyaml import load_yaml
 
 #: Sanity limits on physical quantities (SI units): a value outside is a typo, not an experiment.
 LIMITS = {
@@ -634,7 +634,7 @@ def validate_model(root: type[M], data: Any, file: str, kind: str = "task file")
 
 
 def read_yaml(path: str | Path, kind: str = "task file") -> Any:
-    """Parse a YAML file safely and within bounds (:func:`phyplan.core.safeyaml.load_yaml`); errors name the file
+    """Parse a YAML file safely and within bounds (:func:`phyplan.taskfile.safeyaml.load_yaml`); errors name the file
     and the line."""
     return load_yaml(path, kind)
 

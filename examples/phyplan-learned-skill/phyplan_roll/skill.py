@@ -8,7 +8,7 @@ roll_data.yaml, read at 20 random times each.
 
 import torch
 
-from phyplan.core.compose import glide, on_surface
+from phyplan.compose.world import glide, on_surface
 from phyplan.pinn import NetworkSkill, ranges
 from phyplan.pinn.source import Rollouts
 

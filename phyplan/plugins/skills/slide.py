@@ -17,9 +17,10 @@ from typing import Any, ClassVar
 import numpy as np
 import torch
 
-from phyplan.core.compose import glide, on_surface
+from phyplan.compose.world import glide, on_surface
 from phyplan.pinn import Dataset, NetworkSkill
-from phyplan.pinn.data import observed, rollouts, scene, uniform
+from phyplan.pinn.data import data_task as scene
+from phyplan.pinn.data import observed, rollouts, uniform
 
 SAMPLES = 20
 START_X = -15.0

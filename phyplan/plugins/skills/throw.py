@@ -16,10 +16,11 @@ from typing import Any, ClassVar
 import numpy as np
 import torch
 
-from phyplan.core.compose import first_crossing
+from phyplan.compose.world import first_crossing
 from phyplan.core.types import LandingEvent
 from phyplan.pinn import Dataset, NetworkSkill
-from phyplan.pinn.data import rollouts, scene, uniform
+from phyplan.pinn.data import data_task as scene
+from phyplan.pinn.data import rollouts, uniform
 
 SAMPLES = 20
 START_Z = 20.0
