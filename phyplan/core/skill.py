@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections.abc import Mapping
 from pathlib import Path
+from types import MappingProxyType
 from typing import TYPE_CHECKING, Any, ClassVar
 
 from phyplan.core.errors import PhyPlanError, WeightsError
@@ -38,6 +40,18 @@ class Skill(ABC):
     follows: ClassVar[tuple[str, ...]] = ()
     #: (object type, property) pairs that :meth:`infer` estimates from an observed track
     infers: ClassVar[tuple[tuple[str, str], ...]] = ()
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        """Check the declaration when the class is defined: ``inputs`` may be a mapping {name: (low, high)}, e.g.
+        from :func:`ranges` (it becomes ``inputs`` and ``input_ranges``), and every name the class gives (ranges,
+        latents) is one of its inputs; a mistake is a PhyPlanError naming the skill."""
+        super().__init_subclass__(**kwargs)
+        if isinstance(cls.__dict__.get("inputs"), Mapping):
+            ranges = cls.__dict__["inputs"]
+            cls.inputs = tuple(ranges)
+            cls.input_ranges = {k: (float(v[0]), float(v[1])) for k, v in ranges.items()}
+        if cls.inputs:
+            declaration_errors(cls)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """Evaluate a batch; raises PhyPlanError on a wrong shape or a non-finite prediction."""
@@ -121,3 +135,34 @@ class Skill(ABC):
             raise
         except Exception as exc:
             raise WeightsError(f"{path}: weights do not match skill {cls.id!r} ({exc})") from None
+def ranges(**named: tuple[float, float]) -> Mapping[str, tuple[float, float]]:
+    """A skill's inputs with their ranges, in order: ``inputs = ranges(t=(0, 3), v0=(0.2, 4.5))``."""
+    return MappingProxyType({k: (float(lo), float(hi)) for k, (lo, hi) in named.items()})
+
+
+def declaration_errors(cls: type[Skill]) -> None:
+    """Raise a PhyPlanError naming the skill class for names its declaration gets wrong."""
+    who = f"skill {cls.id!r} ({cls.__module__}.{cls.__qualname__})"
+    inputs = tuple(cls.inputs)
+
+    def unknown(names: Any, what: str) -> None:
+        wrong = [n for n in names if n not in inputs]
+        if wrong:
+            raise PhyPlanError(f"{who}: {what} names {wrong}, which are not among its inputs {list(inputs)}")
+
+    for names, what in ((cls.inputs, "inputs"), (cls.outputs, "outputs")):
+        if len(set(names)) != len(names):
+            raise PhyPlanError(f"{who}: {what} {list(names)} repeat a name")
+    unknown(cls.input_ranges, "input_ranges")
+    missing = [n for n in inputs if n not in cls.input_ranges]
+    if missing:
+        raise PhyPlanError(f"{who}: input_ranges gives no (low, high) for inputs {missing}")
+    for name, (lo, hi) in cls.input_ranges.items():
+        if not lo <= hi:
+            raise PhyPlanError(f"{who}: input_ranges[{name!r}] = ({lo}, {hi}); expected low <= high")
+    unknown(cls.latents, "latents")
+    for attr in ("time_input",):
+        value = getattr(cls, attr, None)
+        if value is not None:
+            unknown([value], attr)
+    unknown(getattr(cls, "extrapolation_ranges", {}), "extrapolation_ranges")

@@ -4,6 +4,7 @@ Following DeepXDE's split, a skill states its problem (inputs, ranges, hard-cons
 its data generator; :mod:`phyplan.pinn.train` fits any of them the same way.
 """
 
+from phyplan.core.skill import ranges
 from phyplan.pinn.dataset import Dataset
 from phyplan.pinn.skill import VARIANTS, NetworkSkill, OutOfRangeWarning
 from phyplan.pinn.train import SHIPPED_VARIANTS, fit, relative_l2, train_skill, validation_data
@@ -15,6 +16,7 @@ __all__ = [
     "NetworkSkill",
     "OutOfRangeWarning",
     "fit",
+    "ranges",
     "relative_l2",
     "train_skill",
     "validation_data",
