@@ -74,7 +74,8 @@ def test_skills_train_writes_weights_a_run_finds_on_the_search_path(site, tmp_pa
 
 def test_the_shipped_skill_is_conformant_in_its_chain_and_its_learning_matters(site):
     code = (
-        "from phyplan.core import make_skill, load_task\n"
+        "from phyplan.core import make_skill\n"
+        "from phyplan.taskfile.task import load_task\n"
         "from phyplan.conformance import check_skill\n"
         "from phyplan.pinn import relative_l2, validation_data\n"
         "from phyplan.pinn.ablation import zeroed\n"
