@@ -21,7 +21,7 @@ import time
 import numpy as np
 
 from phyplan.core import load_task, make_simulator
-from phyplan.robot.collision import NoPathError
+from phyplan.plugins.simulators.pybullet.robot.collision import NoPathError
 
 TASKS = ("launch", "slide", "bounce", "bridge")
 HEAD = (

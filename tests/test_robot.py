@@ -21,10 +21,10 @@ from phyplan.core.recording import recording_path
 from phyplan.core.results import read_results
 from phyplan.core.runner import RunConfig, run
 from phyplan.core.taskspec import RobotSpec
-from phyplan.robot.arm import HOME, LINKS, Arm
-from phyplan.robot.collision import FAR, NoPathError
-from phyplan.robot.executor import CLEARANCE, TUCK, Executor
-from phyplan.robot.simulator import RobotSimulator
+from phyplan.plugins.simulators.pybullet.robot.arm import HOME, LINKS, Arm
+from phyplan.plugins.simulators.pybullet.robot.collision import FAR, NoPathError
+from phyplan.plugins.simulators.pybullet.robot.executor import CLEARANCE, TUCK, Executor
+from phyplan.plugins.simulators.pybullet.robot.simulator import RobotSimulator
 
 from .conftest import BUILTIN_TASKS
 
@@ -176,7 +176,7 @@ def test_the_planner_learns_from_the_realised_action(tmp_path):
 
         @hookimpl
         def phyplan_simulators(self):
-            return [PluginSpec("pybullet-robot", "phyplan.robot.simulator:RobotSimulator")]
+            return [PluginSpec("pybullet-robot", "phyplan.plugins.simulators.pybullet.robot.simulator:RobotSimulator")]
 
     reg.register(Plugin(), name="learner-plugin")
     _Learner.seen.clear()

@@ -28,7 +28,7 @@ def phyplan_simulators() -> list[PluginSpec]:
         ),
         PluginSpec(
             "pybullet-robot",
-            "phyplan.robot.simulator:RobotSimulator",
+            "phyplan.plugins.simulators.pybullet.robot.simulator:RobotSimulator",
             "fine simulator with robot execution: the task's Franka Panda arms carry out each action",
         ),
         PluginSpec(

@@ -24,10 +24,10 @@ them. (One reused world is not bitwise reproducible: ``restoreState`` keeps cont
 broadphase's history.) The action the arms realised, read from the moved objects at release, is what the
 planner learns from.
 
-Every motion is planned against a copy of the scene in a planning client (:mod:`phyplan.robot.collision`): its
+Every motion is planned against a copy of the scene in a planning client (:mod:`.collision`): its
 waypoints keep ``MARGIN`` from everything; a blocked free motion (reaching toward an object, backing away) is
 re-planned in joint space by RRT-Connect; a blocked motion that must follow its path (carrying, raising the bob)
-or a free one with no path raises :class:`~phyplan.robot.collision.NoPathError` naming the arm, the object and
+or a free one with no path raises :class:`.collision.NoPathError` naming the arm, the object and
 the obstacle. During execution the simulated arms are measured against the scene: the deepest penetration and
 the smallest clearance go into the trial's record.
 """
@@ -49,9 +49,16 @@ from phyplan.core.scene import Placed, place, yaw_quaternion
 from phyplan.core.space import ActionParam
 from phyplan.core.task import Task
 from phyplan.core.types import Context, Outcome
-from phyplan.plugins.simulators.pybullet_sim import Engine
-from phyplan.robot.arm import FINGER_OPEN, GRASP_LINK, LINKS, REACH, Arm, link_hulls, top_down
-from phyplan.robot.collision import (
+from phyplan.plugins.simulators.pybullet.robot.arm import (
+    FINGER_OPEN,
+    GRASP_LINK,
+    LINKS,
+    REACH,
+    Arm,
+    link_hulls,
+    top_down,
+)
+from phyplan.plugins.simulators.pybullet.robot.collision import (
     FAR,
     HAND_LINKS,
     MARGIN,
@@ -64,6 +71,7 @@ from phyplan.robot.collision import (
     joint_line,
     rrt_connect,
 )
+from phyplan.plugins.simulators.pybullet_sim import Engine
 
 SPEED = 0.5  # m/s of the hand along a path
 TURN = 2.5  # rad/s of the hand's yaw
@@ -225,13 +233,13 @@ class Execution:
     def log_to(self, rec: Any, meshes: bool = True) -> None:
         """Log the arms (meshes from the URDF unless ``meshes`` is False, animated link poses) and the carried
         objects to ``rec``."""
-        from phyplan.robot.rerun_log import log_execution
+        from phyplan.plugins.simulators.pybullet.robot.rerun_log import log_execution
 
         log_execution(rec, self, meshes=meshes)
 
     def log_assets(self, rec: Any) -> None:
         """Log the arms' static meshes alone (shared by every trial of a context's recording)."""
-        from phyplan.robot.rerun_log import log_meshes
+        from phyplan.plugins.simulators.pybullet.robot.rerun_log import log_meshes
 
         log_meshes(rec, [track.name for track in self.arms])
 

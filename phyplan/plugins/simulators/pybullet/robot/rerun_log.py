@@ -16,10 +16,10 @@ import numpy as np
 import pybullet as pb
 
 from phyplan.core.recording import LOG, METRICS, PIECE, SCENE
-from phyplan.robot.arm import LINKS, LinkMesh, link_meshes
+from phyplan.plugins.simulators.pybullet.robot.arm import LINKS, LinkMesh, link_meshes
 
 if TYPE_CHECKING:
-    from phyplan.robot.executor import Execution
+    from phyplan.plugins.simulators.pybullet.robot.executor import Execution
 
 ROBOTS = "world/robots"
 CLEARANCE = f"{METRICS}/robot_clearance_m"  # the smallest distance between an arm (or carried tool) and anything

@@ -7,7 +7,7 @@ import numpy as np
 from phyplan.core.simulator import Simulator
 from phyplan.core.task import Task
 from phyplan.core.types import Context, Outcome
-from phyplan.robot.executor import Executor
+from phyplan.plugins.simulators.pybullet.robot.executor import Executor
 
 
 class RobotSimulator(Simulator):
