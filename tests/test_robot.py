@@ -275,7 +275,7 @@ def test_an_arm_whose_straight_path_crosses_the_rod_goes_round_it(tasks):
         executor._times, executor._series, executor._replanned = [], [], []
         executor._arm_samples = {a.name: [] for a in executor.arms}
         executor._recording_objects, executor._deepest, executor._nearest = False, FAR, FAR
-        executor._meter, executor._rng = executor.clearance, np.random.default_rng(0)
+        executor._flying, executor._rng = False, np.random.default_rng(0)
         arm = executor.arms[0]
         arm.reset(np.array(TUCK))
         pendulum = tasks["launch"].spec.object("pendulum")

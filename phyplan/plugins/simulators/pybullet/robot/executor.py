@@ -49,15 +49,7 @@ from phyplan.core.scene import Placed, place, yaw_quaternion
 from phyplan.core.space import ActionParam
 from phyplan.core.task import Task
 from phyplan.core.types import Context, Outcome
-from phyplan.plugins.simulators.pybullet.robot.arm import (
-    FINGER_OPEN,
-    GRASP_LINK,
-    LINKS,
-    REACH,
-    Arm,
-    link_hulls,
-    top_down,
-)
+from phyplan.plugins.simulators.pybullet.robot.arm import FINGER_OPEN, GRASP_LINK, REACH, Arm, top_down
 from phyplan.plugins.simulators.pybullet.robot.collision import (
     FAR,
     HAND_LINKS,
@@ -244,13 +236,6 @@ class Execution:
         log_meshes(rec, [track.name for track in self.arms])
 
 
-class _Builder(Engine):
-    """The fine simulator's object builders, pointed at one of the executor's clients."""
-
-    def __init__(self, cid: int):
-        self.cid = cid
-
-
 def _rod(cid: int, length: float) -> int:
     """A pendulum's rod as a body of its own, posed from the bob each sample: it is measured and planned
     around, and takes part in no contact (the scene's pendulum has a massless rod)."""
@@ -283,9 +268,10 @@ class Executor:
                 task.source, [("robots", "the task lists no robots; robot execution needs at least one arm")]
             )
         self.jobs = self._jobs(task)
-        self.cid = pb.connect(pb.DIRECT)
-        self.plan_cid = pb.connect(pb.DIRECT)
-        self.flight = Engine()
+        self._flying = False
+        # the fine simulator's engine, each with a client of its own: the physics world and the planning copy
+        self.world, self.planner = Engine(), Engine()
+        self.cid, self.plan_cid = self.world.cid, self.planner.cid
         try:
             self._build()
         except BaseException:
@@ -293,12 +279,10 @@ class Executor:
             raise
 
     def close(self) -> None:
-        for attr in ("cid", "plan_cid"):
-            if getattr(self, attr, -1) >= 0:
-                pb.disconnect(physicsClientId=getattr(self, attr))
-                setattr(self, attr, -1)
-        if hasattr(self, "flight"):
-            self.flight.close()
+        for attr in ("world", "planner"):
+            if hasattr(self, attr):
+                getattr(self, attr).close()
+        self.cid = self.plan_cid = -1
 
     # -- what must be done --------------------------------------------------------------------------
     @staticmethod
@@ -333,8 +317,11 @@ class Executor:
         self.placed0 = place(task, self._dummy_context(), None, need_latents=False)
         self.bodies: dict[str, int | None] = {}
         plan: dict[str, int | None] = {}
-        for cid, out in ((self.cid, self.bodies), (self.plan_cid, plan)):
-            out.update(_Builder(cid).build_scene(task, self._dummy_context(), None, self.placed0)[1])
+        for engine, out in ((self.world, self.bodies), (self.planner, plan)):
+            out.update(engine.build_scene(task, self._dummy_context(), None, self.placed0)[1])
+        # contacts solved in an order that does not depend on which bodies met before: every trial is restored
+        # into this one world, and must not depend on the trials before it
+        pb.setPhysicsEngineParameter(deterministicOverlappingPairs=1, physicsClientId=self.cid)
         self._plan_bodies = plan
         self._plan_goal = plan[spec.goal]
         obstacles: dict[str, list[int]] = {n: [b] for n, b in self.bodies.items() if b is not None}
@@ -451,12 +438,12 @@ class Executor:
         for j in (0, 1):
             pb.setJointMotorControl2(body, j, pb.VELOCITY_CONTROL, force=0, physicsClientId=cid)
             pb.changeDynamics(body, j, jointDamping=0.0, linearDamping=0.0, angularDamping=0.0, physicsClientId=cid)
-        _Builder(cid)._dynamics(body, 1, obj)
+        (self.world if cid == self.cid else self.planner)._dynamics(body, 1, obj)
         scene = self.bodies if cid == self.cid else None
         for other, b in (scene or {}).items():
             # what the task file sets touching the hanging bob (the piece it strikes) does not collide with it
             # until the release: a resting contact at zero distance kicks a light piece at the first tremor
-            # of the hand; the flight world has every contact
+            # of the hand; the scene's own pendulum, which takes over at the release, has every contact
             if b is not None and other != job.name and pb.getClosestPoints(body, b, 1e-3, 1, physicsClientId=cid):
                 for link in range(-1, pb.getNumJoints(b, physicsClientId=cid)):
                     pb.setCollisionFilterPair(body, b, 1, link, 0, physicsClientId=cid)
@@ -677,7 +664,7 @@ class Executor:
         self._deepest, self._nearest, self._series = FAR, FAR, []
         self._replanned: list[str] = []
         self._driving: list[tuple[Arm, list[np.ndarray], list[float]]] = []
-        self._meter = self.clearance  # where the arms are measured: their world until the release, then the flight
+        self._flying = False  # from the release on, the scene's own pendulums swing in place of the twins
         self._rng = np.random.default_rng(zlib.crc32(np.asarray(action, dtype=np.float64).tobytes()))
         for arm in self.arms:
             arm.reset(self.homes[arm.name])
@@ -727,8 +714,7 @@ class Executor:
         self._retreat([j.arm for j in releasing if j.arm is not None])  # planned with the objects as released
         for job in releasing:
             pb.removeConstraint(constraints[job.name], physicsClientId=cid)
-        self._park()
-        outcome = self._fly(context, placed, releasing)
+        outcome = self._fly(placed)
         self._record(force=True)
         execution = Execution(
             realised=realised,
@@ -784,50 +770,23 @@ class Executor:
             if np.linalg.norm(np.subtract(pos, p.position)) > RESTING or np.linalg.norm(vel) > REST_SPEED:
                 placed[name] = replace(p, position=tuple(pos), yaw=_yaw_of(orn), velocity=tuple(vel))
 
-    def _park(self) -> None:
-        """Take everything but the arms out of the arms' world (the scene flies on in the flight world)."""
-        self._scatter(keep=tuple(a.body for a in self.arms))
-
-    def _fly(self, context: Context, placed: dict[str, Placed], releasing: list[Job]) -> Outcome:
-        """Run the scene from the release in the flight world, with every arm in it link by link, each a
-        kinematic body that follows the simulated arm step by step; measure the arms there."""
-        flight = self.flight
-        cid = flight.cid
-        placed, bodies = flight.build_scene(self.task, context, None, placed)
-        links = {link: i for i, link in enumerate(LINKS)}
-        parts: dict[str, dict[int, int]] = {}
-        for arm in self.arms:
-            poses, parts[arm.name] = arm.link_poses(), {}
-            for link, vertices, xyz, quat in link_hulls():
-                shape = pb.createCollisionShape(
-                    pb.GEOM_MESH, vertices=vertices, collisionFramePosition=xyz, collisionFrameOrientation=quat,
-                    physicsClientId=cid,
-                )  # fmt: skip
-                at = poses[links[link]]
-                body = pb.createMultiBody(0, shape, basePosition=at[:3], baseOrientation=at[3:], physicsClientId=cid)
-                parts[arm.name][body] = link
-        obstacles = {name: [b] for name, b in bodies.items() if b is not None}
-        rods = {}
+    def _fly(self, placed: dict[str, Placed]) -> Outcome:
+        """Run the scene from the release to the landing in the same world, with the arms in it: each pendulum's
+        turntable twin gives way to the scene's own pendulum, set to the state the arms released it in (the
+        pendulum as the ``pybullet`` simulator builds it), and the arms go on moving (backing away) or standing."""
+        cid = self.cid
         for job in self.jobs:
-            if job.kind == "pendulum":
-                rods[job.name] = _rod(cid, job.spec.length)
-                obstacles[job.name].append(rods[job.name])
-        meter = Clearance(cid, parts, obstacles)
-        for job in releasing:
-            if job.name in rods and job.arm is not None:
-                meter.holding[job.arm.name] = frozenset({rods[job.name]})
-        self._meter, self._rods = meter, [(rods[n], bodies[n]) for n in rods]
-
-        def step() -> None:
-            pb.stepSimulation(physicsClientId=self.cid)
-            self._after_step()
-            for arm in self.arms:
-                poses = arm.link_poses()
-                for body, link in parts[arm.name].items():
-                    pose = poses[links[link]]
-                    pb.resetBasePositionAndOrientation(body, pose[:3], pose[3:], physicsClientId=cid)
-
-        return flight.simulate(self.task, placed, bodies, on_step=step)
+            if job.kind != "pendulum":
+                continue
+            p, scene = placed[job.name], self.bodies[job.name]
+            assert scene is not None
+            pb.resetBasePositionAndOrientation(job.body, PARK, (0, 0, 0, 1), physicsClientId=cid)
+            for j in (0, 1):
+                pb.resetJointState(job.body, j, 0.0, 0.0, physicsClientId=cid)
+            pb.resetBasePositionAndOrientation(scene, p.position, yaw_quaternion(p.yaw), physicsClientId=cid)
+            pb.resetJointState(scene, 0, p.angle, p.spin, physicsClientId=cid)
+        self._flying = True
+        return self.world.simulate(self.task, placed, self.bodies, on_step=self._after_step)
 
     def _set_context(self, placed: dict[str, Placed]) -> None:
         """The context's goal where it was drawn and its hidden parameters on their objects, in both clients."""
@@ -837,7 +796,7 @@ class Executor:
             body = self.bodies[spec.goal] if bodies is not None else self._plan_goal
             if body is not None:
                 pb.resetBasePositionAndOrientation(body, goal.position, yaw_quaternion(goal.yaw), physicsClientId=cid)
-        builder = _Builder(self.cid)
+        builder = self.world
         for name in {lat.object for lat in spec.latents}:
             body, obj = self.bodies[name], placed[name].spec
             if body is None:
@@ -908,7 +867,8 @@ class Executor:
             if targets:
                 arm.command(targets.pop(0), fingers.pop(0))
                 if not targets:  # it has backed away: the rod of what it held is measured again
-                    self._meter.holding.pop(arm.name, None)
+                    self.clearance.holding.pop(arm.name, None)
+                    self.plan_clearance.holding.pop(arm.name, None)
         if self._k % RECORD_EVERY == 0:
             self._record()
 
@@ -917,9 +877,9 @@ class Executor:
 
     def _pose_rods(self, cid: int) -> None:
         """Each rod between its pendulum's pivot and bob: the turntable twins' (in the arms' or the planning
-        client) or, in the flight, the scene's pendulums'."""
-        if cid == self.flight.cid:
-            rods = [(rod, body, 0) for rod, body in self._rods]
+        client) or, after the release, the scene's pendulums'."""
+        if cid == self.cid and self._flying:
+            rods = [(j.rod[0], self.bodies[j.name], 0) for j in self.jobs if j.kind == "pendulum"]
         else:
             twins = [(j, j.body if cid == self.cid else j.plan_body) for j in self.jobs if j.kind == "pendulum"]
             rods = [(j.rod[0] if cid == self.cid else j.rod[1], twin, 1) for j, twin in twins]
@@ -943,13 +903,13 @@ class Executor:
                 else:
                     pos, orn = pb.getBasePositionAndOrientation(job.body, physicsClientId=self.cid)
                     self._obj_samples[job.name].append(np.r_[pos, orn])
-        self._pose_rods(self._meter.cid)
+        self._pose_rods(self.cid)
         near = FAR
         for arm in self.arms:
-            near = near.closer(self._meter.arm(arm.name))
+            near = near.closer(self.clearance.arm(arm.name))
         for name, (arm, _, _) in self._carried.items():
             job = self._job(name)
-            scene, support = self._meter.tool(name, job.body, arm.name, job.supports)
+            scene, support = self.clearance.tool(name, job.body, arm.name, job.supports)
             near = near.closer(scene)
             self._deepest = self._deepest.closer(support)  # resting on its support is no clearance lost
         self._deepest = self._deepest.closer(near)
