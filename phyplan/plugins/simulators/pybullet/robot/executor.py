@@ -37,7 +37,7 @@ from __future__ import annotations
 import itertools
 import math
 import zlib
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field, replace
 from typing import Any, Literal
 
@@ -65,10 +65,10 @@ from phyplan.plugins.simulators.pybullet.robot.collision import (
 )
 from phyplan.plugins.simulators.pybullet_sim import Engine
 
-SPEED = 0.5  # m/s of the hand along a path
+SPEED = 1.0  # m/s of the hand along a path
 TURN = 2.5  # rad/s of the hand's yaw
 JOINT_SPEED = 2.0  # rad/s of the fastest joint along a joint-space path
-MIN_MOVE = 0.25  # s: the shortest motion
+MIN_MOVE = 0.15  # s: the shortest motion
 WAYPOINT_RATE = 30.0  # Hz: inverse-kinematics waypoints; joint targets are interpolated between them
 FOLLOW_RATE = 60.0  # Hz: and along a path that must be followed (each pose solved from one close by)
 CLEARANCE = 0.08  # m: approach and lift height above a grasp
@@ -82,6 +82,7 @@ RECORD_EVERY = 4  # physics steps between recorded (and measured) samples
 REACH_TOLERANCE = 1e-3  # m: an inverse-kinematics residual above this is out of reach
 PATH_TOLERANCE = 0.02  # m: a hand that misses a waypoint of a path it must follow by more (its end by a quarter) cannot
 ROD_RADIUS = 0.004  # m: the pendulum's rod, an obstacle to the arms (it has no mass and does not touch the scene)
+SETTLE_REACH = 0.01  # m: a tool let go this close above (or in) its supports comes to rest on them
 PENETRATION_TOLERANCE = 0.002  # m: a carried tool may read this far into what it is set down on (a mesh margin)
 RESTING = 5e-4  # m: a free body this close to its place when the piece is released was not disturbed
 REST_SPEED = 1e-3  # m/s: and it is at rest below this speed
@@ -178,6 +179,8 @@ class Job:
     plan_body: int = -1  # the same in the planning client
     rod: tuple[int, int] = (-1, -1)  # a pendulum's rod in the physics and the planning client
     supports: frozenset[str] = frozenset()  # the objects a tool rests on (touching them is no collision)
+    rests_on: dict[str, float] = field(default_factory=dict)  # a tool: its supports' distances (as pybullet reads
+    # them, a collision margin in) where the task file puts it
     rod_grasp: float = 0.0  # a pendulum: how far up its rod from the bob's centre the hand holds it, m
     flip: int = 1  # a pendulum: which way round the hand holds it (the gripper is symmetric), this trial
     grasp_flip: int = 1  # and as chosen when the world was built
@@ -350,6 +353,8 @@ class Executor:
                     if name != job.name
                     and any(pb.getClosestPoints(job.plan_body, b, 0.002, physicsClientId=self.plan_cid) for b in bodies)
                 )
+                # what it rests on where the task file puts it (the goal moves with the context: not that)
+                job.rests_on = self._support_gaps(job, job.supports - {spec.goal})
         self._delegate()
         self.homes = {arm.name: np.array(TUCK) for arm in self.arms}
         for job in self.jobs:
@@ -1093,14 +1098,45 @@ class Executor:
         self._move(arm, lifted, job, why="carrying it", follow=held)
         end, hand1 = self._hand_target(job, target, turn, yaw, start=False)
         self._move(arm, self._line(arm, end, hand1), job, why="setting it down", follow=held, residual=True)
-        self._hold(SETTLE)  # let the hand settle before letting go
+        where = lambda: pb.getBasePositionAndOrientation(job.body, physicsClientId=self.cid)[0]  # noqa: E731
+        self._servo(job, end, hand1, target, where)  # where it is set down, on the tool itself
+        self._hold(SERVO_HOLD)
         del self._carried[job.name]
+        self._come_to_rest(job)
         self._grip(arm, FINGER_OPEN)
         self._move(arm, self._line(arm, end + UP * RETRACT, hand1), job, why="backing away from it")
         self._let_go(arm, job)
         self.clearance.holding.pop(arm.name, None)
         self.plan_clearance.holding.pop(arm.name, None)
         self._go_home(arm)
+
+    def _come_to_rest(self, job: Job) -> None:
+        """A tool let go settles on what it rests on: level, and touching its supports as it touches them where
+        the task file puts it (neither deeper nor above). A fixed body cannot fall, so its settling is done here;
+        where it stands and how it is turned are as the hand left it. Without this the hand's last fraction of a
+        millimetre of sag stays in the scene, and where a ball meets the wedge near an edge that moves its
+        landing by centimetres."""
+        cid = self.cid
+        pos, orn = pb.getBasePositionAndOrientation(job.body, physicsClientId=cid)
+        level = yaw_quaternion(_yaw_of(orn))
+        pb.resetBasePositionAndOrientation(job.body, pos, level, physicsClientId=cid)
+        gaps = self._support_gaps(job, job.rests_on)
+        if gaps:  # out of any it went into, or down until it touches the first
+            drop = (0.0, 0.0, min(g - job.rests_on[n] for n, g in gaps.items()))
+            pb.resetBasePositionAndOrientation(job.body, np.subtract(pos, drop), level, physicsClientId=cid)
+
+    def _support_gaps(self, job: Job, names: Iterable[str]) -> dict[str, float]:
+        """How far the tool is from each of ``names`` as pybullet reads it (those within ``SETTLE_REACH``)."""
+        out = {}
+        for name in names:
+            gaps = [
+                p[8]
+                for b in self.clearance.obstacles.get(name, ())
+                for p in pb.getClosestPoints(job.body, b, SETTLE_REACH, physicsClientId=self.cid)
+            ]
+            if gaps:
+                out[name] = min(gaps)
+        return out
 
     def _go_home(self, arm: Arm) -> None:
         """Back to where the arm waits, folded out of the scene's way."""
@@ -1182,7 +1218,9 @@ class Executor:
             arm, lambda s: (self._bob(job, s * turn, angle), self._side(job, s * turn, angle)), job,
             why="turning its plane", stage=lambda s: swing(s * turn, angle), residual=True,
         )  # fmt: skip
-        self._servo(job, turn, angle)
+        bob = lambda: pb.getLinkState(job.body, 1, physicsClientId=self.cid)[0]  # noqa: E731
+        goal, side = self._bob(job, turn, angle, along=0.0), self._side(job, turn, angle)
+        self._servo(job, self._bob(job, turn, angle), side, goal, bob)
         return constraint
 
     def _choose_flip(self, job: Job, turn: float, angle: float) -> np.ndarray:
@@ -1218,17 +1256,18 @@ class Executor:
         self._sync_plan()
         return starts[job.flip]
 
-    def _servo(self, job: Job, turn: float, angle: float) -> None:
-        """Close the loop on the bob itself: the arm sags a little under its weight and the grasp gives, so
-        shift the hand by the bob's measured offset from where it should be, a few times, letting it settle."""
+    def _servo(
+        self, job: Job, hand: np.ndarray, orn: float | tuple[float, ...], goal: np.ndarray, at: Callable[[], tuple]
+    ) -> None:
+        """Close the loop on the held object itself: the arm sags a little under its load and the grasp gives, so
+        shift the hand (at ``hand``, ``orn``) by the object's measured offset (``at()``) from ``goal``, a few
+        times, letting it settle."""
         arm = job.arm
         assert arm is not None
-        goal, orn = self._bob(job, turn, angle, along=0.0), self._side(job, turn, angle)
-        hand = self._bob(job, turn, angle)
+        hand = np.array(hand, dtype=np.float64)
         for _ in range(SERVO_ROUNDS):
             self._hold(SERVO_HOLD)
-            bob = np.array(pb.getLinkState(job.body, 1, physicsClientId=self.cid)[0])
-            hand += goal - bob
+            hand += goal - np.array(at())
             q, self._residuals[job.name] = arm.solve(hand, orn, arm.q)
             arm.command(q)
 
