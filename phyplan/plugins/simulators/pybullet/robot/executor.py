@@ -49,7 +49,15 @@ from phyplan.core.scene import Placed, place, yaw_quaternion
 from phyplan.core.space import ActionParam
 from phyplan.core.task import Task
 from phyplan.core.types import Context, Outcome
-from phyplan.plugins.simulators.pybullet.robot.arm import FINGER_OPEN, GRASP_LINK, REACH, Arm, top_down
+from phyplan.plugins.simulators.pybullet.robot.arm import (
+    COARSE,
+    FINE,
+    FINGER_OPEN,
+    GRASP_LINK,
+    REACH,
+    Arm,
+    top_down,
+)
 from phyplan.plugins.simulators.pybullet.robot.collision import (
     FAR,
     HAND_LINKS,
@@ -67,18 +75,18 @@ from phyplan.plugins.simulators.pybullet_sim import Engine
 
 SPEED = 1.0  # m/s of the hand along a path
 TURN = 2.5  # rad/s of the hand's yaw
-JOINT_SPEED = 2.0  # rad/s of the fastest joint along a joint-space path
+JOINT_SPEED = 2.5  # rad/s of the fastest joint along a joint-space path
 MIN_MOVE = 0.15  # s: the shortest motion
 WAYPOINT_RATE = 30.0  # Hz: inverse-kinematics waypoints; joint targets are interpolated between them
 FOLLOW_RATE = 60.0  # Hz: and along a path that must be followed (each pose solved from one close by)
 CLEARANCE = 0.08  # m: approach and lift height above a grasp
 RETRACT = 0.15  # m: how far a hand backs away upward after letting go
-SETTLE = 0.3  # s: holding still before the release
-GRIP_TIME = 0.15  # s: closing or opening the fingers
+SETTLE = 0.2  # s: holding still before the release
+GRIP_TIME = 0.1  # s: closing or opening the fingers
 GRIP_GAP = 0.002  # m: each finger stays this far off a held ball or bob (the grasp constraint holds it)
 SERVO_ROUNDS = 3  # corrections of a held bob's position before the release
 SERVO_HOLD = 0.1  # s: settling before each correction
-RECORD_EVERY = 4  # physics steps between recorded (and measured) samples
+RECORD_EVERY = 6  # physics steps between recorded (and measured) samples
 REACH_TOLERANCE = 1e-3  # m: an inverse-kinematics residual above this is out of reach
 PATH_TOLERANCE = 0.02  # m: a hand that misses a waypoint of a path it must follow by more (its end by a quarter) cannot
 ROD_RADIUS = 0.004  # m: the pendulum's rod, an obstacle to the arms (it has no mass and does not touch the scene)
@@ -689,12 +697,14 @@ class Executor:
         self._record()
 
         for job in self.jobs:
+            self._wait(job.arm)
             if job.kind == "tool":
                 self._place_tool(job, action)
             elif job.kind == "pendulum":
                 constraints[job.name] = self._raise_bob(job, action)
             else:
                 self._carry_free(job, action)
+        self._wait()  # every arm is where it waits before the release
         self._hold(SETTLE)
         for job in self.jobs:  # the grasp constraints hold the ball and the bobs while the fingers open
             if job.releases and job.arm is not None:
@@ -1023,7 +1033,7 @@ class Executor:
         for k in range(1, n_way + 1):
             s = _min_jerk(k / n_way)
             pos, yaw = path(s)
-            seed, res = arm.solve(pos, yaw, seed)
+            seed, res = arm.solve(pos, yaw, seed, tolerance=FINE if k == n_way else COARSE)
             worst_residual = max(worst_residual, res)
             qs.append(seed)
             if blocked is None:
@@ -1040,6 +1050,9 @@ class Executor:
                 f"{PATH_TOLERANCE * 1000:.0f} mm and {PATH_TOLERANCE / 4 * 1000:.0f} mm). Move the robot "
                 "(robots[k].position) closer"
             )
+        if blocked is not None and self._busy():  # perhaps by an arm still folding away: plan again once it is
+            self._wait()
+            return self._move(arm, path, job, why=why, free=free, follow=follow, stage=stage, residual=residual)
         if blocked is None:
             n_steps = max(1, round(duration / self.dt))
             fingers = arm.fingers
@@ -1139,19 +1152,39 @@ class Executor:
         return out
 
     def _go_home(self, arm: Arm) -> None:
-        """Back to where the arm waits, folded out of the scene's way."""
-        self._joint_move(arm, self.homes[arm.name], "folding away")
+        """Back to where the arm waits, folded out of the scene's way: planned now, and driven while the next
+        job goes on (another arm's; a job of this arm, and the release, wait for it, see :meth:`_wait`)."""
+        self._joint_move(arm, self.homes[arm.name], "folding away", background=True)
 
-    def _joint_move(self, arm: Arm, goal: np.ndarray, why: str, job: Job | None = None) -> None:
+    def _busy(self) -> bool:
+        """Whether an arm is still moving in the background."""
+        return any(targets for _, targets, _ in self._driving)
+
+    def _wait(self, arm: Arm | None = None) -> None:
+        """Step until ``arm`` (None: every arm) has no motion left that runs in the background."""
+        while any(targets for a, targets, _ in self._driving if arm is None or a is arm):
+            self._step()
+
+    def _joint_move(
+        self, arm: Arm, goal: np.ndarray, why: str, job: Job | None = None, background: bool = False
+    ) -> None:
         """To the joint angles ``goal``: along the straight joint-space line if it keeps ``MARGIN`` from
-        everything, else round what is in the way by RRT-Connect."""
+        everything, else round what is in the way by RRT-Connect; ``background``: the targets are handed out
+        step by step in :meth:`_after_step` while other arms move."""
         self._sync_plan()
         end = self._check(arm, goal)
+        blocked = next((n for n in (self._check(arm, q) for q in joint_line(arm.q, goal)) if n.distance < MARGIN), None)
+        if (end.distance < MARGIN or blocked is not None) and self._busy():  # see _move
+            self._wait()
+            return self._joint_move(arm, goal, why, job, background)
         if end.distance < MARGIN:
             raise self._blocked(why, arm, job, end, "end")
-        blocked = next((n for n in (self._check(arm, q) for q in joint_line(arm.q, goal)) if n.distance < MARGIN), None)
         route = [arm.q, goal] if blocked is None else self._detour(arm, goal, None, why, job, blocked)
-        self._move_along(arm, route)
+        if background:
+            targets = _timed(route, self.dt)
+            self._driving.append((arm, targets, [arm.fingers] * len(targets)))
+        else:
+            self._move_along(arm, route)
 
     def _detour(
         self,
@@ -1243,7 +1276,7 @@ class Executor:
             poses += [(0.0, s * angle, 0.0) for s in np.linspace(0.0, 1.0, 9)]
             poses += [(s * turn, angle, 0.0) for s in np.linspace(0.0, 1.0, 17)]
             for t, a, off in poses:
-                seed, residual = arm.solve(self._bob(job, t, a) + off, self._side(job, t, a), seed)
+                seed, residual = arm.solve(self._bob(job, t, a) + off, self._side(job, t, a), seed, tolerance=COARSE)
                 for j, v in enumerate((t, a)):
                     pb.resetJointState(job.plan_body, j, v, 0.0, physicsClientId=self.plan_cid)
                 worst = min(worst, self._check(arm, seed, stage=lambda: None, moving=job).distance)
@@ -1283,7 +1316,7 @@ class Executor:
             n_way = max(2, math.ceil(duration * WAYPOINT_RATE))
             qs, seed, blocked = [arm.q], arm.q, None
             for k in range(1, n_way + 1):
-                seed, _ = arm.solve(pos + back * (RETRACT * _min_jerk(k / n_way)), orn, seed)
+                seed, _ = arm.solve(pos + back * (RETRACT * _min_jerk(k / n_way)), orn, seed, tolerance=COARSE)
                 qs.append(seed)
                 near = self._check(arm, seed)
                 blocked = blocked or (near if near.distance < MARGIN else None)
