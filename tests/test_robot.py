@@ -23,7 +23,7 @@ from phyplan.core.runner import RunConfig, run
 from phyplan.core.taskspec import RobotSpec
 from phyplan.plugins.simulators.pybullet.robot.arm import HOME, LINKS, Arm
 from phyplan.plugins.simulators.pybullet.robot.collision import FAR, NoPathError
-from phyplan.plugins.simulators.pybullet.robot.executor import CLEARANCE, TUCK, Executor
+from phyplan.plugins.simulators.pybullet.robot.executor import CLEARANCE, TUCK, Executor, handling
 from phyplan.plugins.simulators.pybullet.robot.simulator import RobotSimulator
 
 from .conftest import BUILTIN_TASKS
@@ -244,7 +244,7 @@ def _task_with(tmp_path, task_id, *objects, name="scene.yaml"):
 def test_an_obstacle_on_the_straight_path_makes_the_arm_go_round_it(tmp_path, sim):
     base, action = load_task("bounce"), np.array([0.4, 1.0])
     wedge = base.spec.object("wedge")
-    above = np.array(wedge.position) + Executor._grasp_point(wedge) + [0.0, 0.0, CLEARANCE]
+    above = np.array(wedge.position) + handling(wedge).grasp(wedge) + [0.0, 0.0, CLEARANCE]
     cid, plan_cid = pb.connect(pb.DIRECT), pb.connect(pb.DIRECT)
     try:  # on the straight line from the folded wedge arm's hand to above the wedge
         start = Arm(base.spec.robots[0], cid, plan_cid).pose(np.array(TUCK))[0]

@@ -5,6 +5,7 @@ This package extends the pybullet backend (the ``pybullet-robot`` simulator plug
 client), so it depends on that plugin's internals by design; everything else reaches pybullet only through
 :mod:`phyplan.core` (``make_simulator``, :class:`~phyplan.core.simulator.Studio`)."""
 
-from phyplan.plugins.simulators.pybullet.robot.executor import Execution, Executor
+from phyplan.plugins.simulators.pybullet.robot.execution import Execution
+from phyplan.plugins.simulators.pybullet.robot.executor import Executor
 
 __all__ = ["Execution", "Executor"]

@@ -12,7 +12,6 @@ import math
 import xml.etree.ElementTree as ElementTree
 from collections.abc import Sequence
 from dataclasses import dataclass
-from functools import cache
 from pathlib import Path
 
 import numpy as np
@@ -85,23 +84,6 @@ def link_meshes() -> list[LinkMesh]:
         path = urdf_path().parent / mesh.get("filename").removeprefix("package://")
         out.append(LinkMesh(names[link.get("name")], link.get("name"), path, xyz, rpy))  # type: ignore[arg-type]
     return out
-
-
-@cache
-def link_hulls() -> tuple[tuple[int, tuple[tuple[float, float, float], ...], tuple, tuple], ...]:
-    """Each meshed link's collision hull as pybullet makes it from the URDF's mesh: (link, hull vertices, mesh
-    origin xyz, origin quaternion), to build kinematic copies of the links in another world (read once)."""
-    cid = pb.connect(pb.DIRECT)
-    out = []
-    try:
-        for mesh in link_meshes():
-            shape = pb.createCollisionShape(pb.GEOM_MESH, fileName=str(mesh.path), physicsClientId=cid)
-            body = pb.createMultiBody(0, shape, physicsClientId=cid)
-            _, vertices = pb.getMeshData(body, -1, physicsClientId=cid)
-            out.append((mesh.link, tuple(tuple(v) for v in vertices), mesh.xyz, pb.getQuaternionFromEuler(mesh.rpy)))
-    finally:
-        pb.disconnect(physicsClientId=cid)
-    return tuple(out)
 
 
 class Arm:

@@ -1,4 +1,5 @@
-"""Rerun logging of a robot execution: the arms' links animated from their joint states, and what they carried.
+"""What the arms did in one trial (:class:`Execution`), and its Rerun logging: the arms' links animated from their
+joint states, and what they carried.
 
 Each link of each arm is an entity ``world/robots/<arm>/<link>`` holding its mesh (the URDF's collision mesh,
 ``package://`` resolved to pybullet_data, a few hundred kB per arm) and the link frame's world pose over
@@ -9,23 +10,68 @@ and the deepest penetration, the closest approach and any re-planned motion are 
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
 from functools import cache
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 import pybullet as pb
 
 from phyplan.core.recording import LOG, METRICS, PIECE, SCENE
+from phyplan.core.scene import Placed
 from phyplan.plugins.simulators.pybullet.robot.arm import LINKS, LinkMesh, link_meshes
-
-if TYPE_CHECKING:
-    from phyplan.plugins.simulators.pybullet.robot.executor import Execution
+from phyplan.plugins.simulators.pybullet.robot.collision import QUERY
 
 ROBOTS = "world/robots"
 CLEARANCE = f"{METRICS}/robot_clearance_m"  # the smallest distance between an arm (or carried tool) and anything
 ROBOT_LOG = f"{LOG}/robots"
 PENETRATION_NOTE = 0.005  # m: a trial whose arms went deeper than this is logged as a warning
 _WHITE, _GREY = (235, 235, 235, 255), (70, 70, 70, 255)
+
+
+@dataclass(frozen=True, slots=True)
+class ArmTrack:
+    """One arm's recorded motion: each meshed link's world pose at each sample, (n, links, 7)."""
+
+    name: str
+    poses: np.ndarray
+
+
+@dataclass(frozen=True, slots=True)
+class Execution:
+    """What the arms did in one trial: the realised action, the scene at release, and the recorded motion.
+
+    ``times`` run from the start of the arms' motion; the piece is released at ``release_time``, which is where
+    the outcome's times (from 0) begin. ``objects`` holds the moved objects' poses (n, 7) up to the release; the
+    arms' tracks (and ``clearance``) go on to the piece's landing.
+    """
+
+    realised: np.ndarray
+    placed: dict[str, Placed]
+    release_time: float
+    times: np.ndarray
+    arms: list[ArmTrack]
+    objects: dict[str, np.ndarray]
+    object_times: np.ndarray
+    residuals: dict[str, float]  # per moved object: the hand's last inverse-kinematics position residual, m
+    kinds: dict[str, str]  # per moved object: "tool", "free" or "pendulum"
+    piece: str
+    max_penetration_m: float = 0.0  # the deepest penetration of an arm link or a carried tool into anything
+    min_clearance_m: float = QUERY  # the smallest distance between an arm (or carried tool) and anything else
+    nearest: str = ""  # where min_clearance_m was, in words
+    deepest: str = ""  # where max_penetration_m was, in words (empty: nothing was entered)
+    clearance: np.ndarray = field(default_factory=lambda: np.zeros(0))  # per sample of ``times``: the smallest distance
+    replanned: tuple[str, ...] = ()  # the motions whose straight path was blocked and that went round
+
+    def log_to(self, rec: Any, meshes: bool = True) -> None:
+        """Log the arms (meshes from the URDF unless ``meshes`` is False, animated link poses) and the carried
+        objects to ``rec``."""
+        log_execution(rec, self, meshes=meshes)
+
+    def log_assets(self, rec: Any) -> None:
+        """Log the arms' static meshes alone (shared by every trial of a context's recording)."""
+        log_meshes(rec, [track.name for track in self.arms])
+
 
 
 @cache

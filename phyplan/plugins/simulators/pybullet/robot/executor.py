@@ -62,7 +62,6 @@ from phyplan.plugins.simulators.pybullet.robot.collision import (
     FAR,
     HAND_LINKS,
     MARGIN,
-    QUERY,
     RRT_BUDGET,
     RRT_SECONDS,
     Clearance,
@@ -71,6 +70,7 @@ from phyplan.plugins.simulators.pybullet.robot.collision import (
     joint_line,
     rrt_connect,
 )
+from phyplan.plugins.simulators.pybullet.robot.execution import ArmTrack, Execution
 from phyplan.plugins.simulators.pybullet_sim import Engine
 
 SPEED = 1.0  # m/s of the hand along a path
@@ -101,6 +101,35 @@ TUCK = (0.0, -1.2, 0.0, -3.0, 0.0, 1.8, math.pi / 4)  # an idle arm, folded back
 UP = np.array([0.0, 0.0, 1.0])
 
 Kind = Literal["tool", "free", "pendulum"]
+
+
+@dataclass(frozen=True, slots=True)
+class Handling:
+    """How the arms deal with one object type: where a hand takes hold of it, in its own frame, and half the
+    width the fingers close on (None: the arms cannot hold it); whether it swings on a pivot (a pendulum, raised
+    and let go) and whether it is unbounded (a plane)."""
+
+    grasp: Callable[[Any], tuple[float, float, float]] | None = None
+    grip: Callable[[Any], float] | None = None
+    swings: bool = False
+    unbounded: bool = False
+
+
+#: one entry per object type; a type without one (a plugin's own) is an obstacle the arms keep clear of
+HANDLING: dict[str, Handling] = {
+    "plane": Handling(unbounded=True),
+    "goal": Handling(),
+    "sphere": Handling(lambda o: (0.0, 0.0, 0.0), lambda o: o.radius),  # held at its centre
+    "cylinder": Handling(lambda o: (0.0, 0.0, o.height / 2), lambda o: o.radius),  # at its top centre
+    "box": Handling(lambda o: (0.0, 0.0, o.size[2] / 2), lambda o: o.size[1] / 2),
+    "wedge": Handling(lambda o: (0.0, 0.0, o.size[1] / 2 * math.tan(o.incline)), lambda o: o.size[0] / 2),
+    "pendulum": Handling(lambda o: (0.0, 0.0, 0.0), lambda o: o.bob_size / 2, swings=True),  # by its rod
+}
+
+
+def handling(obj: Any) -> Handling:
+    """The arms' handling of ``obj``'s type (an obstacle's, for a type the table does not list)."""
+    return HANDLING.get(obj.type, Handling())
 
 
 def _wrap_near(angle: float, near: float) -> float:
@@ -199,54 +228,6 @@ class Job:
         return self.kind != "tool"
 
 
-@dataclass(frozen=True, slots=True)
-class ArmTrack:
-    """One arm's recorded motion: each meshed link's world pose at each sample, (n, links, 7)."""
-
-    name: str
-    poses: np.ndarray
-
-
-@dataclass(frozen=True, slots=True)
-class Execution:
-    """What the arms did in one trial: the realised action, the scene at release, and the recorded motion.
-
-    ``times`` run from the start of the arms' motion; the piece is released at ``release_time``, which is where
-    the outcome's times (from 0) begin. ``objects`` holds the moved objects' poses (n, 7) up to the release; the
-    arms' tracks (and ``clearance``) go on to the piece's landing.
-    """
-
-    realised: np.ndarray
-    placed: dict[str, Placed]
-    release_time: float
-    times: np.ndarray
-    arms: list[ArmTrack]
-    objects: dict[str, np.ndarray]
-    object_times: np.ndarray
-    residuals: dict[str, float]  # per moved object: the hand's last inverse-kinematics position residual, m
-    kinds: dict[str, str]  # per moved object: "tool", "free" or "pendulum"
-    piece: str
-    max_penetration_m: float = 0.0  # the deepest penetration of an arm link or a carried tool into anything
-    min_clearance_m: float = QUERY  # the smallest distance between an arm (or carried tool) and anything else
-    nearest: str = ""  # where min_clearance_m was, in words
-    deepest: str = ""  # where max_penetration_m was, in words (empty: nothing was entered)
-    clearance: np.ndarray = field(default_factory=lambda: np.zeros(0))  # per sample of ``times``: the smallest distance
-    replanned: tuple[str, ...] = ()  # the motions whose straight path was blocked and that went round
-
-    def log_to(self, rec: Any, meshes: bool = True) -> None:
-        """Log the arms (meshes from the URDF unless ``meshes`` is False, animated link poses) and the carried
-        objects to ``rec``."""
-        from phyplan.plugins.simulators.pybullet.robot.rerun_log import log_execution
-
-        log_execution(rec, self, meshes=meshes)
-
-    def log_assets(self, rec: Any) -> None:
-        """Log the arms' static meshes alone (shared by every trial of a context's recording)."""
-        from phyplan.plugins.simulators.pybullet.robot.rerun_log import log_meshes
-
-        log_meshes(rec, [track.name for track in self.arms])
-
-
 def _rod(cid: int, length: float) -> int:
     """A pendulum's rod as a body of its own, posed from the bob each sample: it is measured and planned
     around, and takes part in no contact (the scene's pendulum has a massless rod)."""
@@ -302,7 +283,20 @@ class Executor:
         jobs: dict[str, Job] = {}
         for i, (param, act) in enumerate(zip(task.action_space.params, spec.actions, strict=True)):
             obj = spec.object(param.object)
-            kind: Kind = "pendulum" if obj.type == "pendulum" else ("tool" if obj.fixed else "free")
+            held = handling(obj)
+            if held.grip is None or held.grasp is None:
+                holdable = sorted(t for t, h in HANDLING.items() if h.grip is not None)
+                raise TaskFileError(
+                    task.source,
+                    [
+                        (
+                            f"actions[{i}].object",
+                            f"the arms cannot hold {param.object!r} (a {obj.type}); robot execution moves a "
+                            f"{', '.join(holdable)}",
+                        )
+                    ],
+                )
+            kind: Kind = "pendulum" if held.swings else ("tool" if obj.fixed else "free")
             allowed = ("yaw", "release_angle") if kind == "pendulum" else ("x", "y", "z", "yaw")
             if param.mode not in allowed:
                 raise TaskFileError(
@@ -348,7 +342,7 @@ class Executor:
                 obstacles[job.name] += [job.body, job.rod[0]]
                 plan_obstacles[job.name] = [job.plan_body, job.rod[1]]
             else:
-                job.grasp_offset = np.array(self._grasp_point(job.spec))
+                job.grasp_offset = np.array(handling(job.spec).grasp(job.spec))  # type: ignore[misc]
         self.arms = [Arm(r, self.cid, self.plan_cid) for r in spec.robots]
         self.clearance = Clearance(self.cid, {a.name: a.body for a in self.arms}, obstacles)
         self.plan_clearance = Clearance(self.plan_cid, {a.name: a.twin for a in self.arms}, plan_obstacles)
@@ -473,17 +467,6 @@ class Executor:
     def _pendulum_axis(job: Job) -> np.ndarray:
         pivots = [pivot for _, p, pivot in job.params if p.mode == "yaw"]
         return np.array(pivots[0] if pivots and pivots[0] is not None else job.spec.pivot[:2], dtype=np.float64)
-
-    @staticmethod
-    def _grasp_point(obj: Any) -> tuple[float, float, float]:
-        """Where the hand takes hold of an object, in its own frame: the top centre (a sphere's centre)."""
-        if obj.type == "sphere":
-            return (0.0, 0.0, 0.0)
-        if obj.type == "wedge":
-            return (0.0, 0.0, obj.size[1] / 2 * math.tan(obj.incline))  # the incline above the centre
-        if obj.type == "cylinder":
-            return (0.0, 0.0, obj.height / 2)
-        return (0.0, 0.0, obj.size[2] / 2)
 
     # -- geometry of the targets --------------------------------------------------------------------
     def _dummy_context(self) -> Context:
@@ -696,14 +679,14 @@ class Executor:
                 constraints[job.name] = arm.grasp(job.body, -1, point=False)
         self._record()
 
+        run: dict[Kind, Callable[[Job, np.ndarray], int | None]] = {
+            "tool": self._place_tool, "pendulum": self._raise_bob, "free": self._carry_free
+        }
         for job in self.jobs:
             self._wait(job.arm)
-            if job.kind == "tool":
-                self._place_tool(job, action)
-            elif job.kind == "pendulum":
-                constraints[job.name] = self._raise_bob(job, action)
-            else:
-                self._carry_free(job, action)
+            held = run[job.kind](job, action)  # a pendulum's grasp constraint
+            if held is not None:
+                constraints[job.name] = held
         self._wait()  # every arm is where it waits before the release
         self._hold(SETTLE)
         for job in self.jobs:  # the grasp constraints hold the ball and the bobs while the fingers open
@@ -765,7 +748,7 @@ class Executor:
     def _scatter(self, keep: tuple[int, ...]) -> None:
         """Move every body of the arms' world but ``keep`` far away and apart (a plane far below them all)."""
         cid = self.cid
-        planes = {b for n, b in self.bodies.items() if b is not None and self.placed0[n].spec.type == "plane"}
+        planes = {b for n, b in self.bodies.items() if b is not None and handling(self.placed0[n].spec).unbounded}
         for i in range(pb.getNumBodies(physicsClientId=cid)):
             body = pb.getBodyUniqueId(i, physicsClientId=cid)
             if body not in keep:
@@ -778,7 +761,7 @@ class Executor:
         moved = {j.name for j in self.jobs}
         for name, p in list(placed.items()):
             body = self.bodies[name]
-            if body is None or name in moved or getattr(p.spec, "fixed", True) or p.spec.type == "pendulum":
+            if body is None or name in moved or getattr(p.spec, "fixed", True) or handling(p.spec).swings:
                 continue
             pos, orn = pb.getBasePositionAndOrientation(body, physicsClientId=self.cid)
             vel = pb.getBaseVelocity(body, physicsClientId=self.cid)[0]
@@ -854,15 +837,7 @@ class Executor:
 
     # -- stepping, recording, measuring ----------------------------------------------------------------
     def _finger_width(self, job: Job) -> float:
-        obj = job.spec
-        if obj.type == "pendulum":
-            half = obj.bob_size / 2
-        elif obj.type in ("sphere", "cylinder"):
-            half = obj.radius
-        elif obj.type == "wedge":
-            half = obj.size[0] / 2
-        else:
-            half = obj.size[1] / 2
+        half = handling(job.spec).grip(job.spec)  # type: ignore[misc]
         return min(FINGER_OPEN, half + (GRIP_GAP if job.releases else 0.0))
 
     def _step(self) -> None:
