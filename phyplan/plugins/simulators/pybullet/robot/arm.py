@@ -102,6 +102,7 @@ class Arm:
         self.lower = np.array([i[8] for i in info])
         self.upper = np.array([i[9] for i in info])
         self.q = np.array(HOME)  # the joint targets last commanded
+        self.asleep = False
         self.fingers = FINGER_OPEN
         # the hand's yaw relative to the direction the base faces at HOME with the wrist (joint 7) mid-travel
         self._set_twin(np.r_[self.q[:6], (self.lower[6] + self.upper[6]) / 2])
@@ -212,8 +213,22 @@ class Arm:
             pb.resetJointState(self.body, j, fingers, 0.0, physicsClientId=self.cid)
         self.command(self.q, fingers)
 
+    def sleep(self) -> None:
+        """Stand still, out of the dynamics, until commanded again (or struck: a contact wakes it). An idle arm
+        holding its pose costs most of a physics step; asleep it costs almost nothing."""
+        for state in (pb.ACTIVATION_STATE_ENABLE_SLEEPING, pb.ACTIVATION_STATE_SLEEP):
+            pb.changeDynamics(self.body, -1, activationState=state, physicsClientId=self.cid)
+        self.asleep = True
+
+    def wake(self) -> None:
+        for state in (pb.ACTIVATION_STATE_WAKE_UP, pb.ACTIVATION_STATE_DISABLE_SLEEPING):
+            pb.changeDynamics(self.body, -1, activationState=state, physicsClientId=self.cid)
+        self.asleep = False
+
     def command(self, q: np.ndarray, fingers: float | None = None) -> None:
         """Position-control the arm toward ``q`` (and each finger toward ``fingers``, m from the centre)."""
+        if self.asleep:
+            self.wake()
         self.q = np.asarray(q, dtype=np.float64)
         if fingers is not None:
             self.fingers = fingers

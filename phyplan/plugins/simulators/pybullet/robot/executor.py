@@ -664,6 +664,7 @@ class Executor:
         self._rng = np.random.default_rng(zlib.crc32(np.asarray(action, dtype=np.float64).tobytes()))
         for arm in self.arms:
             arm.reset(self.homes[arm.name])
+            arm.sleep()  # until its first motion
             self.clearance.holding.pop(arm.name, None)
             self.plan_clearance.holding.pop(arm.name, None)
         for pair in getattr(self, "_unfiltered", []):  # the previous trial's grasps
@@ -674,9 +675,10 @@ class Executor:
             if job.kind == "free":
                 arm = job.arm
                 assert arm is not None
-                arm.command(arm.q, self._finger_width(job))
+                arm.reset(arm.q, self._finger_width(job))  # its fingers closed on it
                 self._take(arm, job)
                 constraints[job.name] = arm.grasp(job.body, -1, point=False)
+                arm.sleep()  # holding it still until its carry
         self._record()
 
         run: dict[Kind, Callable[[Job, np.ndarray], int | None]] = {
@@ -859,6 +861,7 @@ class Executor:
                 if not targets:  # it has backed away: the rod of what it held is measured again
                     self.clearance.holding.pop(arm.name, None)
                     self.plan_clearance.holding.pop(arm.name, None)
+                    arm.sleep()  # it has nothing left to do (folded away, or backed away after the release)
         if self._k % RECORD_EVERY == 0:
             self._record()
 
