@@ -327,3 +327,42 @@ def test_a_task_whose_arm_finds_no_path_gets_a_clear_error(tmp_path):
             assert part in text
     finally:
         executor.close()
+
+
+def test_the_arms_and_the_scene_share_one_world_to_the_landing(tasks, robot_sim):
+    task = tasks["bounce"]
+    executor = robot_sim.executor(task)
+    outcome = executor.trial(task.context(2, 0), np.array([0.3, 0.9]))
+    # the piece landed in the arms' own world: its body there is where the outcome says it landed
+    ball = executor.bodies[task.spec.piece]
+    assert pb.getBasePositionAndOrientation(ball, physicsClientId=executor.cid)[0] == outcome.landing
+    assert {a.cid for a in executor.arms} == {executor.cid}
+    assert outcome.execution.times[-1] > outcome.execution.release_time + 0.9 * outcome.time  # arms recorded on
+
+
+def test_a_trial_does_not_depend_on_the_trials_before_it(tasks, robot_sim):
+    task = tasks["bounce"]
+    rng = np.random.default_rng(3)
+    actions = [task.action_space.sample(rng) for _ in range(3)]
+    after_others = [robot_sim.rollout(task, task.context(4, c), a)[0] for c, a in enumerate(actions)][-1]
+    fresh = Executor(task)
+    try:
+        alone = fresh.trial(task.context(4, 2), actions[2])
+    finally:
+        fresh.close()
+    assert alone.landing == after_others.landing  # bitwise
+
+
+def test_a_tool_set_down_rests_level_where_it_was_commanded(tasks, robot_sim):
+    task = tasks["bounce"]
+    executor = robot_sim.executor(task)
+    action = np.array([0.5, 0.8])
+    outcome = executor.trial(task.context(0, 1), action)
+    wedge = executor.bodies["wedge"]
+    pos, orn = pb.getBasePositionAndOrientation(wedge, physicsClientId=executor.cid)
+    commanded = executor._target(next(j for j in executor.jobs if j.name == "wedge"), action)[0]
+    assert abs(pos[2] - commanded[2]) < 5e-5  # the hand's sag is not left in the scene
+    assert np.hypot(*np.subtract(pos[:2], commanded[:2])) < 5e-4  # servoed onto its target by the hand
+    roll, pitch, _ = pb.getEulerFromQuaternion(orn)
+    assert abs(roll) < 1e-9 and abs(pitch) < 1e-9
+    assert outcome.execution.placed["wedge"].position == pos
