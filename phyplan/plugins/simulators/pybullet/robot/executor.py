@@ -81,8 +81,8 @@ WAYPOINT_RATE = 30.0  # Hz: inverse-kinematics waypoints; joint targets are inte
 FOLLOW_RATE = 60.0  # Hz: and along a path that must be followed (each pose solved from one close by)
 CLEARANCE = 0.08  # m: approach and lift height above a grasp
 RETRACT = 0.15  # m: how far a hand backs away upward after letting go
-SETTLE = 0.2  # s: holding still before the release
-GRIP_TIME = 0.1  # s: closing or opening the fingers
+SETTLE = 0.3  # s: holding still before the release
+GRIP_TIME = 0.15  # s: closing or opening the fingers
 GRIP_GAP = 0.002  # m: each finger stays this far off a held ball or bob (the grasp constraint holds it)
 SERVO_ROUNDS = 3  # corrections of a held bob's position before the release
 SERVO_HOLD = 0.1  # s: settling before each correction
@@ -95,7 +95,7 @@ PENETRATION_TOLERANCE = 0.002  # m: a carried tool may read this far into what i
 RESTING = 5e-4  # m: a free body this close to its place when the piece is released was not disturbed
 REST_SPEED = 1e-3  # m/s: and it is at rest below this speed
 GRASP_MARGIN = 0.02  # m: where a pendulum is held must keep this clear at the sampled actions (paths go between)
-PARK = (1000.0, 0.0, 0.0)  # where a body waits while it is out of the world (far from everything)
+PARK = (1000.0, 0.0, 1000.0)  # where a body waits out of the way: far from everything, and above every plane
 TUCK = (0.0, -1.2, 0.0, -3.0, 0.0, 1.8, math.pi / 4)  # an idle arm, folded back over its base
 
 UP = np.array([0.0, 0.0, 1.0])
@@ -785,6 +785,16 @@ class Executor:
                 pb.resetJointState(job.body, j, 0.0, 0.0, physicsClientId=cid)
             pb.resetBasePositionAndOrientation(scene, p.position, yaw_quaternion(p.yaw), physicsClientId=cid)
             pb.resetJointState(scene, 0, p.angle, p.spin, physicsClientId=cid)
+        for a, b in self.task.spec.ignore_collisions:
+            # set again as the scene was built with them: setting a pair's filter also drops what pybullet cached
+            # for the pair, which the pendulum brought back from where it waited (found by bisection: without
+            # this the puck took the bob's blow differently, and slide's landing moved 3.6 cm)
+            body_a, body_b = self.bodies[a], self.bodies[b]
+            if body_a is None or body_b is None:
+                continue
+            for link_a in range(-1, pb.getNumJoints(body_a, physicsClientId=cid)):
+                for link_b in range(-1, pb.getNumJoints(body_b, physicsClientId=cid)):
+                    pb.setCollisionFilterPair(body_a, body_b, link_a, link_b, 0, physicsClientId=cid)
         self._flying = True
         return self.world.simulate(self.task, placed, self.bodies, on_step=self._after_step)
 
