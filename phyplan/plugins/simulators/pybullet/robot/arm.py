@@ -31,8 +31,6 @@ FINGER_FORCE = 20.0
 FINGER_OPEN = 0.04  # each finger's travel, m
 REACH = 0.855  # from the shoulder (joint 2) to the grasp target, stretched out, m
 SHOULDER = 0.333  # height of joint 2 above the base, m
-FINE = 2e-5  # m: inverse kinematics solved this close where a motion ends or an object is held
-COARSE = 2e-4  # m: and this close at the waypoints on the way (joint targets are interpolated between them)
 
 
 def urdf_path() -> Path:
@@ -143,19 +141,13 @@ class Arm:
         return state[4], state[5]
 
     def solve(
-        self,
-        position: np.ndarray,
-        yaw: float | Sequence[float],
-        seed: np.ndarray,
-        rounds: int = 20,
-        tolerance: float = FINE,
+        self, position: np.ndarray, yaw: float | Sequence[float], seed: np.ndarray, rounds: int = 20
     ) -> tuple[np.ndarray, float]:
         """Joint angles that put the grasp target at ``position``, hand pointing down at ``yaw`` (or in the
         orientation ``yaw``, a quaternion x, y, z, w).
 
         Damped least squares from ``seed`` (so consecutive waypoints give continuous joint paths), repeated
-        from its own answer (until the residual is below ``tolerance``), clipped to the joint limits. Returns the
-        angles and the position residual (m).
+        from its own answer, clipped to the joint limits. Returns the angles and the position residual (m).
         """
         orn = top_down(yaw) if np.isscalar(yaw) else list(yaw)  # type: ignore[arg-type]
         q = np.asarray(seed, dtype=np.float64)
@@ -174,7 +166,7 @@ class Arm:
             q = np.clip(np.array(sol[: len(ARM_JOINTS)]), self.lower, self.upper)
             self._set_twin(q)
             residual = float(np.linalg.norm(np.subtract(self._twin_hand()[0], position)))
-            if residual < tolerance:
+            if residual < 2e-5:
                 break
         return q, residual
 

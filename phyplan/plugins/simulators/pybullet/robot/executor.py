@@ -50,8 +50,6 @@ from phyplan.core.space import ActionParam
 from phyplan.core.task import Task
 from phyplan.core.types import Context, Outcome
 from phyplan.plugins.simulators.pybullet.robot.arm import (
-    COARSE,
-    FINE,
     FINGER_OPEN,
     GRASP_LINK,
     REACH,
@@ -77,6 +75,7 @@ SPEED = 1.0  # m/s of the hand along a path
 TURN = 2.5  # rad/s of the hand's yaw
 JOINT_SPEED = 2.5  # rad/s of the fastest joint along a joint-space path
 MIN_MOVE = 0.15  # s: the shortest motion
+BOB_SPEED, BOB_MIN_MOVE = 0.5, 0.25  # m/s, s: and with a pendulum in hand, whose grasp gives (see _raise_bob)
 WAYPOINT_RATE = 30.0  # Hz: inverse-kinematics waypoints; joint targets are interpolated between them
 FOLLOW_RATE = 60.0  # Hz: and along a path that must be followed (each pose solved from one close by)
 CLEARANCE = 0.08  # m: approach and lift height above a grasp
@@ -689,8 +688,9 @@ class Executor:
             held = run[job.kind](job, action)  # a pendulum's grasp constraint
             if held is not None:
                 constraints[job.name] = held
-        self._wait()  # every arm is where it waits before the release
-        self._hold(SETTLE)
+        t = self._t
+        self._wait()  # every arm is where it waits before the release; the releasing hands hold still meanwhile
+        self._hold(max(0.0, SETTLE - (self._t - t)))
         for job in self.jobs:  # the grasp constraints hold the ball and the bobs while the fingers open
             if job.releases and job.arm is not None:
                 job.arm.command(job.arm.q, FINGER_OPEN)
@@ -1002,8 +1002,10 @@ class Executor:
         follow: tuple[Job, tuple, tuple] | None = None,
         stage: Callable[[float], None] | None = None,
         residual: bool = False,
+        speed: tuple[float, float] = (SPEED, MIN_MOVE),
     ) -> None:
-        """Drive the hand along ``path`` (s in [0, 1] -> position, yaw) with a minimum-jerk timing.
+        """Drive the hand along ``path`` (s in [0, 1] -> position, yaw) with a minimum-jerk timing, at ``speed``
+        (m/s, and the shortest duration, s).
 
         Waypoints are solved by inverse kinematics, each from the one before, and checked against the planning
         scene; joint targets are interpolated between them at every physics step and tracked by position
@@ -1014,14 +1016,14 @@ class Executor:
         samples = [path(s) for s in np.linspace(0.0, 1.0, 21)]
         length = sum(float(np.linalg.norm(b[0] - a[0])) for a, b in itertools.pairwise(samples))
         turn = sum(_angle(a[1], b[1]) for a, b in itertools.pairwise(samples))
-        duration = max(MIN_MOVE, length / SPEED, turn / TURN)
+        duration = max(speed[1], length / speed[0], turn / TURN)
         n_way = max(2, math.ceil(duration * (WAYPOINT_RATE if free else FOLLOW_RATE)))
         qs, seed, res, worst_residual = [arm.q], arm.q, 0.0, 0.0
         blocked: Nearest | None = None
         for k in range(1, n_way + 1):
             s = _min_jerk(k / n_way)
             pos, yaw = path(s)
-            seed, res = arm.solve(pos, yaw, seed, tolerance=FINE if k == n_way else COARSE)
+            seed, res = arm.solve(pos, yaw, seed)
             worst_residual = max(worst_residual, res)
             qs.append(seed)
             if blocked is None:
@@ -1040,7 +1042,9 @@ class Executor:
             )
         if blocked is not None and self._busy():  # perhaps by an arm still folding away: plan again once it is
             self._wait()
-            return self._move(arm, path, job, why=why, free=free, follow=follow, stage=stage, residual=residual)
+            return self._move(
+                arm, path, job, why=why, free=free, follow=follow, stage=stage, residual=residual, speed=speed
+            )
         if blocked is None:
             n_steps = max(1, round(duration / self.dt))
             fingers = arm.fingers
@@ -1223,7 +1227,11 @@ class Executor:
         rest, side = self._bob(job, 0.0, 0.0), self._side(job, 0.0, 0.0)
         self._joint_move(arm, approach, "reaching for it", job)
         self._take(arm, job)
-        self._move(arm, self._toward(arm, rest, side), job, why="closing in on it")
+        # gently from here to the release: with the bob in hand the grasp gives a little, and where the arm is
+        # stretched out (a bob raised level with its pivot at the edge of the turn) a brisk path ended with the
+        # hand turned off the bob and the plane 0.017 rad past its yaw (slide, seed 0, context 11)
+        gently = (BOB_SPEED, BOB_MIN_MOVE)
+        self._move(arm, self._toward(arm, rest, side), job, why="closing in on it", speed=gently)
         self._grip(arm, self._finger_width(job))
         constraint = arm.grasp(job.body, 1, point=True)
 
@@ -1233,11 +1241,11 @@ class Executor:
 
         self._move(
             arm, lambda s: (self._bob(job, 0.0, s * angle), self._side(job, 0.0, s * angle)), job,
-            why="raising it", stage=lambda s: swing(0.0, s * angle),
+            why="raising it", stage=lambda s: swing(0.0, s * angle), speed=gently,
         )  # fmt: skip
         self._move(
             arm, lambda s: (self._bob(job, s * turn, angle), self._side(job, s * turn, angle)), job,
-            why="turning its plane", stage=lambda s: swing(s * turn, angle), residual=True,
+            why="turning its plane", stage=lambda s: swing(s * turn, angle), residual=True, speed=gently,
         )  # fmt: skip
         bob = lambda: pb.getLinkState(job.body, 1, physicsClientId=self.cid)[0]  # noqa: E731
         goal, side = self._bob(job, turn, angle, along=0.0), self._side(job, turn, angle)
@@ -1264,7 +1272,7 @@ class Executor:
             poses += [(0.0, s * angle, 0.0) for s in np.linspace(0.0, 1.0, 9)]
             poses += [(s * turn, angle, 0.0) for s in np.linspace(0.0, 1.0, 17)]
             for t, a, off in poses:
-                seed, residual = arm.solve(self._bob(job, t, a) + off, self._side(job, t, a), seed, tolerance=COARSE)
+                seed, residual = arm.solve(self._bob(job, t, a) + off, self._side(job, t, a), seed)
                 for j, v in enumerate((t, a)):
                     pb.resetJointState(job.plan_body, j, v, 0.0, physicsClientId=self.plan_cid)
                 worst = min(worst, self._check(arm, seed, stage=lambda: None, moving=job).distance)
@@ -1304,7 +1312,7 @@ class Executor:
             n_way = max(2, math.ceil(duration * WAYPOINT_RATE))
             qs, seed, blocked = [arm.q], arm.q, None
             for k in range(1, n_way + 1):
-                seed, _ = arm.solve(pos + back * (RETRACT * _min_jerk(k / n_way)), orn, seed, tolerance=COARSE)
+                seed, _ = arm.solve(pos + back * (RETRACT * _min_jerk(k / n_way)), orn, seed)
                 qs.append(seed)
                 near = self._check(arm, seed)
                 blocked = blocked or (near if near.distance < MARGIN else None)
