@@ -53,8 +53,7 @@ class Clearance:
     """The arms and the obstacles of one pybullet client, by name.
 
     ``arms`` maps an arm's name to its body in this client, or to the bodies that stand for its links (body ->
-    link index: kinematic copies of the links in another world); ``obstacles`` maps an object's name to its
-    bodies (a pendulum: its bob and rod).
+    link index); ``obstacles`` maps an object's name to its bodies (a pendulum: its bob and rod).
     """
 
     def __init__(self, cid: int, arms: Mapping[str, int | Mapping[int, int]], obstacles: Mapping[str, Iterable[int]]):

@@ -11,18 +11,18 @@ Every action parameter sets a mode of an object, and the arms realise it by what
 * a **pendulum**'s bob (``yaw``, ``release_angle``) is grasped at rest, raised to the angle in its plane,
   swung round to the plane's yaw on its mount, held still and released.
 
-The arms' world holds the scene as the fine simulator builds it, the arms and, per pendulum the arms move, a
-twin on a turntable (a vertical joint through the yaw parameter's pivot), with contacts on throughout. It is
-built once per task and branched per trial with ``saveState``/``restoreState`` (after dropping every contact, so
-that no trial depends on the one before); the context's goal and hidden parameters are set on the restored
-world. A carried tool follows the hand and collides; the ball and the bob (held from the side, on its rod) are
-held by grasp constraints and released by removing them once the fingers have opened. From the release to the
-landing the scene runs in a *flight world* rebuilt from the released state, as the ``pybullet`` simulator builds
-it, with every arm link in it as a kinematic convex hull that follows the simulated arm step by step: the
-releasing arms back away and the others stand where they are, and the piece touches them if it flies into
-them. (One reused world is not bitwise reproducible: ``restoreState`` keeps contact manifolds and the
-broadphase's history.) The action the arms realised, read from the moved objects at release, is what the
-planner learns from.
+The arms' world holds the scene as the fine simulator builds it (an ``Engine`` of the pybullet plugin on the
+arms' client), the arms and, per pendulum the arms move, a twin on a turntable (a vertical joint through the
+yaw parameter's pivot), with contacts on throughout. It is built once per task and branched per trial with
+``saveState``/``restoreState`` (after dropping every contact, and with the contacts solved in an order that
+does not depend on the broadphase's history, so that no trial depends on the one before); the context's goal
+and hidden parameters are set on the restored world. A carried tool follows the hand and collides, is servoed
+onto its target and comes to rest on its supports when let go; the ball and the bob (held from the side, on its
+rod) are held by grasp constraints and released by removing them once the fingers have opened. From the
+release to the landing the scene runs on in the same world, the scene's own pendulum in place of its twin: the
+releasing arms back away and the others stand where they folded, and the piece strikes them (and they give)
+if it flies into them. An idle arm sleeps (out of the dynamics until commanded or struck). The action the arms
+realised, read from the moved objects at release, is what the planner learns from.
 
 Every motion is planned against a copy of the scene in a planning client (:mod:`.collision`): its
 waypoints keep ``MARGIN`` from everything; a blocked free motion (reaching toward an object, backing away) is
@@ -71,11 +71,14 @@ from phyplan.plugins.simulators.pybullet.robot.collision import (
 from phyplan.plugins.simulators.pybullet.robot.execution import ArmTrack, Execution
 from phyplan.plugins.simulators.pybullet_sim import Engine
 
-SPEED = 1.0  # m/s of the hand along a path
+SPEED = 1.0  # m/s of the hand along a free path (reaching, backing away)
 TURN = 2.5  # rad/s of the hand's yaw
 JOINT_SPEED = 2.5  # rad/s of the fastest joint along a joint-space path
-MIN_MOVE = 0.15  # s: the shortest motion
-BOB_SPEED, BOB_MIN_MOVE = 0.5, 0.25  # m/s, s: and with a pendulum in hand, whose grasp gives (see _raise_bob)
+MIN_MOVE = 0.15  # s: the shortest free motion
+# m/s, s: and along a path that must be followed (carrying, setting down, closing in on and raising a bob): a
+# brisk one ended with the hand turned off a bob raised level with its pivot (slide, seed 0, context 11: its
+# plane 0.017 rad past its yaw), and with a forearm inside the margin over the wedge it set down (bounce, seed 1)
+FOLLOW_SPEED, FOLLOW_MIN_MOVE = 0.5, 0.25
 WAYPOINT_RATE = 30.0  # Hz: inverse-kinematics waypoints; joint targets are interpolated between them
 FOLLOW_RATE = 60.0  # Hz: and along a path that must be followed (each pose solved from one close by)
 CLEARANCE = 0.08  # m: approach and lift height above a grasp
@@ -1002,10 +1005,8 @@ class Executor:
         follow: tuple[Job, tuple, tuple] | None = None,
         stage: Callable[[float], None] | None = None,
         residual: bool = False,
-        speed: tuple[float, float] = (SPEED, MIN_MOVE),
     ) -> None:
-        """Drive the hand along ``path`` (s in [0, 1] -> position, yaw) with a minimum-jerk timing, at ``speed``
-        (m/s, and the shortest duration, s).
+        """Drive the hand along ``path`` (s in [0, 1] -> position, yaw) with a minimum-jerk timing.
 
         Waypoints are solved by inverse kinematics, each from the one before, and checked against the planning
         scene; joint targets are interpolated between them at every physics step and tracked by position
@@ -1016,7 +1017,8 @@ class Executor:
         samples = [path(s) for s in np.linspace(0.0, 1.0, 21)]
         length = sum(float(np.linalg.norm(b[0] - a[0])) for a, b in itertools.pairwise(samples))
         turn = sum(_angle(a[1], b[1]) for a, b in itertools.pairwise(samples))
-        duration = max(speed[1], length / speed[0], turn / TURN)
+        speed, shortest = (SPEED, MIN_MOVE) if free else (FOLLOW_SPEED, FOLLOW_MIN_MOVE)
+        duration = max(shortest, length / speed, turn / TURN)
         n_way = max(2, math.ceil(duration * (WAYPOINT_RATE if free else FOLLOW_RATE)))
         qs, seed, res, worst_residual = [arm.q], arm.q, 0.0, 0.0
         blocked: Nearest | None = None
@@ -1042,9 +1044,7 @@ class Executor:
             )
         if blocked is not None and self._busy():  # perhaps by an arm still folding away: plan again once it is
             self._wait()
-            return self._move(
-                arm, path, job, why=why, free=free, follow=follow, stage=stage, residual=residual, speed=speed
-            )
+            return self._move(arm, path, job, why=why, free=free, follow=follow, stage=stage, residual=residual)
         if blocked is None:
             n_steps = max(1, round(duration / self.dt))
             fingers = arm.fingers
@@ -1227,11 +1227,7 @@ class Executor:
         rest, side = self._bob(job, 0.0, 0.0), self._side(job, 0.0, 0.0)
         self._joint_move(arm, approach, "reaching for it", job)
         self._take(arm, job)
-        # gently from here to the release: with the bob in hand the grasp gives a little, and where the arm is
-        # stretched out (a bob raised level with its pivot at the edge of the turn) a brisk path ended with the
-        # hand turned off the bob and the plane 0.017 rad past its yaw (slide, seed 0, context 11)
-        gently = (BOB_SPEED, BOB_MIN_MOVE)
-        self._move(arm, self._toward(arm, rest, side), job, why="closing in on it", speed=gently)
+        self._move(arm, self._toward(arm, rest, side), job, why="closing in on it")
         self._grip(arm, self._finger_width(job))
         constraint = arm.grasp(job.body, 1, point=True)
 
@@ -1241,11 +1237,11 @@ class Executor:
 
         self._move(
             arm, lambda s: (self._bob(job, 0.0, s * angle), self._side(job, 0.0, s * angle)), job,
-            why="raising it", stage=lambda s: swing(0.0, s * angle), speed=gently,
+            why="raising it", stage=lambda s: swing(0.0, s * angle),
         )  # fmt: skip
         self._move(
             arm, lambda s: (self._bob(job, s * turn, angle), self._side(job, s * turn, angle)), job,
-            why="turning its plane", stage=lambda s: swing(s * turn, angle), residual=True, speed=gently,
+            why="turning its plane", stage=lambda s: swing(s * turn, angle), residual=True,
         )  # fmt: skip
         bob = lambda: pb.getLinkState(job.body, 1, physicsClientId=self.cid)[0]  # noqa: E731
         goal, side = self._bob(job, turn, angle, along=0.0), self._side(job, turn, angle)
