@@ -366,3 +366,16 @@ def test_a_tool_set_down_rests_level_where_it_was_commanded(tasks, robot_sim):
     roll, pitch, _ = pb.getEulerFromQuaternion(orn)
     assert abs(roll) < 1e-9 and abs(pitch) < 1e-9
     assert outcome.execution.placed["wedge"].position == pos
+
+
+def test_an_action_on_a_type_the_arms_cannot_hold_is_a_clear_error(monkeypatch):
+    from phyplan.plugins.simulators.pybullet.robot import executor as robot_executor
+
+    # a type without an entry in the arms' table (as a plugin's own type would be) is only an obstacle
+    monkeypatch.delitem(robot_executor.HANDLING, "wedge")
+    task = load_task("bounce")
+    with pytest.raises(TaskFileError) as err:
+        Executor(task)
+    text = str(err.value)
+    for part in (str(task.source), "actions[0].object", "cannot hold 'wedge' (a wedge)", "sphere"):
+        assert part in text
