@@ -97,7 +97,7 @@ class Clearance:
         """The closest approach of arm ``name`` to every obstacle and every other arm (or ``only`` those named)."""
         held, best = self.holding.get(name, frozenset()), FAR
         wanted = set(only) if only is not None else None
-        others = [(f"robot {o!r}", [b for b, _ in parts]) for o, parts in self.parts.items() if o != name]
+        others = [(f"robot {o!r}", tuple(b for b, _ in parts)) for o, parts in self.parts.items() if o != name]
         targets = [(n, bodies, n in self.mounts[name]) for n, bodies in self.obstacles.items()]
         targets += [(n, bodies, False) for n, bodies in others]
         for body, fixed in self.parts[name]:

@@ -39,6 +39,7 @@ import math
 import zlib
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field, replace
+from functools import partial
 from typing import Any, Literal
 
 import numpy as np
@@ -311,7 +312,7 @@ class Executor:
                         )
                     ],
                 )
-            pivot = tuple(act.pivot) if act.pivot is not None else None
+            pivot = (float(act.pivot[0]), float(act.pivot[1])) if act.pivot is not None else None
             jobs.setdefault(param.object, Job(param.object, kind, obj, [])).params.append((i, param, pivot))
         # tools are set first, then the objects that are released, all at once
         return sorted(jobs.values(), key=lambda j: j.releases)
@@ -398,7 +399,7 @@ class Executor:
         arm = job.arm
         assert arm is not None
         back = -np.array(pb.getMatrixFromQuaternion(self._side(job, 0.0, 0.0))).reshape(3, 3)[:, 2]
-        poses = [(0.0, 0.0, back * CLEARANCE, False)]
+        poses: list[tuple[float, float, Any, bool]] = [(0.0, 0.0, back * CLEARANCE, False)]  # turn, angle, offset
         for action in self._samples(job):
             turn, angle = self._pendulum_command(job, action)
             poses += [(0.0, 0.0, 0.0, True), (0.0, angle, 0.0, True), (turn, angle, 0.0, True)]
@@ -456,13 +457,13 @@ class Executor:
             if b is not None and other != job.name and pb.getClosestPoints(body, b, 1e-3, 1, physicsClientId=cid):
                 for link in range(-1, pb.getNumJoints(b, physicsClientId=cid)):
                     pb.setCollisionFilterPair(body, b, 1, link, 0, physicsClientId=cid)
-        for a, b in self.task.spec.ignore_collisions:  # the twin skips what the scene's pendulum skips
-            other = b if a == job.name else a if b == job.name else None
-            if other is None or scene is None or scene.get(other) is None:
+        for one, two in self.task.spec.ignore_collisions:  # the twin skips what the scene's pendulum skips
+            partner = two if one == job.name else one if two == job.name else None
+            if partner is None or scene is None or scene.get(partner) is None:
                 continue
-            for link in range(-1, pb.getNumJoints(scene[other], physicsClientId=cid)):
+            for link in range(-1, pb.getNumJoints(scene[partner], physicsClientId=cid)):
                 for own in (-1, 0, 1):
-                    pb.setCollisionFilterPair(body, scene[other], own, link, 0, physicsClientId=cid)
+                    pb.setCollisionFilterPair(body, scene[partner], own, link, 0, physicsClientId=cid)
         return body
 
     @staticmethod
@@ -659,7 +660,8 @@ class Executor:
         self._obj_samples: dict[str, list[np.ndarray]] = {j.name: [] for j in self.jobs}
         self._recording_objects = True
         self._residuals: dict[str, float] = {}
-        self._deepest, self._nearest, self._series = FAR, FAR, []
+        self._deepest, self._nearest = FAR, FAR
+        self._series: list[float] = []
         self._replanned: list[str] = []
         self._driving: list[tuple[Arm, list[np.ndarray], list[float]]] = []
         self._flying = False  # from the release on, the scene's own pendulums swing in place of the twins
@@ -675,12 +677,12 @@ class Executor:
         constraints: dict[str, int] = {}
         for job in self.jobs:
             if job.kind == "free":
-                arm = job.arm
-                assert arm is not None
-                arm.reset(arm.q, self._finger_width(job))  # its fingers closed on it
-                self._take(arm, job)
-                constraints[job.name] = arm.grasp(job.body, -1, point=False)
-                arm.sleep()  # holding it still until its carry
+                holder = job.arm
+                assert holder is not None
+                holder.reset(holder.q, self._finger_width(job))  # its fingers closed on it
+                self._take(holder, job)
+                constraints[job.name] = holder.grasp(job.body, -1, point=False)
+                holder.sleep()  # holding it still until its carry
         self._record()
 
         run: dict[Kind, Callable[[Job, np.ndarray], int | None]] = {
@@ -997,7 +999,7 @@ class Executor:
     def _move(
         self,
         arm: Arm,
-        path: Callable[[float], tuple[np.ndarray, float]],
+        path: Callable[[float], tuple[np.ndarray, Any]],  # s -> hand position, yaw (or quaternion)
         job: Job | None = None,
         *,
         why: str,
@@ -1029,7 +1031,7 @@ class Executor:
             worst_residual = max(worst_residual, res)
             qs.append(seed)
             if blocked is None:
-                near = self._check(arm, seed, follow, (lambda s=s: stage(s)) if stage is not None else None, job)
+                near = self._check(arm, seed, follow, partial(stage, s) if stage is not None else None, job)
                 if near.distance < MARGIN:
                     blocked = near
         if residual and job is not None:
