@@ -31,7 +31,6 @@ FINGER_FORCE = 20.0
 FINGER_OPEN = 0.04  # each finger's travel, m
 REACH = 0.855  # from the shoulder (joint 2) to the grasp target, stretched out, m
 SHOULDER = 0.333  # height of joint 2 above the base, m
-STILL = 0.01  # rad/s: an arm whose joints all turn slower than this has come to rest
 
 
 def urdf_path() -> Path:
@@ -102,7 +101,6 @@ class Arm:
         self.upper = np.array([i[9] for i in info])
         self.q = np.array(HOME)  # the joint targets last commanded
         self.asleep = False
-        self.dozing = False  # to sleep as soon as it is still
         self.fingers = FINGER_OPEN
         # the hand's yaw relative to the direction the base faces at HOME with the wrist (joint 7) mid-travel
         self._set_twin(np.r_[self.q[:6], (self.lower[6] + self.upper[6]) / 2])
@@ -214,17 +212,6 @@ class Arm:
             pb.changeDynamics(self.body, -1, activationState=state, physicsClientId=self.cid)
         self.asleep = True
 
-    def doze(self) -> None:
-        """Sleep once the arm has come to rest (pybullet wakes an arm put to sleep while it still moves)."""
-        self.dozing = True
-
-    def settle(self) -> None:
-        """Sleep if dozing and still (every joint slower than ``STILL``)."""
-        if self.dozing and not self.asleep:
-            states = pb.getJointStates(self.body, list(ARM_JOINTS), physicsClientId=self.cid)
-            if max(abs(s[1]) for s in states) < STILL:
-                self.sleep()
-
     def wake(self) -> None:
         for state in (pb.ACTIVATION_STATE_WAKE_UP, pb.ACTIVATION_STATE_DISABLE_SLEEPING):
             pb.changeDynamics(self.body, -1, activationState=state, physicsClientId=self.cid)
@@ -234,7 +221,6 @@ class Arm:
         """Position-control the arm toward ``q`` (and each finger toward ``fingers``, m from the centre)."""
         if self.asleep:
             self.wake()
-        self.dozing = False
         self.q = np.asarray(q, dtype=np.float64)
         if fingers is not None:
             self.fingers = fingers

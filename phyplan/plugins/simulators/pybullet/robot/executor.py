@@ -876,10 +876,8 @@ class Executor:
                 if not targets:  # it has backed away: the rod of what it held is measured again
                     self.clearance.holding.pop(arm.name, None)
                     self.plan_clearance.holding.pop(arm.name, None)
-                    arm.doze()  # it has nothing left to do (folded away, or backed away after the release)
+                    arm.sleep()  # it has nothing left to do (folded away, or backed away after the release)
         if self._k % RECORD_EVERY == 0:
-            for arm in self.arms:
-                arm.settle()
             self._record()
 
     def _job(self, name: str) -> Job:
