@@ -19,8 +19,9 @@ import statistics
 import time
 
 import numpy as np
+from phyplan.taskfile.task import load_task
 
-from phyplan.core import load_task, make_simulator
+from phyplan.core import make_simulator
 from phyplan.plugins.simulators.pybullet.robot.collision import NoPathError
 
 TASKS = ("launch", "slide", "bounce", "bridge")

@@ -18,7 +18,7 @@ import numpy as np
 import pybullet as pb
 import pybullet_data
 
-from phyplan.core.taskspec import RobotSpec
+from phyplan.taskfile.schema import RobotSpec
 
 PANDA_URDF = "franka_panda/panda.urdf"
 ARM_JOINTS = (0, 1, 2, 3, 4, 5, 6)

@@ -17,10 +17,10 @@ from typing import Any
 import numpy as np
 import pybullet as pb
 
-from phyplan.core.recording import LOG, METRICS, PIECE, SCENE
-from phyplan.core.scene import Placed
 from phyplan.plugins.simulators.pybullet.robot.arm import LINKS, LinkMesh, link_meshes
 from phyplan.plugins.simulators.pybullet.robot.collision import QUERY
+from phyplan.run.recording import LOG, METRICS, PIECE, SCENE
+from phyplan.taskfile.scene import Placed
 
 ROBOTS = "world/robots"
 CLEARANCE = f"{METRICS}/robot_clearance_m"  # the smallest distance between an arm (or carried tool) and anything

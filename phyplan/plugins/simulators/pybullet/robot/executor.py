@@ -46,7 +46,6 @@ import numpy as np
 import pybullet as pb
 
 from phyplan.core.errors import TaskFileError
-from phyplan.core.scene import Placed, place, yaw_quaternion
 from phyplan.core.space import ActionParam
 from phyplan.core.task import Task
 from phyplan.core.types import Context, Outcome
@@ -71,6 +70,7 @@ from phyplan.plugins.simulators.pybullet.robot.collision import (
 )
 from phyplan.plugins.simulators.pybullet.robot.execution import ArmTrack, Execution
 from phyplan.plugins.simulators.pybullet_sim import Engine
+from phyplan.taskfile.scene import Placed, place, yaw_quaternion
 
 SPEED = 1.0  # m/s of the hand along a free path (reaching, backing away)
 TURN = 2.5  # rad/s of the hand's yaw
