@@ -21,7 +21,7 @@ import time
 import numpy as np
 
 from phyplan.core import make_simulator
-from phyplan.robot.collision import NoPathError
+from phyplan.plugins.simulators.pybullet.robot.collision import NoPathError
 from phyplan.taskfile.task import load_task
 
 TASKS = ("launch", "slide", "bounce", "bridge")

@@ -11,9 +11,8 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1] / "phyplan"
 CORE_LINES = 1500
 # phyplan.plugins imports outside phyplan/plugins that issue 16 item 1 removes (other branches); nothing may join them
-PLUGIN_IMPORTS_ALLOWED = ("robot/", "cli.py")
-# the robot executor <-> its Rerun logging cycle is issue 16 item 1's (the robot moves into the pybullet plugin)
-CYCLES_ALLOWED = [{"phyplan.robot.executor", "phyplan.robot.rerun_log"}]
+PLUGIN_IMPORTS_ALLOWED = ("cli.py",)
+CYCLES_ALLOWED: list[set[str]] = []
 
 
 def module_name(path: Path) -> str:

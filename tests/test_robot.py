@@ -17,10 +17,10 @@ import yaml
 from phyplan.cli import main
 from phyplan.core import PluginSpec, Registry, TaskFileError, hookimpl
 from phyplan.core.planner import Planner
-from phyplan.robot.arm import HOME, LINKS, Arm
-from phyplan.robot.collision import FAR, NoPathError
-from phyplan.robot.executor import CLEARANCE, TUCK, Executor
-from phyplan.robot.simulator import RobotSimulator
+from phyplan.plugins.simulators.pybullet.robot.arm import HOME, LINKS, Arm
+from phyplan.plugins.simulators.pybullet.robot.collision import FAR, NoPathError
+from phyplan.plugins.simulators.pybullet.robot.executor import CLEARANCE, TUCK, Executor, handling
+from phyplan.plugins.simulators.pybullet.robot.simulator import RobotSimulator
 from phyplan.run.recording import recording_path
 from phyplan.run.results import read_results
 from phyplan.run.runner import RunConfig, run
@@ -177,7 +177,7 @@ def test_the_planner_learns_from_the_realised_action(tmp_path):
 
         @hookimpl
         def phyplan_simulators(self):
-            return [PluginSpec("pybullet-robot", "phyplan.robot.simulator:RobotSimulator")]
+            return [PluginSpec("pybullet-robot", "phyplan.plugins.simulators.pybullet.robot.simulator:RobotSimulator")]
 
     reg.register(Plugin(), name="learner-plugin")
     _Learner.seen.clear()
@@ -245,7 +245,7 @@ def _task_with(tmp_path, task_id, *objects, name="scene.yaml"):
 def test_an_obstacle_on_the_straight_path_makes_the_arm_go_round_it(tmp_path, sim):
     base, action = load_task("bounce"), np.array([0.4, 1.0])
     wedge = base.spec.object("wedge")
-    above = np.array(wedge.position) + Executor._grasp_point(wedge) + [0.0, 0.0, CLEARANCE]
+    above = np.array(wedge.position) + handling(wedge).grasp(wedge) + [0.0, 0.0, CLEARANCE]
     cid, plan_cid = pb.connect(pb.DIRECT), pb.connect(pb.DIRECT)
     try:  # on the straight line from the folded wedge arm's hand to above the wedge
         start = Arm(base.spec.robots[0], cid, plan_cid).pose(np.array(TUCK))[0]
@@ -276,7 +276,7 @@ def test_an_arm_whose_straight_path_crosses_the_rod_goes_round_it(tasks):
         executor._times, executor._series, executor._replanned = [], [], []
         executor._arm_samples = {a.name: [] for a in executor.arms}
         executor._recording_objects, executor._deepest, executor._nearest = False, FAR, FAR
-        executor._meter, executor._rng = executor.clearance, np.random.default_rng(0)
+        executor._flying, executor._rng = False, np.random.default_rng(0)
         arm = executor.arms[0]
         arm.reset(np.array(TUCK))
         pendulum = tasks["launch"].spec.object("pendulum")
@@ -328,3 +328,55 @@ def test_a_task_whose_arm_finds_no_path_gets_a_clear_error(tmp_path):
             assert part in text
     finally:
         executor.close()
+
+
+def test_the_arms_and_the_scene_share_one_world_to_the_landing(tasks, robot_sim):
+    task = tasks["bounce"]
+    executor = robot_sim.executor(task)
+    outcome = executor.trial(task.context(2, 0), np.array([0.3, 0.9]))
+    # the piece landed in the arms' own world: its body there is where the outcome says it landed
+    ball = executor.bodies[task.spec.piece]
+    assert pb.getBasePositionAndOrientation(ball, physicsClientId=executor.cid)[0] == outcome.landing
+    assert {a.cid for a in executor.arms} == {executor.cid}
+    assert outcome.execution.times[-1] > outcome.execution.release_time + 0.9 * outcome.time  # arms recorded on
+
+
+def test_a_trial_does_not_depend_on_the_trials_before_it(tasks, robot_sim):
+    task = tasks["bounce"]
+    rng = np.random.default_rng(3)
+    actions = [task.action_space.sample(rng) for _ in range(3)]
+    after_others = [robot_sim.rollout(task, task.context(4, c), a)[0] for c, a in enumerate(actions)][-1]
+    fresh = Executor(task)
+    try:
+        alone = fresh.trial(task.context(4, 2), actions[2])
+    finally:
+        fresh.close()
+    assert alone.landing == after_others.landing  # bitwise
+
+
+def test_a_tool_set_down_rests_level_where_it_was_commanded(tasks, robot_sim):
+    task = tasks["bounce"]
+    executor = robot_sim.executor(task)
+    action = np.array([0.5, 0.8])
+    outcome = executor.trial(task.context(0, 1), action)
+    wedge = executor.bodies["wedge"]
+    pos, orn = pb.getBasePositionAndOrientation(wedge, physicsClientId=executor.cid)
+    commanded = executor._target(next(j for j in executor.jobs if j.name == "wedge"), action)[0]
+    assert abs(pos[2] - commanded[2]) < 5e-5  # the hand's sag is not left in the scene
+    assert np.hypot(*np.subtract(pos[:2], commanded[:2])) < 5e-4  # servoed onto its target by the hand
+    roll, pitch, _ = pb.getEulerFromQuaternion(orn)
+    assert abs(roll) < 1e-9 and abs(pitch) < 1e-9
+    assert outcome.execution.placed["wedge"].position == pos
+
+
+def test_an_action_on_a_type_the_arms_cannot_hold_is_a_clear_error(monkeypatch):
+    from phyplan.plugins.simulators.pybullet.robot import executor as robot_executor
+
+    # a type without an entry in the arms' table (as a plugin's own type would be) is only an obstacle
+    monkeypatch.delitem(robot_executor.HANDLING, "wedge")
+    task = load_task("bounce")
+    with pytest.raises(TaskFileError) as err:
+        Executor(task)
+    text = str(err.value)
+    for part in (str(task.source), "actions[0].object", "cannot hold 'wedge' (a wedge)", "sphere"):
+        assert part in text

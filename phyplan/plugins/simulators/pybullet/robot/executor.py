@@ -11,23 +11,23 @@ Every action parameter sets a mode of an object, and the arms realise it by what
 * a **pendulum**'s bob (``yaw``, ``release_angle``) is grasped at rest, raised to the angle in its plane,
   swung round to the plane's yaw on its mount, held still and released.
 
-The arms' world holds the scene as the fine simulator builds it, the arms and, per pendulum the arms move, a
-twin on a turntable (a vertical joint through the yaw parameter's pivot), with contacts on throughout. It is
-built once per task and branched per trial with ``saveState``/``restoreState`` (after dropping every contact, so
-that no trial depends on the one before); the context's goal and hidden parameters are set on the restored
-world. A carried tool follows the hand and collides; the ball and the bob (held from the side, on its rod) are
-held by grasp constraints and released by removing them once the fingers have opened. From the release to the
-landing the scene runs in a *flight world* rebuilt from the released state, as the ``pybullet`` simulator builds
-it, with every arm link in it as a kinematic convex hull that follows the simulated arm step by step: the
-releasing arms back away and the others stand where they are, and the piece touches them if it flies into
-them. (One reused world is not bitwise reproducible: ``restoreState`` keeps contact manifolds and the
-broadphase's history.) The action the arms realised, read from the moved objects at release, is what the
-planner learns from.
+The arms' world holds the scene as the fine simulator builds it (an ``Engine`` of the pybullet plugin on the
+arms' client), the arms and, per pendulum the arms move, a twin on a turntable (a vertical joint through the
+yaw parameter's pivot), with contacts on throughout. It is built once per task and branched per trial with
+``saveState``/``restoreState`` (after dropping every contact, and with the contacts solved in an order that
+does not depend on the broadphase's history, so that no trial depends on the one before); the context's goal
+and hidden parameters are set on the restored world. A carried tool follows the hand and collides, is servoed
+onto its target and comes to rest on its supports when let go; the ball and the bob (held from the side, on its
+rod) are held by grasp constraints and released by removing them once the fingers have opened. From the
+release to the landing the scene runs on in the same world, the scene's own pendulum in place of its twin: the
+releasing arms back away and the others stand where they folded, and the piece strikes them (and they give)
+if it flies into them. An idle arm sleeps (out of the dynamics until commanded or struck). The action the arms
+realised, read from the moved objects at release, is what the planner learns from.
 
-Every motion is planned against a copy of the scene in a planning client (:mod:`phyplan.robot.collision`): its
+Every motion is planned against a copy of the scene in a planning client (:mod:`.collision`): its
 waypoints keep ``MARGIN`` from everything; a blocked free motion (reaching toward an object, backing away) is
 re-planned in joint space by RRT-Connect; a blocked motion that must follow its path (carrying, raising the bob)
-or a free one with no path raises :class:`~phyplan.robot.collision.NoPathError` naming the arm, the object and
+or a free one with no path raises :class:`.collision.NoPathError` naming the arm, the object and
 the obstacle. During execution the simulated arms are measured against the scene: the deepest penetration and
 the smallest clearance go into the trial's record.
 """
@@ -37,8 +37,9 @@ from __future__ import annotations
 import itertools
 import math
 import zlib
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field, replace
+from functools import partial
 from typing import Any, Literal
 
 import numpy as np
@@ -49,12 +50,17 @@ from phyplan.core.space import ActionParam
 from phyplan.core.task import Task
 from phyplan.core.types import Context, Outcome
 from phyplan.plugins.simulators.pybullet.engine import Engine
-from phyplan.robot.arm import FINGER_OPEN, GRASP_LINK, LINKS, REACH, Arm, link_hulls, top_down
-from phyplan.robot.collision import (
+from phyplan.plugins.simulators.pybullet.robot.arm import (
+    FINGER_OPEN,
+    GRASP_LINK,
+    REACH,
+    Arm,
+    top_down,
+)
+from phyplan.plugins.simulators.pybullet.robot.collision import (
     FAR,
     HAND_LINKS,
     MARGIN,
-    QUERY,
     RRT_BUDGET,
     RRT_SECONDS,
     Clearance,
@@ -63,12 +69,17 @@ from phyplan.robot.collision import (
     joint_line,
     rrt_connect,
 )
+from phyplan.plugins.simulators.pybullet.robot.execution import ArmTrack, Execution
 from phyplan.taskfile.scene import Placed, place, yaw_quaternion
 
-SPEED = 0.5  # m/s of the hand along a path
+SPEED = 1.0  # m/s of the hand along a free path (reaching, backing away)
 TURN = 2.5  # rad/s of the hand's yaw
-JOINT_SPEED = 2.0  # rad/s of the fastest joint along a joint-space path
-MIN_MOVE = 0.25  # s: the shortest motion
+JOINT_SPEED = 2.5  # rad/s of the fastest joint along a joint-space path
+MIN_MOVE = 0.15  # s: the shortest free motion
+# m/s, s: and along a path that must be followed (carrying, setting down, closing in on and raising a bob): a
+# brisk one ended with the hand turned off a bob raised level with its pivot (slide, seed 0, context 11: its
+# plane 0.017 rad past its yaw), and with a forearm inside the margin over the wedge it set down (bounce, seed 1)
+FOLLOW_SPEED, FOLLOW_MIN_MOVE = 0.5, 0.25
 WAYPOINT_RATE = 30.0  # Hz: inverse-kinematics waypoints; joint targets are interpolated between them
 FOLLOW_RATE = 60.0  # Hz: and along a path that must be followed (each pose solved from one close by)
 CLEARANCE = 0.08  # m: approach and lift height above a grasp
@@ -78,20 +89,50 @@ GRIP_TIME = 0.15  # s: closing or opening the fingers
 GRIP_GAP = 0.002  # m: each finger stays this far off a held ball or bob (the grasp constraint holds it)
 SERVO_ROUNDS = 3  # corrections of a held bob's position before the release
 SERVO_HOLD = 0.1  # s: settling before each correction
-RECORD_EVERY = 4  # physics steps between recorded (and measured) samples
+RECORD_EVERY = 6  # physics steps between recorded (and measured) samples
 REACH_TOLERANCE = 1e-3  # m: an inverse-kinematics residual above this is out of reach
 PATH_TOLERANCE = 0.02  # m: a hand that misses a waypoint of a path it must follow by more (its end by a quarter) cannot
 ROD_RADIUS = 0.004  # m: the pendulum's rod, an obstacle to the arms (it has no mass and does not touch the scene)
+SETTLE_REACH = 0.01  # m: a tool let go this close above (or in) its supports comes to rest on them
 PENETRATION_TOLERANCE = 0.002  # m: a carried tool may read this far into what it is set down on (a mesh margin)
 RESTING = 5e-4  # m: a free body this close to its place when the piece is released was not disturbed
 REST_SPEED = 1e-3  # m/s: and it is at rest below this speed
 GRASP_MARGIN = 0.02  # m: where a pendulum is held must keep this clear at the sampled actions (paths go between)
-PARK = (1000.0, 0.0, 0.0)  # where a body waits while it is out of the world (far from everything)
+PARK = (1000.0, 0.0, 1000.0)  # where a body waits out of the way: far from everything, and above every plane
 TUCK = (0.0, -1.2, 0.0, -3.0, 0.0, 1.8, math.pi / 4)  # an idle arm, folded back over its base
 
 UP = np.array([0.0, 0.0, 1.0])
 
 Kind = Literal["tool", "free", "pendulum"]
+
+
+@dataclass(frozen=True, slots=True)
+class Handling:
+    """How the arms deal with one object type: where a hand takes hold of it, in its own frame, and half the
+    width the fingers close on (None: the arms cannot hold it); whether it swings on a pivot (a pendulum, raised
+    and let go) and whether it is unbounded (a plane)."""
+
+    grasp: Callable[[Any], tuple[float, float, float]] | None = None
+    grip: Callable[[Any], float] | None = None
+    swings: bool = False
+    unbounded: bool = False
+
+
+#: one entry per object type; a type without one (a plugin's own) is an obstacle the arms keep clear of
+HANDLING: dict[str, Handling] = {
+    "plane": Handling(unbounded=True),
+    "goal": Handling(),
+    "sphere": Handling(lambda o: (0.0, 0.0, 0.0), lambda o: o.radius),  # held at its centre
+    "cylinder": Handling(lambda o: (0.0, 0.0, o.height / 2), lambda o: o.radius),  # at its top centre
+    "box": Handling(lambda o: (0.0, 0.0, o.size[2] / 2), lambda o: o.size[1] / 2),
+    "wedge": Handling(lambda o: (0.0, 0.0, o.size[1] / 2 * math.tan(o.incline)), lambda o: o.size[0] / 2),
+    "pendulum": Handling(lambda o: (0.0, 0.0, 0.0), lambda o: o.bob_size / 2, swings=True),  # by its rod
+}
+
+
+def handling(obj: Any) -> Handling:
+    """The arms' handling of ``obj``'s type (an obstacle's, for a type the table does not list)."""
+    return HANDLING.get(obj.type, Handling())
 
 
 def _wrap_near(angle: float, near: float) -> float:
@@ -178,6 +219,8 @@ class Job:
     plan_body: int = -1  # the same in the planning client
     rod: tuple[int, int] = (-1, -1)  # a pendulum's rod in the physics and the planning client
     supports: frozenset[str] = frozenset()  # the objects a tool rests on (touching them is no collision)
+    rests_on: dict[str, float] = field(default_factory=dict)  # a tool: its supports' distances (as pybullet reads
+    # them, a collision margin in) where the task file puts it
     rod_grasp: float = 0.0  # a pendulum: how far up its rod from the bob's centre the hand holds it, m
     flip: int = 1  # a pendulum: which way round the hand holds it (the gripper is symmetric), this trial
     grasp_flip: int = 1  # and as chosen when the world was built
@@ -186,61 +229,6 @@ class Job:
     @property
     def releases(self) -> bool:
         return self.kind != "tool"
-
-
-@dataclass(frozen=True, slots=True)
-class ArmTrack:
-    """One arm's recorded motion: each meshed link's world pose at each sample, (n, links, 7)."""
-
-    name: str
-    poses: np.ndarray
-
-
-@dataclass(frozen=True, slots=True)
-class Execution:
-    """What the arms did in one trial: the realised action, the scene at release, and the recorded motion.
-
-    ``times`` run from the start of the arms' motion; the piece is released at ``release_time``, which is where
-    the outcome's times (from 0) begin. ``objects`` holds the moved objects' poses (n, 7) up to the release; the
-    arms' tracks (and ``clearance``) go on to the piece's landing.
-    """
-
-    realised: np.ndarray
-    placed: dict[str, Placed]
-    release_time: float
-    times: np.ndarray
-    arms: list[ArmTrack]
-    objects: dict[str, np.ndarray]
-    object_times: np.ndarray
-    residuals: dict[str, float]  # per moved object: the hand's last inverse-kinematics position residual, m
-    kinds: dict[str, str]  # per moved object: "tool", "free" or "pendulum"
-    piece: str
-    max_penetration_m: float = 0.0  # the deepest penetration of an arm link or a carried tool into anything
-    min_clearance_m: float = QUERY  # the smallest distance between an arm (or carried tool) and anything else
-    nearest: str = ""  # where min_clearance_m was, in words
-    deepest: str = ""  # where max_penetration_m was, in words (empty: nothing was entered)
-    clearance: np.ndarray = field(default_factory=lambda: np.zeros(0))  # per sample of ``times``: the smallest distance
-    replanned: tuple[str, ...] = ()  # the motions whose straight path was blocked and that went round
-
-    def log_to(self, rec: Any, meshes: bool = True) -> None:
-        """Log the arms (meshes from the URDF unless ``meshes`` is False, animated link poses) and the carried
-        objects to ``rec``."""
-        from phyplan.robot.rerun_log import log_execution
-
-        log_execution(rec, self, meshes=meshes)
-
-    def log_assets(self, rec: Any) -> None:
-        """Log the arms' static meshes alone (shared by every trial of a context's recording)."""
-        from phyplan.robot.rerun_log import log_meshes
-
-        log_meshes(rec, [track.name for track in self.arms])
-
-
-class _Builder(Engine):
-    """The fine simulator's object builders, pointed at one of the executor's clients."""
-
-    def __init__(self, cid: int):
-        self.cid = cid
 
 
 def _rod(cid: int, length: float) -> int:
@@ -275,9 +263,10 @@ class Executor:
                 task.source, [("robots", "the task lists no robots; robot execution needs at least one arm")]
             )
         self.jobs = self._jobs(task)
-        self.cid = pb.connect(pb.DIRECT)
-        self.plan_cid = pb.connect(pb.DIRECT)
-        self.flight = Engine()
+        self._flying = False
+        # the fine simulator's engine, each with a client of its own: the physics world and the planning copy
+        self.world, self.planner = Engine(), Engine()
+        self.cid, self.plan_cid = self.world.cid, self.planner.cid
         try:
             self._build()
         except BaseException:
@@ -285,12 +274,10 @@ class Executor:
             raise
 
     def close(self) -> None:
-        for attr in ("cid", "plan_cid"):
-            if getattr(self, attr, -1) >= 0:
-                pb.disconnect(physicsClientId=getattr(self, attr))
-                setattr(self, attr, -1)
-        if hasattr(self, "flight"):
-            self.flight.close()
+        for attr in ("world", "planner"):
+            if hasattr(self, attr):
+                getattr(self, attr).close()
+        self.cid = self.plan_cid = -1
 
     # -- what must be done --------------------------------------------------------------------------
     @staticmethod
@@ -299,7 +286,20 @@ class Executor:
         jobs: dict[str, Job] = {}
         for i, (param, act) in enumerate(zip(task.action_space.params, spec.actions, strict=True)):
             obj = spec.object(param.object)
-            kind: Kind = "pendulum" if obj.type == "pendulum" else ("tool" if obj.fixed else "free")
+            held = handling(obj)
+            if held.grip is None or held.grasp is None:
+                holdable = sorted(t for t, h in HANDLING.items() if h.grip is not None)
+                raise TaskFileError(
+                    task.source,
+                    [
+                        (
+                            f"actions[{i}].object",
+                            f"the arms cannot hold {param.object!r} (a {obj.type}); robot execution moves a "
+                            f"{', '.join(holdable)}",
+                        )
+                    ],
+                )
+            kind: Kind = "pendulum" if held.swings else ("tool" if obj.fixed else "free")
             allowed = ("yaw", "release_angle") if kind == "pendulum" else ("x", "y", "z", "yaw")
             if param.mode not in allowed:
                 raise TaskFileError(
@@ -312,7 +312,7 @@ class Executor:
                         )
                     ],
                 )
-            pivot = tuple(act.pivot) if act.pivot is not None else None
+            pivot = (float(act.pivot[0]), float(act.pivot[1])) if act.pivot is not None else None
             jobs.setdefault(param.object, Job(param.object, kind, obj, [])).params.append((i, param, pivot))
         # tools are set first, then the objects that are released, all at once
         return sorted(jobs.values(), key=lambda j: j.releases)
@@ -325,8 +325,11 @@ class Executor:
         self.placed0 = place(task, self._dummy_context(), None, need_latents=False)
         self.bodies: dict[str, int | None] = {}
         plan: dict[str, int | None] = {}
-        for cid, out in ((self.cid, self.bodies), (self.plan_cid, plan)):
-            out.update(_Builder(cid).build_scene(task, self._dummy_context(), None, self.placed0)[1])
+        for engine, out in ((self.world, self.bodies), (self.planner, plan)):
+            out.update(engine.build_scene(task, self._dummy_context(), None, self.placed0)[1])
+        # contacts solved in an order that does not depend on which bodies met before: every trial is restored
+        # into this one world, and must not depend on the trials before it
+        pb.setPhysicsEngineParameter(deterministicOverlappingPairs=1, physicsClientId=self.cid)
         self._plan_bodies = plan
         self._plan_goal = plan[spec.goal]
         obstacles: dict[str, list[int]] = {n: [b] for n, b in self.bodies.items() if b is not None}
@@ -342,7 +345,7 @@ class Executor:
                 obstacles[job.name] += [job.body, job.rod[0]]
                 plan_obstacles[job.name] = [job.plan_body, job.rod[1]]
             else:
-                job.grasp_offset = np.array(self._grasp_point(job.spec))
+                job.grasp_offset = np.array(handling(job.spec).grasp(job.spec))  # type: ignore[misc]
         self.arms = [Arm(r, self.cid, self.plan_cid) for r in spec.robots]
         self.clearance = Clearance(self.cid, {a.name: a.body for a in self.arms}, obstacles)
         self.plan_clearance = Clearance(self.plan_cid, {a.name: a.twin for a in self.arms}, plan_obstacles)
@@ -355,6 +358,8 @@ class Executor:
                     if name != job.name
                     and any(pb.getClosestPoints(job.plan_body, b, 0.002, physicsClientId=self.plan_cid) for b in bodies)
                 )
+                # what it rests on where the task file puts it (the goal moves with the context: not that)
+                job.rests_on = self._support_gaps(job, job.supports - {spec.goal})
         self._delegate()
         self.homes = {arm.name: np.array(TUCK) for arm in self.arms}
         for job in self.jobs:
@@ -394,7 +399,7 @@ class Executor:
         arm = job.arm
         assert arm is not None
         back = -np.array(pb.getMatrixFromQuaternion(self._side(job, 0.0, 0.0))).reshape(3, 3)[:, 2]
-        poses = [(0.0, 0.0, back * CLEARANCE, False)]
+        poses: list[tuple[float, float, Any, bool]] = [(0.0, 0.0, back * CLEARANCE, False)]  # turn, angle, offset
         for action in self._samples(job):
             turn, angle = self._pendulum_command(job, action)
             poses += [(0.0, 0.0, 0.0, True), (0.0, angle, 0.0, True), (turn, angle, 0.0, True)]
@@ -443,39 +448,28 @@ class Executor:
         for j in (0, 1):
             pb.setJointMotorControl2(body, j, pb.VELOCITY_CONTROL, force=0, physicsClientId=cid)
             pb.changeDynamics(body, j, jointDamping=0.0, linearDamping=0.0, angularDamping=0.0, physicsClientId=cid)
-        _Builder(cid)._dynamics(body, 1, obj)
+        (self.world if cid == self.cid else self.planner)._dynamics(body, 1, obj)
         scene = self.bodies if cid == self.cid else None
         for other, b in (scene or {}).items():
             # what the task file sets touching the hanging bob (the piece it strikes) does not collide with it
             # until the release: a resting contact at zero distance kicks a light piece at the first tremor
-            # of the hand; the flight world has every contact
+            # of the hand; the scene's own pendulum, which takes over at the release, has every contact
             if b is not None and other != job.name and pb.getClosestPoints(body, b, 1e-3, 1, physicsClientId=cid):
                 for link in range(-1, pb.getNumJoints(b, physicsClientId=cid)):
                     pb.setCollisionFilterPair(body, b, 1, link, 0, physicsClientId=cid)
-        for a, b in self.task.spec.ignore_collisions:  # the twin skips what the scene's pendulum skips
-            other = b if a == job.name else a if b == job.name else None
-            if other is None or scene is None or scene.get(other) is None:
+        for one, two in self.task.spec.ignore_collisions:  # the twin skips what the scene's pendulum skips
+            partner = two if one == job.name else one if two == job.name else None
+            if partner is None or scene is None or scene.get(partner) is None:
                 continue
-            for link in range(-1, pb.getNumJoints(scene[other], physicsClientId=cid)):
+            for link in range(-1, pb.getNumJoints(scene[partner], physicsClientId=cid)):
                 for own in (-1, 0, 1):
-                    pb.setCollisionFilterPair(body, scene[other], own, link, 0, physicsClientId=cid)
+                    pb.setCollisionFilterPair(body, scene[partner], own, link, 0, physicsClientId=cid)
         return body
 
     @staticmethod
     def _pendulum_axis(job: Job) -> np.ndarray:
         pivots = [pivot for _, p, pivot in job.params if p.mode == "yaw"]
         return np.array(pivots[0] if pivots and pivots[0] is not None else job.spec.pivot[:2], dtype=np.float64)
-
-    @staticmethod
-    def _grasp_point(obj: Any) -> tuple[float, float, float]:
-        """Where the hand takes hold of an object, in its own frame: the top centre (a sphere's centre)."""
-        if obj.type == "sphere":
-            return (0.0, 0.0, 0.0)
-        if obj.type == "wedge":
-            return (0.0, 0.0, obj.size[1] / 2 * math.tan(obj.incline))  # the incline above the centre
-        if obj.type == "cylinder":
-            return (0.0, 0.0, obj.height / 2)
-        return (0.0, 0.0, obj.size[2] / 2)
 
     # -- geometry of the targets --------------------------------------------------------------------
     def _dummy_context(self) -> Context:
@@ -668,13 +662,15 @@ class Executor:
         self._obj_samples: dict[str, list[np.ndarray]] = {j.name: [] for j in self.jobs}
         self._recording_objects = True
         self._residuals: dict[str, float] = {}
-        self._deepest, self._nearest, self._series = FAR, FAR, []
+        self._deepest, self._nearest = FAR, FAR
+        self._series: list[float] = []
         self._replanned: list[str] = []
         self._driving: list[tuple[Arm, list[np.ndarray], list[float]]] = []
-        self._meter = self.clearance  # where the arms are measured: their world until the release, then the flight
+        self._flying = False  # from the release on, the scene's own pendulums swing in place of the twins
         self._rng = np.random.default_rng(zlib.crc32(np.asarray(action, dtype=np.float64).tobytes()))
         for arm in self.arms:
             arm.reset(self.homes[arm.name])
+            arm.sleep()  # until its first motion
             self.clearance.holding.pop(arm.name, None)
             self.plan_clearance.holding.pop(arm.name, None)
         for pair in getattr(self, "_unfiltered", []):  # the previous trial's grasps
@@ -683,21 +679,25 @@ class Executor:
         constraints: dict[str, int] = {}
         for job in self.jobs:
             if job.kind == "free":
-                arm = job.arm
-                assert arm is not None
-                arm.command(arm.q, self._finger_width(job))
-                self._take(arm, job)
-                constraints[job.name] = arm.grasp(job.body, -1, point=False)
+                holder = job.arm
+                assert holder is not None
+                holder.reset(holder.q, self._finger_width(job))  # its fingers closed on it
+                self._take(holder, job)
+                constraints[job.name] = holder.grasp(job.body, -1, point=False)
+                holder.sleep()  # holding it still until its carry
         self._record()
 
+        run: dict[Kind, Callable[[Job, np.ndarray], int | None]] = {
+            "tool": self._place_tool, "pendulum": self._raise_bob, "free": self._carry_free
+        }
         for job in self.jobs:
-            if job.kind == "tool":
-                self._place_tool(job, action)
-            elif job.kind == "pendulum":
-                constraints[job.name] = self._raise_bob(job, action)
-            else:
-                self._carry_free(job, action)
-        self._hold(SETTLE)
+            self._wait(job.arm)
+            held = run[job.kind](job, action)  # a pendulum's grasp constraint
+            if held is not None:
+                constraints[job.name] = held
+        t = self._t
+        self._wait()  # every arm is where it waits before the release; the releasing hands hold still meanwhile
+        self._hold(max(0.0, SETTLE - (self._t - t)))
         for job in self.jobs:  # the grasp constraints hold the ball and the bobs while the fingers open
             if job.releases and job.arm is not None:
                 job.arm.command(job.arm.q, FINGER_OPEN)
@@ -721,8 +721,7 @@ class Executor:
         self._retreat([j.arm for j in releasing if j.arm is not None])  # planned with the objects as released
         for job in releasing:
             pb.removeConstraint(constraints[job.name], physicsClientId=cid)
-        self._park()
-        outcome = self._fly(context, placed, releasing)
+        outcome = self._fly(placed)
         self._record(force=True)
         execution = Execution(
             realised=realised,
@@ -758,7 +757,7 @@ class Executor:
     def _scatter(self, keep: tuple[int, ...]) -> None:
         """Move every body of the arms' world but ``keep`` far away and apart (a plane far below them all)."""
         cid = self.cid
-        planes = {b for n, b in self.bodies.items() if b is not None and self.placed0[n].spec.type == "plane"}
+        planes = {b for n, b in self.bodies.items() if b is not None and handling(self.placed0[n].spec).unbounded}
         for i in range(pb.getNumBodies(physicsClientId=cid)):
             body = pb.getBodyUniqueId(i, physicsClientId=cid)
             if body not in keep:
@@ -771,57 +770,40 @@ class Executor:
         moved = {j.name for j in self.jobs}
         for name, p in list(placed.items()):
             body = self.bodies[name]
-            if body is None or name in moved or getattr(p.spec, "fixed", True) or p.spec.type == "pendulum":
+            if body is None or name in moved or getattr(p.spec, "fixed", True) or handling(p.spec).swings:
                 continue
             pos, orn = pb.getBasePositionAndOrientation(body, physicsClientId=self.cid)
             vel = pb.getBaseVelocity(body, physicsClientId=self.cid)[0]
             if np.linalg.norm(np.subtract(pos, p.position)) > RESTING or np.linalg.norm(vel) > REST_SPEED:
                 placed[name] = replace(p, position=tuple(pos), yaw=_yaw_of(orn), velocity=tuple(vel))
 
-    def _park(self) -> None:
-        """Take everything but the arms out of the arms' world (the scene flies on in the flight world)."""
-        self._scatter(keep=tuple(a.body for a in self.arms))
-
-    def _fly(self, context: Context, placed: dict[str, Placed], releasing: list[Job]) -> Outcome:
-        """Run the scene from the release in the flight world, with every arm in it link by link, each a
-        kinematic body that follows the simulated arm step by step; measure the arms there."""
-        flight = self.flight
-        cid = flight.cid
-        placed, bodies = flight.build_scene(self.task, context, None, placed)
-        links = {link: i for i, link in enumerate(LINKS)}
-        parts: dict[str, dict[int, int]] = {}
-        for arm in self.arms:
-            poses, parts[arm.name] = arm.link_poses(), {}
-            for link, vertices, xyz, quat in link_hulls():
-                shape = pb.createCollisionShape(
-                    pb.GEOM_MESH, vertices=vertices, collisionFramePosition=xyz, collisionFrameOrientation=quat,
-                    physicsClientId=cid,
-                )  # fmt: skip
-                at = poses[links[link]]
-                body = pb.createMultiBody(0, shape, basePosition=at[:3], baseOrientation=at[3:], physicsClientId=cid)
-                parts[arm.name][body] = link
-        obstacles = {name: [b] for name, b in bodies.items() if b is not None}
-        rods = {}
+    def _fly(self, placed: dict[str, Placed]) -> Outcome:
+        """Run the scene from the release to the landing in the same world, with the arms in it: each pendulum's
+        turntable twin gives way to the scene's own pendulum, set to the state the arms released it in (the
+        pendulum as the ``pybullet`` simulator builds it), and the arms go on moving (backing away) or standing."""
+        cid = self.cid
         for job in self.jobs:
-            if job.kind == "pendulum":
-                rods[job.name] = _rod(cid, job.spec.length)
-                obstacles[job.name].append(rods[job.name])
-        meter = Clearance(cid, parts, obstacles)
-        for job in releasing:
-            if job.name in rods and job.arm is not None:
-                meter.holding[job.arm.name] = frozenset({rods[job.name]})
-        self._meter, self._rods = meter, [(rods[n], bodies[n]) for n in rods]
-
-        def step() -> None:
-            pb.stepSimulation(physicsClientId=self.cid)
-            self._after_step()
-            for arm in self.arms:
-                poses = arm.link_poses()
-                for body, link in parts[arm.name].items():
-                    pose = poses[links[link]]
-                    pb.resetBasePositionAndOrientation(body, pose[:3], pose[3:], physicsClientId=cid)
-
-        return flight.simulate(self.task, placed, bodies, on_step=step)
+            if job.kind != "pendulum":
+                continue
+            p, scene = placed[job.name], self.bodies[job.name]
+            assert scene is not None
+            pb.resetBasePositionAndOrientation(job.body, PARK, (0, 0, 0, 1), physicsClientId=cid)
+            for j in (0, 1):
+                pb.resetJointState(job.body, j, 0.0, 0.0, physicsClientId=cid)
+            pb.resetBasePositionAndOrientation(scene, p.position, yaw_quaternion(p.yaw), physicsClientId=cid)
+            pb.resetJointState(scene, 0, p.angle, p.spin, physicsClientId=cid)
+        for a, b in self.task.spec.ignore_collisions:
+            # set again as the scene was built with them: setting a pair's filter also drops what pybullet cached
+            # for the pair, which the pendulum brought back from where it waited (found by bisection: without
+            # this the puck took the bob's blow differently, and slide's landing moved 3.6 cm)
+            body_a, body_b = self.bodies[a], self.bodies[b]
+            if body_a is None or body_b is None:
+                continue
+            for link_a in range(-1, pb.getNumJoints(body_a, physicsClientId=cid)):
+                for link_b in range(-1, pb.getNumJoints(body_b, physicsClientId=cid)):
+                    pb.setCollisionFilterPair(body_a, body_b, link_a, link_b, 0, physicsClientId=cid)
+        self._flying = True
+        return self.world.simulate(self.task, placed, self.bodies, on_step=self._after_step)
 
     def _set_context(self, placed: dict[str, Placed]) -> None:
         """The context's goal where it was drawn and its hidden parameters on their objects, in both clients."""
@@ -831,7 +813,7 @@ class Executor:
             body = self.bodies[spec.goal] if bodies is not None else self._plan_goal
             if body is not None:
                 pb.resetBasePositionAndOrientation(body, goal.position, yaw_quaternion(goal.yaw), physicsClientId=cid)
-        builder = _Builder(self.cid)
+        builder = self.world
         for name in {lat.object for lat in spec.latents}:
             body, obj = self.bodies[name], placed[name].spec
             if body is None:
@@ -874,15 +856,7 @@ class Executor:
 
     # -- stepping, recording, measuring ----------------------------------------------------------------
     def _finger_width(self, job: Job) -> float:
-        obj = job.spec
-        if obj.type == "pendulum":
-            half = obj.bob_size / 2
-        elif obj.type in ("sphere", "cylinder"):
-            half = obj.radius
-        elif obj.type == "wedge":
-            half = obj.size[0] / 2
-        else:
-            half = obj.size[1] / 2
+        half = handling(job.spec).grip(job.spec)  # type: ignore[misc]
         return min(FINGER_OPEN, half + (GRIP_GAP if job.releases else 0.0))
 
     def _step(self) -> None:
@@ -902,7 +876,9 @@ class Executor:
             if targets:
                 arm.command(targets.pop(0), fingers.pop(0))
                 if not targets:  # it has backed away: the rod of what it held is measured again
-                    self._meter.holding.pop(arm.name, None)
+                    self.clearance.holding.pop(arm.name, None)
+                    self.plan_clearance.holding.pop(arm.name, None)
+                    arm.sleep()  # it has nothing left to do (folded away, or backed away after the release)
         if self._k % RECORD_EVERY == 0:
             self._record()
 
@@ -911,9 +887,9 @@ class Executor:
 
     def _pose_rods(self, cid: int) -> None:
         """Each rod between its pendulum's pivot and bob: the turntable twins' (in the arms' or the planning
-        client) or, in the flight, the scene's pendulums'."""
-        if cid == self.flight.cid:
-            rods = [(rod, body, 0) for rod, body in self._rods]
+        client) or, after the release, the scene's pendulums'."""
+        if cid == self.cid and self._flying:
+            rods = [(j.rod[0], self.bodies[j.name], 0) for j in self.jobs if j.kind == "pendulum"]
         else:
             twins = [(j, j.body if cid == self.cid else j.plan_body) for j in self.jobs if j.kind == "pendulum"]
             rods = [(j.rod[0] if cid == self.cid else j.rod[1], twin, 1) for j, twin in twins]
@@ -937,13 +913,13 @@ class Executor:
                 else:
                     pos, orn = pb.getBasePositionAndOrientation(job.body, physicsClientId=self.cid)
                     self._obj_samples[job.name].append(np.r_[pos, orn])
-        self._pose_rods(self._meter.cid)
+        self._pose_rods(self.cid)
         near = FAR
         for arm in self.arms:
-            near = near.closer(self._meter.arm(arm.name))
+            near = near.closer(self.clearance.arm(arm.name))
         for name, (arm, _, _) in self._carried.items():
             job = self._job(name)
-            scene, support = self._meter.tool(name, job.body, arm.name, job.supports)
+            scene, support = self.clearance.tool(name, job.body, arm.name, job.supports)
             near = near.closer(scene)
             self._deepest = self._deepest.closer(support)  # resting on its support is no clearance lost
         self._deepest = self._deepest.closer(near)
@@ -1025,7 +1001,7 @@ class Executor:
     def _move(
         self,
         arm: Arm,
-        path: Callable[[float], tuple[np.ndarray, float]],
+        path: Callable[[float], tuple[np.ndarray, Any]],  # s -> hand position, yaw (or quaternion)
         job: Job | None = None,
         *,
         why: str,
@@ -1045,7 +1021,8 @@ class Executor:
         samples = [path(s) for s in np.linspace(0.0, 1.0, 21)]
         length = sum(float(np.linalg.norm(b[0] - a[0])) for a, b in itertools.pairwise(samples))
         turn = sum(_angle(a[1], b[1]) for a, b in itertools.pairwise(samples))
-        duration = max(MIN_MOVE, length / SPEED, turn / TURN)
+        speed, shortest = (SPEED, MIN_MOVE) if free else (FOLLOW_SPEED, FOLLOW_MIN_MOVE)
+        duration = max(shortest, length / speed, turn / TURN)
         n_way = max(2, math.ceil(duration * (WAYPOINT_RATE if free else FOLLOW_RATE)))
         qs, seed, res, worst_residual = [arm.q], arm.q, 0.0, 0.0
         blocked: Nearest | None = None
@@ -1056,7 +1033,7 @@ class Executor:
             worst_residual = max(worst_residual, res)
             qs.append(seed)
             if blocked is None:
-                near = self._check(arm, seed, follow, (lambda s=s: stage(s)) if stage is not None else None, job)
+                near = self._check(arm, seed, follow, partial(stage, s) if stage is not None else None, job)
                 if near.distance < MARGIN:
                     blocked = near
         if residual and job is not None:
@@ -1069,6 +1046,9 @@ class Executor:
                 f"{PATH_TOLERANCE * 1000:.0f} mm and {PATH_TOLERANCE / 4 * 1000:.0f} mm). Move the robot "
                 "(robots[k].position) closer"
             )
+        if blocked is not None and self._busy():  # perhaps by an arm still folding away: plan again once it is
+            self._wait()
+            return self._move(arm, path, job, why=why, free=free, follow=follow, stage=stage, residual=residual)
         if blocked is None:
             n_steps = max(1, round(duration / self.dt))
             fingers = arm.fingers
@@ -1127,8 +1107,11 @@ class Executor:
         self._move(arm, lifted, job, why="carrying it", follow=held)
         end, hand1 = self._hand_target(job, target, turn, yaw, start=False)
         self._move(arm, self._line(arm, end, hand1), job, why="setting it down", follow=held, residual=True)
-        self._hold(SETTLE)  # let the hand settle before letting go
+        where = lambda: pb.getBasePositionAndOrientation(job.body, physicsClientId=self.cid)[0]  # noqa: E731
+        self._servo(job, end, hand1, target, where)  # where it is set down, on the tool itself
+        self._hold(SERVO_HOLD)
         del self._carried[job.name]
+        self._come_to_rest(job)
         self._grip(arm, FINGER_OPEN)
         self._move(arm, self._line(arm, end + UP * RETRACT, hand1), job, why="backing away from it")
         self._let_go(arm, job)
@@ -1136,20 +1119,68 @@ class Executor:
         self.plan_clearance.holding.pop(arm.name, None)
         self._go_home(arm)
 
-    def _go_home(self, arm: Arm) -> None:
-        """Back to where the arm waits, folded out of the scene's way."""
-        self._joint_move(arm, self.homes[arm.name], "folding away")
+    def _come_to_rest(self, job: Job) -> None:
+        """A tool let go settles on what it rests on: level, and touching its supports as it touches them where
+        the task file puts it (neither deeper nor above). A fixed body cannot fall, so its settling is done here;
+        where it stands and how it is turned are as the hand left it. Without this the hand's last fraction of a
+        millimetre of sag stays in the scene, and where a ball meets the wedge near an edge that moves its
+        landing by centimetres."""
+        cid = self.cid
+        pos, orn = pb.getBasePositionAndOrientation(job.body, physicsClientId=cid)
+        level = yaw_quaternion(_yaw_of(orn))
+        pb.resetBasePositionAndOrientation(job.body, pos, level, physicsClientId=cid)
+        gaps = self._support_gaps(job, job.rests_on)
+        if gaps:  # out of any it went into, or down until it touches the first
+            drop = (0.0, 0.0, min(g - job.rests_on[n] for n, g in gaps.items()))
+            pb.resetBasePositionAndOrientation(job.body, np.subtract(pos, drop), level, physicsClientId=cid)
 
-    def _joint_move(self, arm: Arm, goal: np.ndarray, why: str, job: Job | None = None) -> None:
+    def _support_gaps(self, job: Job, names: Iterable[str]) -> dict[str, float]:
+        """How far the tool is from each of ``names`` as pybullet reads it (those within ``SETTLE_REACH``)."""
+        out = {}
+        for name in names:
+            gaps = [
+                p[8]
+                for b in self.clearance.obstacles.get(name, ())
+                for p in pb.getClosestPoints(job.body, b, SETTLE_REACH, physicsClientId=self.cid)
+            ]
+            if gaps:
+                out[name] = min(gaps)
+        return out
+
+    def _go_home(self, arm: Arm) -> None:
+        """Back to where the arm waits, folded out of the scene's way: planned now, and driven while the next
+        job goes on (another arm's; a job of this arm, and the release, wait for it, see :meth:`_wait`)."""
+        self._joint_move(arm, self.homes[arm.name], "folding away", background=True)
+
+    def _busy(self) -> bool:
+        """Whether an arm is still moving in the background."""
+        return any(targets for _, targets, _ in self._driving)
+
+    def _wait(self, arm: Arm | None = None) -> None:
+        """Step until ``arm`` (None: every arm) has no motion left that runs in the background."""
+        while any(targets for a, targets, _ in self._driving if arm is None or a is arm):
+            self._step()
+
+    def _joint_move(
+        self, arm: Arm, goal: np.ndarray, why: str, job: Job | None = None, background: bool = False
+    ) -> None:
         """To the joint angles ``goal``: along the straight joint-space line if it keeps ``MARGIN`` from
-        everything, else round what is in the way by RRT-Connect."""
+        everything, else round what is in the way by RRT-Connect; ``background``: the targets are handed out
+        step by step in :meth:`_after_step` while other arms move."""
         self._sync_plan()
         end = self._check(arm, goal)
+        blocked = next((n for n in (self._check(arm, q) for q in joint_line(arm.q, goal)) if n.distance < MARGIN), None)
+        if (end.distance < MARGIN or blocked is not None) and self._busy():  # see _move
+            self._wait()
+            return self._joint_move(arm, goal, why, job, background)
         if end.distance < MARGIN:
             raise self._blocked(why, arm, job, end, "end")
-        blocked = next((n for n in (self._check(arm, q) for q in joint_line(arm.q, goal)) if n.distance < MARGIN), None)
         route = [arm.q, goal] if blocked is None else self._detour(arm, goal, None, why, job, blocked)
-        self._move_along(arm, route)
+        if background:
+            targets = _timed(route, self.dt)
+            self._driving.append((arm, targets, [arm.fingers] * len(targets)))
+        else:
+            self._move_along(arm, route)
 
     def _detour(
         self,
@@ -1216,7 +1247,9 @@ class Executor:
             arm, lambda s: (self._bob(job, s * turn, angle), self._side(job, s * turn, angle)), job,
             why="turning its plane", stage=lambda s: swing(s * turn, angle), residual=True,
         )  # fmt: skip
-        self._servo(job, turn, angle)
+        bob = lambda: pb.getLinkState(job.body, 1, physicsClientId=self.cid)[0]  # noqa: E731
+        goal, side = self._bob(job, turn, angle, along=0.0), self._side(job, turn, angle)
+        self._servo(job, self._bob(job, turn, angle), side, goal, bob)
         return constraint
 
     def _choose_flip(self, job: Job, turn: float, angle: float) -> np.ndarray:
@@ -1252,17 +1285,18 @@ class Executor:
         self._sync_plan()
         return starts[job.flip]
 
-    def _servo(self, job: Job, turn: float, angle: float) -> None:
-        """Close the loop on the bob itself: the arm sags a little under its weight and the grasp gives, so
-        shift the hand by the bob's measured offset from where it should be, a few times, letting it settle."""
+    def _servo(
+        self, job: Job, hand: np.ndarray, orn: float | tuple[float, ...], goal: np.ndarray, at: Callable[[], tuple]
+    ) -> None:
+        """Close the loop on the held object itself: the arm sags a little under its load and the grasp gives, so
+        shift the hand (at ``hand``, ``orn``) by the object's measured offset (``at()``) from ``goal``, a few
+        times, letting it settle."""
         arm = job.arm
         assert arm is not None
-        goal, orn = self._bob(job, turn, angle, along=0.0), self._side(job, turn, angle)
-        hand = self._bob(job, turn, angle)
+        hand = np.array(hand, dtype=np.float64)
         for _ in range(SERVO_ROUNDS):
             self._hold(SERVO_HOLD)
-            bob = np.array(pb.getLinkState(job.body, 1, physicsClientId=self.cid)[0])
-            hand += goal - bob
+            hand += goal - np.array(at())
             q, self._residuals[job.name] = arm.solve(hand, orn, arm.q)
             arm.command(q)
 

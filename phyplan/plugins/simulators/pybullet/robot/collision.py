@@ -53,8 +53,7 @@ class Clearance:
     """The arms and the obstacles of one pybullet client, by name.
 
     ``arms`` maps an arm's name to its body in this client, or to the bodies that stand for its links (body ->
-    link index: kinematic copies of the links in another world); ``obstacles`` maps an object's name to its
-    bodies (a pendulum: its bob and rod).
+    link index); ``obstacles`` maps an object's name to its bodies (a pendulum: its bob and rod).
     """
 
     def __init__(self, cid: int, arms: Mapping[str, int | Mapping[int, int]], obstacles: Mapping[str, Iterable[int]]):
@@ -98,7 +97,7 @@ class Clearance:
         """The closest approach of arm ``name`` to every obstacle and every other arm (or ``only`` those named)."""
         held, best = self.holding.get(name, frozenset()), FAR
         wanted = set(only) if only is not None else None
-        others = [(f"robot {o!r}", [b for b, _ in parts]) for o, parts in self.parts.items() if o != name]
+        others = [(f"robot {o!r}", tuple(b for b, _ in parts)) for o, parts in self.parts.items() if o != name]
         targets = [(n, bodies, n in self.mounts[name]) for n, bodies in self.obstacles.items()]
         targets += [(n, bodies, False) for n, bodies in others]
         for body, fixed in self.parts[name]:
