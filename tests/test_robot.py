@@ -245,7 +245,7 @@ def _task_with(tmp_path, task_id, *objects, name="scene.yaml"):
 def test_an_obstacle_on_the_straight_path_makes_the_arm_go_round_it(tmp_path, sim):
     base, action = load_task("bounce"), np.array([0.4, 1.0])
     wedge = base.spec.object("wedge")
-    above = np.array(wedge.position) + handling(wedge).grasp(wedge) + [0.0, 0.0, CLEARANCE]
+    above = np.array(wedge.position) + handling(wedge).grasp + [0.0, 0.0, CLEARANCE]
     cid, plan_cid = pb.connect(pb.DIRECT), pb.connect(pb.DIRECT)
     try:  # on the straight line from the folded wedge arm's hand to above the wedge
         start = Arm(base.spec.robots[0], cid, plan_cid).pose(np.array(TUCK))[0]
@@ -370,11 +370,11 @@ def test_a_tool_set_down_rests_level_where_it_was_commanded(tasks, robot_sim):
 
 
 def test_an_action_on_a_type_the_arms_cannot_hold_is_a_clear_error(monkeypatch):
-    from phyplan.plugins.simulators.pybullet.robot import executor as robot_executor
+    from phyplan.taskfile.schema import ObjectBase
 
-    # a type without an entry in the arms' table (as a plugin's own type would be) is only an obstacle
-    monkeypatch.delitem(robot_executor.HANDLING, "wedge")
+    # a type whose spec declares no grip (as a plugin's own type may) is only an obstacle
     task = load_task("bounce")
+    monkeypatch.setattr(type(task.spec.object("wedge")), "grip_width", ObjectBase.grip_width)
     with pytest.raises(TaskFileError) as err:
         Executor(task)
     text = str(err.value)

@@ -265,9 +265,6 @@ class Engine:
         self.cid = -1
 
     # -- building -------------------------------------------------------------------------------------
-    def _dynamics(self, body: int, link: int, spec: Any) -> None:
-        set_dynamics(self.cid, body, link, spec)
-
     def build(self, placed: Placed, *, drawn: bool = False) -> int | None:
         """Create one object's body; None for an object without collision (a marked goal patch)."""
         return build(self.cid, placed, drawn=drawn)

@@ -49,7 +49,7 @@ from phyplan.core.errors import TaskFileError
 from phyplan.core.space import ActionParam
 from phyplan.core.task import Task
 from phyplan.core.types import Context, Outcome
-from phyplan.plugins.simulators.pybullet.engine import Engine
+from phyplan.plugins.simulators.pybullet.engine import Engine, set_dynamics
 from phyplan.plugins.simulators.pybullet.robot.arm import (
     FINGER_OPEN,
     GRASP_LINK,
@@ -71,6 +71,7 @@ from phyplan.plugins.simulators.pybullet.robot.collision import (
 )
 from phyplan.plugins.simulators.pybullet.robot.execution import ArmTrack, Execution
 from phyplan.taskfile.scene import Placed, place, yaw_quaternion
+from phyplan.taskfile.schema import OBJECT_SPECS, ObjectBase
 
 SPEED = 1.0  # m/s of the hand along a free path (reaching, backing away)
 TURN = 2.5  # rad/s of the hand's yaw
@@ -106,33 +107,26 @@ UP = np.array([0.0, 0.0, 1.0])
 Kind = Literal["tool", "free", "pendulum"]
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True)
 class Handling:
-    """How the arms deal with one object type: where a hand takes hold of it, in its own frame, and half the
-    width the fingers close on (None: the arms cannot hold it); whether it swings on a pivot (a pendulum, raised
-    and let go) and whether it is unbounded (a plane)."""
+    """How the arms deal with one object, read from its spec's geometry facts: where a hand takes hold of it, in
+    its own frame, and half the width the fingers close on (None: the arms cannot hold it); whether it swings on
+    a pivot (a pendulum, raised and let go) and whether it is unbounded (a plane)."""
 
-    grasp: Callable[[Any], tuple[float, float, float]] | None = None
-    grip: Callable[[Any], float] | None = None
+    grasp: tuple[float, float, float] | None = None
+    grip: float | None = None
     swings: bool = False
     unbounded: bool = False
 
 
-#: one entry per object type; a type without one (a plugin's own) is an obstacle the arms keep clear of
-HANDLING: dict[str, Handling] = {
-    "plane": Handling(unbounded=True),
-    "goal": Handling(),
-    "sphere": Handling(lambda o: (0.0, 0.0, 0.0), lambda o: o.radius),  # held at its centre
-    "cylinder": Handling(lambda o: (0.0, 0.0, o.height / 2), lambda o: o.radius),  # at its top centre
-    "box": Handling(lambda o: (0.0, 0.0, o.size[2] / 2), lambda o: o.size[1] / 2),
-    "wedge": Handling(lambda o: (0.0, 0.0, o.size[1] / 2 * math.tan(o.incline)), lambda o: o.size[0] / 2),
-    "pendulum": Handling(lambda o: (0.0, 0.0, 0.0), lambda o: o.bob_size / 2, swings=True),  # by its rod
-}
-
-
 def handling(obj: Any) -> Handling:
-    """The arms' handling of ``obj``'s type (an obstacle's, for a type the table does not list)."""
-    return HANDLING.get(obj.type, Handling())
+    """The arms' handling of ``obj`` (an obstacle's, for a type whose spec declares no grip)."""
+    swings = hasattr(obj, "swing_angle")
+    try:
+        grip, grasp = float(obj.grip_width), tuple(obj.grasp_point)
+    except (NotImplementedError, AttributeError):
+        grip, grasp = None, None
+    return Handling(grasp, grip, swings, bool(getattr(obj, "ground", False)))  # type: ignore[arg-type]
 
 
 def _wrap_near(angle: float, near: float) -> float:
@@ -288,7 +282,7 @@ class Executor:
             obj = spec.object(param.object)
             held = handling(obj)
             if held.grip is None or held.grasp is None:
-                holdable = sorted(t for t, h in HANDLING.items() if h.grip is not None)
+                holdable = sorted(t for t, cls in OBJECT_SPECS.items() if cls.grip_width is not ObjectBase.grip_width)
                 raise TaskFileError(
                     task.source,
                     [
@@ -345,7 +339,7 @@ class Executor:
                 obstacles[job.name] += [job.body, job.rod[0]]
                 plan_obstacles[job.name] = [job.plan_body, job.rod[1]]
             else:
-                job.grasp_offset = np.array(handling(job.spec).grasp(job.spec))  # type: ignore[misc]
+                job.grasp_offset = np.array(handling(job.spec).grasp)
         self.arms = [Arm(r, self.cid, self.plan_cid) for r in spec.robots]
         self.clearance = Clearance(self.cid, {a.name: a.body for a in self.arms}, obstacles)
         self.plan_clearance = Clearance(self.plan_cid, {a.name: a.twin for a in self.arms}, plan_obstacles)
@@ -448,7 +442,7 @@ class Executor:
         for j in (0, 1):
             pb.setJointMotorControl2(body, j, pb.VELOCITY_CONTROL, force=0, physicsClientId=cid)
             pb.changeDynamics(body, j, jointDamping=0.0, linearDamping=0.0, angularDamping=0.0, physicsClientId=cid)
-        (self.world if cid == self.cid else self.planner)._dynamics(body, 1, obj)
+        set_dynamics(cid, body, 1, obj)
         scene = self.bodies if cid == self.cid else None
         for other, b in (scene or {}).items():
             # what the task file sets touching the hanging bob (the piece it strikes) does not collide with it
@@ -813,16 +807,15 @@ class Executor:
             body = self.bodies[spec.goal] if bodies is not None else self._plan_goal
             if body is not None:
                 pb.resetBasePositionAndOrientation(body, goal.position, yaw_quaternion(goal.yaw), physicsClientId=cid)
-        builder = self.world
         for name in {lat.object for lat in spec.latents}:
             body, obj = self.bodies[name], placed[name].spec
             if body is None:
                 continue
             for link in range(-1, pb.getNumJoints(body, physicsClientId=self.cid)):
-                builder._dynamics(body, link, obj)
+                set_dynamics(self.cid, body, link, obj)
             job = next((j for j in self.jobs if j.name == name), None)
             if job is not None and job.kind == "pendulum":
-                builder._dynamics(job.body, 1, obj)
+                set_dynamics(self.cid, job.body, 1, obj)
             elif getattr(obj, "mass", None) is not None and not getattr(obj, "fixed", True):
                 pb.changeDynamics(body, -1, mass=float(obj.mass), physicsClientId=self.cid)
 
@@ -856,7 +849,7 @@ class Executor:
 
     # -- stepping, recording, measuring ----------------------------------------------------------------
     def _finger_width(self, job: Job) -> float:
-        half = handling(job.spec).grip(job.spec)  # type: ignore[misc]
+        half = handling(job.spec).grip
         return min(FINGER_OPEN, half + (GRIP_GAP if job.releases else 0.0))
 
     def _step(self) -> None:
