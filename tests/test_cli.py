@@ -40,7 +40,7 @@ def test_run_prints_the_table(tmp_path, capsys):
         (["run", "launch", "--planner", "random", "--seed", "-1"], "--seed must be a non-negative integer"),
         (["run", "launch", "--planner", "random", "--contexts", "0"], "--contexts must be a positive integer"),
         (["run", "launch", "--planner", "phyplan", "--option", "ucb=["], "is not valid YAML"),
-        (["run", "launch", "--planner", "phyplan", "--option", "samples=1"], "samples must be >= 2"),
+        (["run", "launch", "--planner", "phyplan", "--option", "samples=1"], "greater than or equal to 2"),
     ],
 )
 def test_bad_input_gives_one_clear_error(tmp_path, capsys, argv, message):

@@ -65,7 +65,7 @@ def test_landing_feedback_changes_what_the_baseline_does(baseline, either_side):
 def test_bad_feedback_is_one_clear_error(tasks):
     from phyplan.core.errors import PluginLoadError
 
-    expected = r"planner 'dqn': feedback must be one of \['reward', 'landing'\], got 'x'"
+    expected = r"planner 'dqn': option 'feedback': Input should be 'reward' or 'landing', found 'x'"
     with pytest.raises(PluginLoadError, match=expected):
         make_planner("dqn", tasks["launch"], feedback="x")
 

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
-import inspect
 import json
 import logging
 import os
@@ -109,22 +108,19 @@ def _jsonable(value: Any) -> Any:
 
 
 def resolved_options(kind: str, id: str, options: Mapping[str, Any], registry: Any = None) -> dict[str, Any]:
-    """A plugin's constructor options as it is built: its signature's defaults, then a preset's, then ``options``."""
+    """A plugin's options as it is built: its declared defaults, then a preset's, then ``options``."""
+    from phyplan.core.factory import options_model
+    from phyplan.core.options import defaults
     from phyplan.core.registry import get_registry
 
     reg = registry or get_registry()
     try:
         cls = reg.load(kind, id)
         preset = dict(reg.get(kind, id).options)
-        params = inspect.signature(cls).parameters.values()
+        declared = defaults(options_model(cls, kind))
     except Exception:  # an unloadable plugin fails later with its own error; provenance keeps what it was given
         return {k: _jsonable(v) for k, v in options.items()}
-    defaults = {
-        p.name: p.default
-        for p in params
-        if p.default is not inspect.Parameter.empty and p.kind is not inspect.Parameter.VAR_KEYWORD
-    }
-    return {k: _jsonable(v) for k, v in {**defaults, **preset, **options}.items()}
+    return {k: _jsonable(v) for k, v in {**declared, **preset, **options}.items()}
 
 
 def shipped_weights() -> dict[str, str]:

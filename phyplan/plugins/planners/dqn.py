@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 import multiprocessing
+import os
 import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
@@ -23,16 +24,18 @@ from typing import Any
 
 import numpy as np
 import torch
+from pydantic import Field
 from torch import nn
 
 from phyplan.core.errors import SimulationError, WeightsError
 from phyplan.core.factory import make_simulator
+from phyplan.core.options import PluginOptions
 from phyplan.core.planner import Planner
 from phyplan.core.task import Task
 from phyplan.core.types import Context, Observation, PlanReport
 from phyplan.core.weights import load_weights, restore, save_weights
 from phyplan.gp import DiscrepancyGP
-from phyplan.plugins.planners.feedback import LandingGP, check_feedback
+from phyplan.plugins.planners.feedback import BaselineOptions, LandingGP
 
 IMAGE = 64
 TRAIN_SEED = 7919  # contexts for training data; evaluations use other seeds
@@ -244,22 +247,28 @@ class DQNPlanner(Planner):
 
     id = "dqn"
 
-    def __init__(
-        self,
-        task: Task,
-        *,
-        samples: int = 1000,
-        adapt: bool = True,
-        beta: float = 0.25,
-        feedback: str = "reward",
-        weights: str | None = None,
-    ):
+    class Options(BaselineOptions):
+        samples: int = Field(1000, ge=1, description="candidate actions scored at each trial")
+
+    class TrainOptions(PluginOptions):
+        contexts: int = Field(800, ge=1, description="training contexts (goal placements)")
+        actions: int = Field(20, ge=1, description="random actions labelled by a fine rollout per context")
+        epochs: int = Field(60, ge=1, description="passes over the data")
+        workers: int = Field(
+            default_factory=lambda: os.cpu_count() or 1, ge=1, description="data processes (default: the cores)"
+        )
+
+    # Trainable (phyplan.core.trainable): how `phyplan baselines train dqn` trains, saves and finds the weights
+    train = staticmethod(train)
+    save = staticmethod(save)
+    load = staticmethod(load)
+    weights_path = staticmethod(weights_path)
+
+    def __init__(self, task: Task, **options: Any):
         super().__init__(task)
-        if int(samples) < 1:
-            raise ValueError(f"samples must be >= 1, got {samples}")
-        self.samples, self.adapt, self.beta = int(samples), bool(adapt), float(beta)
-        self.feedback = check_feedback(self.id, feedback)
-        self.weights = Path(weights) if weights else weights_path(task.id)
+        o = self.options = self.Options(**options)
+        self.samples, self.adapt, self.beta, self.feedback = o.samples, o.adapt, o.beta, o.feedback
+        self.weights = Path(o.weights) if o.weights else weights_path(task.id)
         self.net, self.meta = load(self.weights, task)
         self.gp = DiscrepancyGP(task.action_space.dim)
         self.landing = LandingGP(task.action_space.dim)

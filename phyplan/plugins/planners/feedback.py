@@ -10,19 +10,25 @@ planner's own prior reward by precision: near a trial the landing model decides,
 
 from __future__ import annotations
 
-import numpy as np
+from typing import Literal
 
+import numpy as np
+from pydantic import Field
+
+from phyplan.core.options import PluginOptions
 from phyplan.core.types import Context, Observation
 from phyplan.gp import DiscrepancyGP
 
-FEEDBACK = ("reward", "landing")
 
+class BaselineOptions(PluginOptions):
+    """The options the learned baselines share (each adds ``samples``, its number of candidates per trial)."""
 
-def check_feedback(planner: str, feedback: str) -> str:
-    """``feedback`` if it is one of :data:`FEEDBACK`; otherwise an error naming the planner and the choices."""
-    if feedback not in FEEDBACK:
-        raise ValueError(f"planner {planner!r}: feedback must be one of {list(FEEDBACK)}, got {feedback!r}")
-    return feedback
+    adapt: bool = Field(True, description="rank the candidates with a GP of the real trials so far")
+    beta: float = Field(0.25, ge=0, description="exploration bonus: sqrt(beta) times the GP's std")
+    feedback: Literal["reward", "landing"] = Field(
+        "reward", description="adapt on the reward, or on the landing points (PhyPlan's signal)"
+    )
+    weights: str | None = Field(None, description="a weights file (default: the shipped one for the task)")
 
 
 class LandingGP:

@@ -13,6 +13,7 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+from pydantic import Field
 
 from phyplan.core.factory import make_simulator
 from phyplan.core.simulator import Simulator
@@ -43,8 +44,11 @@ class HifiMCTSPlanner(PhyPlanPlanner):
 
     id = "hifi-mcts"
 
-    def __init__(self, task: Task, *, simulator: str = "pybullet", infer_latents: bool = True, **options: Any):
-        super().__init__(task, simulator=simulator, infer_latents=infer_latents, **options)
-        if infer_latents:
-            coarse = {"variant": options.get("skills", "pinn"), "data": options.get("skill_data") or "truth"}
+    class Options(PhyPlanPlanner.Options):
+        simulator: str = Field("pybullet", description="the fine simulator the search scores actions with")
+
+    def __init__(self, task: Task, **options: Any):
+        super().__init__(task, **options)
+        if self.options.infer_latents:
+            coarse = {"variant": self.options.skills, "data": self.options.skill_data or "truth"}
             self.model = _EstimatedBy(self.model, make_simulator("skills", **coarse))

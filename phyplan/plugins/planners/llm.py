@@ -26,11 +26,12 @@ import socket
 import threading
 import time
 import urllib.parse
-from typing import Annotated, Protocol
+from typing import Any, Literal, Protocol
 
 import numpy as np
 from pydantic import Field
 
+from phyplan.core.options import PluginOptions
 from phyplan.core.planner import Planner
 from phyplan.core.task import Task
 from phyplan.core.types import Context, Observation, PlanReport
@@ -214,26 +215,23 @@ class LLMPlanner(Planner):
 
     id = "llm"
 
-    def __init__(
-        self,
-        task: Task,
-        *,
-        client: str = "stub",
-        retries: Annotated[int, Field(ge=0, le=100)] = 2,
-        timeout: Annotated[float, Field(gt=0, le=3600)] = 30.0,
-        base_url: str | None = None,
-        model: str | None = None,
-    ):
+    class Options(PluginOptions):
+        client: Literal["stub", "openai"] = Field(
+            "stub", description="the offline stub, or an OpenAI-compatible chat endpoint"
+        )
+        retries: int = Field(2, ge=0, le=100, description="re-asks after a reply without a valid action")
+        timeout: float = Field(30.0, gt=0, le=3600, description="openai: the deadline of one request (s)")
+        base_url: str | None = Field(None, description="openai: the endpoint (default: $PHYPLAN_LLM_BASE_URL)")
+        model: str | None = Field(None, description="openai: the model name (default: $PHYPLAN_LLM_MODEL)")
+
+    def __init__(self, task: Task, **options: Any):
         super().__init__(task)
-        if client == "stub":
-            self.client: ChatClient = StubClient(task)
-        elif client == "openai":
-            self.client = OpenAIClient(base_url, model, timeout=float(timeout))
+        o = self.options = self.Options(**options)
+        if o.client == "openai":
+            self.client: ChatClient = OpenAIClient(o.base_url, o.model, timeout=o.timeout)
         else:
-            raise ValueError(f"client must be 'stub' or 'openai', got {client!r}")
-        if isinstance(retries, bool) or not isinstance(retries, int) or retries < 0:
-            raise ValueError(f"retries must be a whole number >= 0, got {retries!r}")
-        self.retries = retries
+            self.client = StubClient(task)
+        self.retries = o.retries
         self.messages: list[dict[str, str]] = []
 
     def _start(self, context: Context) -> None:

@@ -38,12 +38,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
+from typing import Any, Literal
 
 import numpy as np
+from pydantic import Field
 
 from phyplan.belief import LatentBelief
 from phyplan.core.errors import PerceptionError
 from phyplan.core.factory import make_simulator
+from phyplan.core.options import PluginOptions
 from phyplan.core.planner import Planner
 from phyplan.core.task import Task
 from phyplan.core.types import Context, Observation, PlanReport
@@ -65,57 +68,58 @@ class PhyPlanPlanner(Planner):
 
     id = "phyplan"
 
-    def __init__(
-        self,
-        task: Task,
-        *,
-        samples: int = 20,
-        iterations: int = 20,
-        ucb: float = 0.5,
-        beta: float = 0.25,
-        refine: float = 0.03,
-        adapt: bool = True,
-        correct: str = "landing",
-        infer_latents: bool = True,
-        skills: str = "pinn",
-        skill_data: str | None = None,
-        simulator: str = "skills",
-        perception: bool | str = False,
-        belief: str | None = None,
-        particles: int = 4,
-        rescore: int = 30,
-        estimate_std: float = 0.07,
-        landing_std: float = 0.08,
-    ):
+    class Options(PluginOptions):
+        """PhyPlan's search, correction, latent inference and perception (see the module docstring)."""
+
+        samples: int = Field(20, ge=2, description="values drawn per tree level (D), and the refine batch's size")
+        iterations: int = Field(20, ge=1, description="tree descents per trial (K)")
+        ucb: float = Field(0.5, ge=0, description="UCB exploration weight on rewards clipped to [-1, 1]")
+        beta: float = Field(0.25, ge=0, description="exploration bonus: sqrt(beta) times the GP's std")
+        refine: float = Field(0.03, ge=0, description="spread of the local batch around the best (normalised; 0: off)")
+        adapt: bool = Field(True, description="correct the model with a GP of the real trials' discrepancy")
+        correct: Literal["landing", "reward"] = Field(
+            "landing", description="what the GP learns: the landing point's error, or the reward's (the paper's)"
+        )
+        infer_latents: bool = Field(True, description="estimate hidden parameters from each observed trajectory")
+        skills: str = Field("pinn", description="variant of the learned skills the coarse model composes")
+        skill_data: Literal["truth", "perception"] | None = Field(
+            None, description="skills trained on ground truth or on perceived tracks (default: as perception)"
+        )
+        simulator: str = Field("skills", description="the model simulator the search scores actions with")
+        perception: bool | str = Field(
+            False, description="see the world through the task's camera (true, or a perception plugin id)"
+        )
+        belief: Literal["posterior", "point"] | None = Field(
+            None, description="hidden parameters as a posterior or a point estimate (default: posterior over skills)"
+        )
+        particles: int = Field(4, ge=1, description="latent settings drawn from the belief to score a candidate")
+        rescore: int = Field(30, ge=1, description="best search candidates rescored over the belief")
+        estimate_std: float = Field(0.07, gt=0, description="likelihood std of an estimate (fraction of the range)")
+        landing_std: float = Field(0.08, gt=0, description="likelihood std of the observed landing point (m)")
+
+    def __init__(self, task: Task, **options: Any):
         super().__init__(task)
-        samples, iterations, ucb, beta, refine = int(samples), int(iterations), float(ucb), float(beta), float(refine)
-        if samples < 2 or iterations < 1:
-            raise ValueError(f"samples must be >= 2 and iterations >= 1, got {samples} and {iterations}")
-        self.samples, self.iterations, self.ucb, self.beta, self.refine = samples, iterations, ucb, beta, refine
-        if correct not in ("landing", "reward"):
-            raise ValueError(f"correct must be 'landing' or 'reward', got {correct!r}")
-        self.adapt, self.correct, self.infer = adapt, correct, infer_latents
-        belief = belief or ("posterior" if simulator == "skills" else "point")  # a fine model is too slow for it
-        if belief not in ("posterior", "point"):
-            raise ValueError(f"belief must be 'posterior' or 'point', got {belief!r}")
-        self.particles, self.rescore = int(particles), int(rescore)
-        if self.particles < 1 or self.rescore < 1:
-            raise ValueError(f"particles and rescore must be >= 1, got {particles} and {rescore}")
-        self.estimate_std, self.landing_std = float(estimate_std), float(landing_std)
+        o = self.options = self.Options(**options)
+        self.samples, self.iterations, self.ucb, self.beta, self.refine = (
+            o.samples, o.iterations, o.ucb, o.beta, o.refine
+        )  # fmt: skip
+        self.adapt, self.correct, self.infer = o.adapt, o.correct, o.infer_latents
+        belief = o.belief or ("posterior" if o.simulator == "skills" else "point")  # a fine model is too slow for it
+        self.particles, self.rescore = o.particles, o.rescore
+        self.estimate_std, self.landing_std = o.estimate_std, o.landing_std
         self.belief = LatentBelief(task.spec.latents if belief == "posterior" else [])
-        if skill_data is None:  # as the paper pairs them: perception-trained skills with perception
-            skill_data = "perception" if perception else "truth"
-        coarse = {"variant": skills, "data": skill_data} if simulator == "skills" else {}
-        self.model = make_simulator(simulator, **coarse)
+        skill_data = o.skill_data or ("perception" if o.perception else "truth")  # as the paper pairs them
+        coarse = {"variant": o.skills, "data": skill_data} if o.simulator == "skills" else {}
+        self.model = make_simulator(o.simulator, **coarse)
         dim = task.action_space.dim
-        self.gps = [DiscrepancyGP(dim)] if correct == "reward" else [DiscrepancyGP(dim), DiscrepancyGP(dim)]
+        self.gps = [DiscrepancyGP(dim)] if o.correct == "reward" else [DiscrepancyGP(dim), DiscrepancyGP(dim)]
         self.latents: dict[str, float] = {}
         self._estimates: dict[str, list[float]] = {}
         self.perceiver = None
-        if perception:
+        if o.perception:
             from phyplan.perception import Perceiver
 
-            self.perceiver = Perceiver(task, "color" if perception is True else str(perception))
+            self.perceiver = Perceiver(task, "color" if o.perception is True else str(o.perception))
         self._world: Context | None = None  # what the camera films (perception); the planner reads only the frames
         self._seen = None
 

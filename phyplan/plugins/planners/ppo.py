@@ -20,14 +20,16 @@ from typing import Any
 
 import numpy as np
 import torch
+from pydantic import Field
 
 from phyplan.core.errors import SimulationError, WeightsError
+from phyplan.core.options import PluginOptions
 from phyplan.core.planner import Planner
 from phyplan.core.task import Task
 from phyplan.core.types import Context, Observation, PlanReport
 from phyplan.core.weights import load_weights, restore, save_weights
 from phyplan.gp import DiscrepancyGP
-from phyplan.plugins.planners.feedback import LandingGP, check_feedback
+from phyplan.plugins.planners.feedback import BaselineOptions, LandingGP
 
 TRAIN_SEED = 7919  # contexts for training; evaluations use other seeds
 NET_ARCH = [64, 64]
@@ -116,22 +118,23 @@ class PPOPlanner(Planner):
 
     id = "ppo"
 
-    def __init__(
-        self,
-        task: Task,
-        *,
-        samples: int = 200,
-        adapt: bool = True,
-        beta: float = 0.25,
-        feedback: str = "reward",
-        weights: str | None = None,
-    ):
+    class Options(BaselineOptions):
+        samples: int = Field(200, ge=1, description="candidate actions scored at each trial")
+
+    class TrainOptions(PluginOptions):
+        steps: int = Field(20_000, ge=1, description="environment steps, each one fine rollout")
+
+    # Trainable (phyplan.core.trainable): how `phyplan baselines train ppo` trains, saves and finds the weights
+    train = staticmethod(train)
+    save = staticmethod(save)
+    load = staticmethod(load)
+    weights_path = staticmethod(weights_path)
+
+    def __init__(self, task: Task, **options: Any):
         super().__init__(task)
-        if int(samples) < 1:
-            raise ValueError(f"samples must be >= 1, got {samples}")
-        self.samples, self.adapt, self.beta = int(samples), bool(adapt), float(beta)
-        self.feedback = check_feedback(self.id, feedback)
-        self.weights = Path(weights) if weights else weights_path(task.id)
+        o = self.options = self.Options(**options)
+        self.samples, self.adapt, self.beta, self.feedback = o.samples, o.adapt, o.beta, o.feedback
+        self.weights = Path(o.weights) if o.weights else weights_path(task.id)
         self.policy, self.meta = load(self.weights, task)
         self.gp = DiscrepancyGP(task.action_space.dim)
         self.landing = LandingGP(task.action_space.dim)
