@@ -13,10 +13,15 @@ from typing import Any
 from phyplan.core.errors import PhyPlanError, TaskFileError
 from phyplan.core.safeyaml import parse_yaml, short_repr
 
-DEMO_TASKS = ("launch", "slide", "bounce", "bridge")
 DEMO_CONTEXTS = 5
 VERBOSE_HELP = "log what PhyPlan does to stderr (-v: info, -vv: debug)"
-ROBOT_SIMULATOR = "pybullet-robot"
+
+
+def _benchmark_tasks() -> list[str]:
+    """PhyPlan's own task plugins, in the order it registers them: the benchmark tasks."""
+    from phyplan.core.registry import get_registry
+
+    return get_registry().builtin("task")
 
 
 def _is_float(text: str) -> bool:
@@ -46,6 +51,8 @@ def cmd_plugins(args: argparse.Namespace) -> int:
     from phyplan.core.registry import get_registry
 
     reg = get_registry()
+    if args.options:
+        return _print_options(reg)
     rows = [(i.kind, i.id, i.distribution, i.version, i.target, i.summary) for i in reg.all()]
     head = ("kind", "id", "distribution", "version", "source", "summary")
     widths = [max(len(str(r[c])) for r in [head, *rows]) for c in range(len(head))]
@@ -55,6 +62,47 @@ def cmd_plugins(args: argparse.Namespace) -> int:
         print(f"\n{len(reg.failures)} plugin(s) failed to load:")
         for f in reg.failures:
             print(f"  {f.plugin} ({f.distribution}) at {f.stage}: {f.error}")
+    return 0
+
+
+def _print_table(rows: list[list[str]], indent: str = "  ") -> None:
+    widths = [max(len(r[c]) for r in rows) for c in range(len(rows[0]))]
+    for row in rows:
+        print(indent + "  ".join(v.ljust(w) for v, w in zip(row, widths, strict=True)).rstrip())
+
+
+def _print_options(reg: Any) -> int:
+    """``phyplan plugins --options``: each plugin class's options once; a preset as the defaults it changes."""
+    from phyplan.core.factory import options_of
+    from phyplan.core.options import describe
+    from phyplan.core.trainable import Trainable
+
+    first: dict[tuple[str, str], str] = {}  # (kind, target) -> the id whose table lists the class's options
+    for info in sorted(reg.all(), key=lambda i: bool(i.options)):  # a class's plain id before its presets
+        first.setdefault((info.kind, info.target), info.id)
+    for info in reg.all():
+        if info.kind == "task":
+            continue
+        head = f"{info.kind} {info.id}"
+        owner = first[(info.kind, info.target)]
+        if owner != info.id:
+            changed = ", ".join(f"{k}={v!r}" for k, v in info.options.items())
+            print(f"{head}: the options of {info.kind} {owner}" + (f", with {changed}" if changed else ""))
+            continue
+        try:
+            model = options_of(info.kind, info.id, reg)
+        except PhyPlanError as exc:
+            print(f"{head}: {exc}")
+            continue
+        tables = [("options", model, info.options)]
+        cls = reg.load(info.kind, info.id)
+        if isinstance(cls, Trainable):
+            tables.append((f"train options (baselines train {info.id} --option KEY=VALUE)", cls.TrainOptions, {}))
+        for title, options, preset in tables:
+            rows = [[r["name"], r["type"], r["default"], r["range"], r["doc"]] for r in describe(options, preset)]
+            print(f"{head} {title}:" if rows else f"{head}: no {title}")
+            if rows:
+                _print_table([["name", "type", "default", "range", "description"], *rows])
     return 0
 
 
@@ -105,15 +153,10 @@ def _print_estimates(records: list, task_name: str) -> None:
 def _run(task: str, planner: str, args: argparse.Namespace, out: Path) -> list:
     from tqdm import tqdm
 
+    from phyplan.core.registry import get_registry
     from phyplan.core.runner import RunConfig, run
 
-    simulator = args.simulator
-    if args.robot:
-        if simulator not in ("pybullet", ROBOT_SIMULATOR):
-            raise PhyPlanError(
-                f"--robot runs trials on the {ROBOT_SIMULATOR!r} simulator; drop --simulator {simulator}"
-            )
-        simulator = ROBOT_SIMULATOR
+    simulator = get_registry().variant("simulator", args.simulator, "robot") if args.robot else args.simulator
     config = RunConfig(
         task=task,
         planner=planner,
@@ -161,7 +204,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
     out = check_out_dir(args.out)
     args.resume = True  # a demo run already in --out/<task> is continued; nothing there is ever deleted
-    for task in DEMO_TASKS:
+    for task in _benchmark_tasks():
         records = _run(task, args.planner, args, out / task)
         _print_summary(records, f"\n{task} · planner {args.planner} · seed {args.seed}")
     print(f"\nresults and Rerun recordings in {out}/<task>; replay one with: phyplan replay {out}/bridge --context 0")
@@ -224,12 +267,17 @@ def _network_skills(ids: list[str] | None) -> list[type]:
 
 def _variants(cls: type, wanted: list[str] | None) -> list[str]:
     from phyplan.pinn import SHIPPED_VARIANTS
+    from phyplan.pinn.skill import VARIANTS
 
+    unknown = [v for v in wanted or () if v not in VARIANTS]
+    if unknown:
+        raise PhyPlanError(f"--variant {unknown[0]!r}: expected one of {', '.join(VARIANTS)}")
     return [v for v in (wanted or SHIPPED_VARIANTS) if v in cls.variants]
 
 
 def cmd_skills_train(args: argparse.Namespace) -> int:
     from phyplan.core.factory import make_simulator
+    from phyplan.core.registry import get_registry
 
     if args.cover:
         return _train_cover(args)
@@ -239,7 +287,7 @@ def cmd_skills_train(args: argparse.Namespace) -> int:
         raise PhyPlanError(f"--perception films pybullet rollouts; drop --simulator {args.simulator}")
     if own and not args.out:
         raise PhyPlanError(f"skills trained on {args.simulator!r} data need --out: the shipped weights are pybullet's")
-    fine = "pybullet-perceived" if args.perception else args.simulator
+    fine = get_registry().variant("simulator", args.simulator, "perceived") if args.perception else args.simulator
     simulator = make_simulator(fine) if args.perception or own else None
     try:
         print(f"{'skill':<8} {'variant':<8} {'rollouts':>8} {'seconds':>8} {'val rel L2':>11}")
@@ -347,26 +395,19 @@ def cmd_skills_eval(args: argparse.Namespace) -> int:
 
 
 def cmd_baselines_train(args: argparse.Namespace) -> int:
-    import importlib
+    from phyplan.core.factory import load_task, trainable
+    from phyplan.core.options import option_problems
 
-    from phyplan.core.factory import load_task
-
-    module = importlib.import_module(f"phyplan.plugins.planners.{args.model}")
+    cls = trainable(args.model)
+    budget, problems = option_problems(cls.TrainOptions, _options(args.option))
+    if problems:
+        raise PhyPlanError(f"baselines train {args.model}: " + "; ".join(f"option {k!r}: {m}" for k, m in problems))
     print(f"{'model':<6} {'task':<8} {'rollouts':>8} {'seconds':>8}  weights")
-    for name in args.task or DEMO_TASKS:
+    for name in args.task or _benchmark_tasks():
         task = load_task(name)
-        if args.model == "dqn":
-            budget = {
-                "contexts": args.contexts,
-                "actions": args.actions,
-                "epochs": args.epochs,
-                "workers": args.workers,
-            }
-        else:
-            budget = {"steps": args.steps}
-        model, info = module.train(name, seed=args.seed, progress=True, **budget)
-        out = Path(args.out) / module.weights_path(task.id).name if args.out else module.weights_path(task.id)
-        module.save(model, out, task, info)
+        model, info = cls.train(name, seed=args.seed, progress=True, **budget)
+        out = Path(args.out) / cls.weights_path(task.id).name if args.out else cls.weights_path(task.id)
+        cls.save(model, out, task, info)
         print(f"{args.model:<6} {task.id:<8} {info['rollouts']:>8} {info['seconds']:>8.1f}  {out}")
     return 0
 
@@ -426,6 +467,11 @@ def cmd_export(args: argparse.Namespace) -> int:
 def cmd_schema(args: argparse.Namespace) -> int:
     import json
 
+    if args.kind == "options":
+        from phyplan.core.factory import options_schemas
+
+        print(json.dumps(options_schemas(), indent=2))
+        return 0
     from phyplan.docgen import schemas
 
     print(json.dumps(schemas()[args.kind], indent=2))
@@ -445,7 +491,7 @@ def _add_run_args(p: argparse.ArgumentParser, contexts: int = 10) -> None:
     p.add_argument(
         "--robot",
         action="store_true",
-        help=f"carry out every real trial with the task's Franka Panda arms (simulator {ROBOT_SIMULATOR})",
+        help="carry out every real trial with the task's Franka Panda arms (the simulator's robot variant)",
     )
 
 
@@ -483,7 +529,9 @@ def parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="phyplan", description="Physical task planning with skill networks.")
     _add_global_args(ap)
     sub = ap.add_subparsers(dest="command", required=True)
-    sub.add_parser("plugins", help="list installed plugins").set_defaults(func=cmd_plugins)
+    p = sub.add_parser("plugins", help="list installed plugins")
+    p.add_argument("--options", action="store_true", help="list each plugin's options: type, default, range, doc")
+    p.set_defaults(func=cmd_plugins)
 
     p = sub.add_parser("check", help="validate task files")
     p.add_argument("files", nargs="+", help="task files (or task plugin ids)")
@@ -517,12 +565,7 @@ def parser() -> argparse.ArgumentParser:
     )
     p = skills.add_parser("train", help="regenerate skill weights from fine-simulator rollouts")
     p.add_argument("--skill", action="append", help="skill id (repeatable; default: every learned skill)")
-    p.add_argument(
-        "--variant",
-        action="append",
-        choices=["pinn", "nn", "physics"],
-        help="variant (repeatable; default: pinn and nn, the shipped ones)",
-    )
+    p.add_argument("--variant", action="append", help="skill variant (repeatable; default: the shipped ones)")
     p.add_argument("--rollouts", type=int, help="fine-simulator rollouts of training data (default: per skill)")
     p.add_argument("--steps", type=int, default=2000, help="Adam steps (default %(default)s)")
     p.add_argument("--lbfgs-steps", type=int, default=500, help="L-BFGS iterations after Adam (default %(default)s)")
@@ -544,7 +587,7 @@ def parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_skills_train)
     p = skills.add_parser("eval", help="validation error of the skill weights on held-out rollouts")
     p.add_argument("--skill", action="append", help="skill id (repeatable; default: every learned skill)")
-    p.add_argument("--variant", action="append", choices=["pinn", "nn", "physics"], help="variant (repeatable)")
+    p.add_argument("--variant", action="append", help="skill variant (repeatable)")
     p.add_argument("--weights", help="a folder of weights from `phyplan skills train --out` (default: shipped)")
     p.add_argument("--perception", action="store_true", help="the shipped perception-trained weights")
     p.set_defaults(func=cmd_skills_eval)
@@ -553,15 +596,17 @@ def parser() -> argparse.ArgumentParser:
         dest="action", required=True
     )
     p = baselines.add_parser("train", help="regenerate a baseline's weights from fine-simulator rollouts")
-    p.add_argument("model", choices=["dqn", "ppo"], help="which baseline")
-    p.add_argument("--task", action="append", help="task (repeatable; default: the four benchmark tasks)")
+    p.add_argument("model", help="a trainable planner plugin id, e.g. dqn")
+    p.add_argument("--task", action="append", help="task (repeatable; default: the benchmark tasks)")
     p.add_argument("--seed", type=int, default=0, help="seed of the initialisation and the training order")
     p.add_argument("--out", help="write weights here (default: the package's shipped weights)")
-    p.add_argument("--contexts", type=int, default=800, help="dqn: training contexts (default %(default)s)")
-    p.add_argument("--actions", type=int, default=20, help="dqn: random actions per context (default %(default)s)")
-    p.add_argument("--epochs", type=int, default=60, help="dqn: epochs (default %(default)s)")
-    p.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="dqn: data processes (default: cores)")
-    p.add_argument("--steps", type=int, default=20_000, help="ppo: environment steps (default %(default)s)")
+    p.add_argument(
+        "--option",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="training budget, e.g. epochs=30 (the model's train options: `phyplan plugins --options`)",
+    )
     p.set_defaults(func=cmd_baselines_train)
 
     p = sub.add_parser("bench", help="run an experiment file: tasks × planners × seeds × contexts")
@@ -583,8 +628,10 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--out", help="output file (default: DIR/trials.FORMAT)")
     p.set_defaults(func=cmd_export)
 
-    p = sub.add_parser("schema", help="print the JSON schema of task or experiment files (for editors)")
-    p.add_argument("kind", choices=["task", "experiment"], help="which file format")
+    p = sub.add_parser("schema", help="print the JSON schema of task or experiment files, or of plugin options")
+    p.add_argument(
+        "kind", choices=["task", "experiment", "options"], help="which file format (options: by plugin kind and id)"
+    )
     p.set_defaults(func=cmd_schema)
 
     p = sub.add_parser("replay", help="open a run's recordings in the Rerun viewer")

@@ -28,12 +28,15 @@ class PluginSpec:
     """One plugin: its id, where to find it, a one-line summary, and default options for its constructor.
 
     ``options`` makes presets: several ids for one class with different defaults (e.g. a planner's ablations).
+    ``variant_of`` names the plugin this one is a variant of, and which: ``("pybullet", "robot")`` is pybullet with
+    the trials carried out by robot arms, what ``phyplan run --robot`` picks for ``--simulator pybullet``.
     """
 
     id: str
     target: str
     summary: str = ""
     options: Mapping[str, Any] = field(default_factory=dict)
+    variant_of: tuple[str, str] | None = None
 
 
 @hookspec

@@ -25,6 +25,7 @@ from __future__ import annotations
 import difflib
 import inspect
 import json
+import types
 import typing
 from collections.abc import Mapping
 from typing import Any
@@ -126,11 +127,17 @@ def defaults(model: type[BaseModel]) -> dict[str, Any]:
 
 
 def _type_name(annotation: Any) -> str:
-    if isinstance(annotation, type) and not typing.get_args(annotation):
-        return annotation.__name__
+    """``int``, ``'a' | 'b'``, ``str | None``: a type as a user writes it."""
+    args = typing.get_args(annotation)
     if typing.get_origin(annotation) is typing.Literal:
-        return " | ".join(repr(a) for a in typing.get_args(annotation))
-    return str(annotation).replace("typing.", "").replace("NoneType", "None")
+        return " | ".join(repr(a) for a in args)
+    if typing.get_origin(annotation) in (typing.Union, types.UnionType):
+        return " | ".join(_type_name(a) for a in args)
+    if annotation is type(None):
+        return "None"
+    if isinstance(annotation, type) and not args:
+        return annotation.__name__
+    return str(annotation).replace("typing.", "")
 
 
 _BOUNDS = ((at.Ge, "ge", ">="), (at.Gt, "gt", ">"), (at.Le, "le", "<="), (at.Lt, "lt", "<"))

@@ -30,11 +30,13 @@ def phyplan_simulators() -> list[PluginSpec]:
             "pybullet-robot",
             "phyplan.robot.simulator:RobotSimulator",
             "fine simulator with robot execution: the task's Franka Panda arms carry out each action",
+            variant_of=("pybullet", "robot"),
         ),
         PluginSpec(
             "pybullet-perceived",
             "phyplan.perception.simulator:PerceivedSimulator",
             "pybullet, with every outcome's tracks as a tracking camera perceives them (skill data from perception)",
+            variant_of=("pybullet", "perceived"),
         ),
         PluginSpec(
             "mujoco",
