@@ -8,10 +8,13 @@ import shutil
 import subprocess
 import sys
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from phyplan.core.errors import PhyPlanError, TaskFileError
 from phyplan.core.safeyaml import parse_yaml, short_repr
+
+if TYPE_CHECKING:
+    from phyplan.pinn import NetworkSkill
 
 DEMO_CONTEXTS = 5
 VERBOSE_HELP = "log what PhyPlan does to stderr (-v: info, -vv: debug)"
@@ -252,7 +255,7 @@ def _replay_web(files: list[Path], port: int) -> int:
         viewer.stop(process)
 
 
-def _network_skills(ids: list[str] | None) -> list[type]:
+def _network_skills(ids: list[str] | None) -> list[type[NetworkSkill]]:
     from phyplan.core.registry import get_registry
     from phyplan.pinn import NetworkSkill
 
@@ -265,7 +268,7 @@ def _network_skills(ids: list[str] | None) -> list[type]:
     return [c for c in classes if isinstance(c, type) and issubclass(c, NetworkSkill)]
 
 
-def _variants(cls: type, wanted: list[str] | None) -> list[str]:
+def _variants(cls: type[NetworkSkill], wanted: list[str] | None) -> list[str]:
     from phyplan.pinn import SHIPPED_VARIANTS
     from phyplan.pinn.skill import VARIANTS
 
@@ -328,7 +331,7 @@ def _train_cover(args: argparse.Namespace) -> int:
 
 
 def _train_variants(
-    cls: type, args: argparse.Namespace, source: str, simulator: Any, ranges: dict | None = None
+    cls: type[NetworkSkill], args: argparse.Namespace, source: str, simulator: Any, ranges: dict | None = None
 ) -> None:
     """One skill's data (from ``simulator``: None for the ground truth), then each asked-for variant trained on it."""
     from tqdm import tqdm

@@ -36,7 +36,7 @@ def test_run_prints_the_table(tmp_path, capsys):
         (["run", "launch", "--planner", "random", "--simulator", "pybulet"], "Did you mean 'pybullet'?"),
         (["run", "launch", "--planner", "random", "--option", "speed=2"], "takes no options"),
         (["run", "launch", "--planner", "random", "--option", "oops"], "expected KEY=VALUE"),
-        (["run", "launch", "--planner", "random", "--sim-option", "workers=0"], "workers must be a positive"),
+        (["run", "launch", "--planner", "random", "--sim-option", "workers=0"], "'workers': Input should be greater"),
         (["run", "launch", "--planner", "random", "--seed", "-1"], "--seed must be a non-negative integer"),
         (["run", "launch", "--planner", "random", "--contexts", "0"], "--contexts must be a positive integer"),
         (["run", "launch", "--planner", "phyplan", "--option", "ucb=["], "is not valid YAML"),

@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import inspect
-
 import numpy as np
 import pytest
 
 from phyplan.core import Planner, get_registry, load_task, make_planner, make_simulator, make_skill
 from phyplan.core.conformance import check_planner, check_simulator, check_skill, check_task
+from phyplan.core.factory import options_of
 
 REG = get_registry()
 
@@ -31,9 +30,8 @@ def test_simulator(sim_id, task_id):
 
 def _small(planner_id):
     """A short search for planners that have one, so the check stays quick."""
-    cls = REG.load("planner", planner_id)
-    params = inspect.signature(cls.__init__).parameters
-    return {"iterations": 2, "samples": 4} if "iterations" in params else {}
+    declared = options_of("planner", planner_id).model_fields
+    return {"iterations": 2, "samples": 4} if "iterations" in declared else {}
 
 
 def _planner_cases() -> list[tuple[str, str]]:

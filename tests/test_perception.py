@@ -351,7 +351,7 @@ def test_shipped_perception_trained_skills(tasks):
         assert not torch.equal(seen.net[0].weight, true.net[0].weight)
     with pytest.raises(ValueError, match="data must be one of"):
         cls("pinn", data="camera")
-    with pytest.raises(PluginLoadError, match="data must be one of"):
+    with pytest.raises(PluginLoadError, match="'data': Input should be 'truth' or 'perception'"):
         make_simulator("skills", data="camera")
     task = tasks["bounce"]
     ctx = task.context(0, 0)

@@ -114,7 +114,7 @@ def _build(kind: str, base: type, id: str, registry: Registry | None, *args: Any
 EXTRAS = {"gymnasium": "rl", "stable_baselines3": "rl", "ray": "ray", "pandas": "report"}
 
 
-def _extra_hint(exc: Exception) -> str:
+def _extra_hint(exc: BaseException) -> str:
     if isinstance(exc, ModuleNotFoundError) and (exc.name or "").split(".")[0] in EXTRAS:
         extra = EXTRAS[(exc.name or "").split(".")[0]]
         return f" (an optional dependency: pip install 'phyplan[{extra}]', or -e '.[{extra}]' in a checkout)"

@@ -10,9 +10,12 @@ points moved ``offset`` further along the viewing ray (the visible surface is th
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
+from pydantic import Field, field_validator
 
+from phyplan.core.options import PluginOptions
 from phyplan.core.perception import Appearance, Detection, Frame, Perception
 
 _BITS = 6  # colour quantisation of the lookup table, bits per channel
@@ -24,13 +27,23 @@ class ColorDetector(Perception):
 
     id = "color"
 
-    def __init__(self, min_pixels: int = 4, tolerance: float = 40.0, shading: tuple[float, float] = (0.35, 1.4)):
-        if int(min_pixels) < 1 or float(tolerance) <= 0 or not 0 < shading[0] < shading[1]:
-            raise ValueError(
-                f"expected min_pixels >= 1, tolerance > 0 and 0 < shading[0] < shading[1], got {min_pixels}, "
-                f"{tolerance}, {shading}"
-            )
-        self.min_pixels, self.tolerance, self.shading = int(min_pixels), float(tolerance), tuple(shading)
+    class Options(PluginOptions):
+        min_pixels: int = Field(4, ge=1, description="the fewest pixels an object's mask needs to count as seen")
+        tolerance: float = Field(40.0, gt=0, description="how far (RGB distance) a pixel may be from its colour")
+        shading: tuple[float, float] = Field(
+            (0.35, 1.4), description="the factors a lit surface may scale its colour by (low, high)"
+        )
+
+        @field_validator("shading")
+        @classmethod
+        def _ordered(cls, shading: tuple[float, float]) -> tuple[float, float]:
+            if not 0 < shading[0] < shading[1]:
+                raise ValueError(f"expected 0 < low < high, got {shading}")
+            return shading
+
+    def __init__(self, **options: Any):
+        o = self.Options(**options)
+        self.min_pixels, self.tolerance, self.shading = o.min_pixels, o.tolerance, o.shading
 
     def labels(self, rgb: np.ndarray, scene: Sequence[Appearance]) -> np.ndarray:
         """(H, W) index into ``scene`` of each pixel's colour, -1 where it matches none."""

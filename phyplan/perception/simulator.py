@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import replace
+from typing import Any
 
 import numpy as np
+from pydantic import Field
 
 from phyplan.core.errors import PerceptionError
 from phyplan.core.factory import make_simulator
+from phyplan.core.options import PluginOptions
 from phyplan.core.simulator import Simulator, Studio
 from phyplan.core.task import Task
 from phyplan.core.types import Context, Outcome
@@ -30,23 +32,20 @@ class PerceivedSimulator(Simulator):
     fidelity = "fine"
     observed = True
 
-    def __init__(
-        self,
-        perception: str = "color",
-        fps: float = 60.0,
-        width: int = 160,
-        height: int = 120,
-        view: float = 0.6,
-        depth_noise: float = 0.0,
-        pixel_noise: float = 0.0,
-        seed: int = 0,
-    ):
-        if not (math.isfinite(float(fps)) and float(fps) > 0):
-            raise ValueError(f"fps must be a positive frame rate, got {fps!r}")
-        if not float(view) > 0:
-            raise ValueError(f"view must be a positive width in metres, got {view!r}")
-        self.perception, self.fps, self.view, self.seed = perception, float(fps), float(view), int(seed)
-        self.size, self.noise = (int(width), int(height)), (float(depth_noise), float(pixel_noise))
+    class Options(PluginOptions):
+        perception: str = Field("color", description="the perception plugin that finds the objects in a frame")
+        fps: float = Field(60.0, gt=0, description="frames per second of the tracking camera")
+        width: int = Field(160, ge=1, description="frame width (pixels)")
+        height: int = Field(120, ge=1, description="frame height (pixels)")
+        view: float = Field(0.6, gt=0, description="width of the tracking camera's view (m)")
+        depth_noise: float = Field(0.0, ge=0, description="the sensor's depth noise (std, m)")
+        pixel_noise: float = Field(0.0, ge=0, description="the sensor's pixel noise (std)")
+        seed: int = Field(0, ge=0, description="seed of the noise")
+
+    def __init__(self, **options: Any):
+        o = self.Options(**options)
+        self.perception, self.fps, self.view, self.seed = o.perception, o.fps, o.view, o.seed
+        self.size, self.noise = (o.width, o.height), (o.depth_noise, o.pixel_noise)
         self.inner = make_simulator("pybullet")
         self._perceivers: dict[str, Perceiver] = {}
         self._count = 0

@@ -3,6 +3,8 @@
 Targets are strings, so listing plugins imports neither torch nor pybullet.
 """
 
+from typing import Any
+
 from phyplan.core.hookspecs import PluginSpec, hookimpl
 
 _TASKS = {
@@ -55,7 +57,7 @@ _PHYPLAN = "phyplan.plugins.planners.phyplan_planner:PhyPlanPlanner"
 _DQN = "phyplan.plugins.planners.dqn:DQNPlanner"
 _PPO = "phyplan.plugins.planners.ppo:PPOPlanner"
 _HIFI = "phyplan.plugins.planners.hifi_mcts:HifiMCTSPlanner"
-_PLANNERS = {
+_PLANNERS: dict[str, tuple[str, str, dict[str, Any]]] = {
     "random": ("phyplan.plugins.planners.random_planner:RandomPlanner", "uniform random actions within the bounds", {}),
     "llm": ("phyplan.plugins.planners.llm:LLMPlanner", "a language model asked in words (offline stub by default)", {}),
     "dqn": (_DQN, "a CNN scores (top-down image, action); GP discrepancy correction (PHYRE-style DQN)", {}),

@@ -10,7 +10,7 @@ model of the search alone.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from pydantic import Field
@@ -50,5 +50,5 @@ class HifiMCTSPlanner(PhyPlanPlanner):
     def __init__(self, task: Task, **options: Any):
         super().__init__(task, **options)
         if self.options.infer_latents:
-            coarse = {"variant": self.options.skills, "data": self.options.skill_data or "truth"}
-            self.model = _EstimatedBy(self.model, make_simulator("skills", **coarse))
+            coarse: dict[str, Any] = {"variant": self.options.skills, "data": self.options.skill_data or "truth"}
+            self.model = cast(Simulator, _EstimatedBy(self.model, make_simulator("skills", **coarse)))

@@ -122,7 +122,7 @@ class OpenAIClient:
         """The body of a 200 reply, read within the deadline; a watchdog closes the socket when time is up."""
         url = self._url
         kind = http.client.HTTPSConnection if url.scheme == "https" else http.client.HTTPConnection
-        conn = kind(url.hostname, url.port, timeout=self.timeout)
+        conn = kind(url.hostname or "", url.port, timeout=self.timeout)  # never empty: checked when built
         deadline = time.monotonic() + self.timeout
         expired = threading.Event()
 

@@ -38,7 +38,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 from pydantic import Field
@@ -51,6 +51,9 @@ from phyplan.core.planner import Planner
 from phyplan.core.task import Task
 from phyplan.core.types import Context, Observation, PlanReport
 from phyplan.gp import DiscrepancyGP
+
+if TYPE_CHECKING:
+    from phyplan.perception.perceiver import Seen
 
 
 class _Node:
@@ -109,7 +112,7 @@ class PhyPlanPlanner(Planner):
         self.estimate_std, self.landing_std = o.estimate_std, o.landing_std
         self.belief = LatentBelief(task.spec.latents if belief == "posterior" else [])
         skill_data = o.skill_data or ("perception" if o.perception else "truth")  # as the paper pairs them
-        coarse = {"variant": o.skills, "data": skill_data} if o.simulator == "skills" else {}
+        coarse: dict[str, Any] = {"variant": o.skills, "data": skill_data} if o.simulator == "skills" else {}
         self.model = make_simulator(o.simulator, **coarse)
         dim = task.action_space.dim
         self.gps = [DiscrepancyGP(dim)] if o.correct == "reward" else [DiscrepancyGP(dim), DiscrepancyGP(dim)]
@@ -121,7 +124,7 @@ class PhyPlanPlanner(Planner):
 
             self.perceiver = Perceiver(task, "color" if o.perception is True else str(o.perception))
         self._world: Context | None = None  # what the camera films (perception); the planner reads only the frames
-        self._seen = None
+        self._seen: Seen | None = None
 
     # -- perception: what the planner is shown, in place of the true context and outcomes ----------------------
     def start(self, context: Context) -> None:

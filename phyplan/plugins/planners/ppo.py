@@ -36,7 +36,13 @@ NET_ARCH = [64, 64]
 VERSION = 1
 WEIGHTS = Path(__file__).parent / "weights"
 _PRIOR_VAR = 0.01  # the least variance of the mean-reward prior that landing feedback is weighed against
-HYPERPARAMETERS = {"n_steps": 512, "batch_size": 128, "n_epochs": 10, "learning_rate": 1e-3, "gamma": 0.0}
+HYPERPARAMETERS: dict[str, Any] = {
+    "n_steps": 512,
+    "batch_size": 128,
+    "n_epochs": 10,
+    "learning_rate": 1e-3,
+    "gamma": 0.0,
+}
 
 
 def _spaces(task: Task) -> tuple[Any, Any]:
@@ -75,10 +81,11 @@ def train(task: str, steps: int = 20_000, *, seed: int = 0, progress: bool = Fal
 
     with warnings.catch_warnings():  # the wrapper's float64 bounds in a float32 Box: harmless
         warnings.filterwarnings("ignore", message=".*precision lowered by casting to float32")
-        env = gym.wrappers.RescaleAction(TaskEnv(task, context_seed=TRAIN_SEED), -1.0, 1.0)
+        base = TaskEnv(task, context_seed=TRAIN_SEED)
+        env = gym.wrappers.RescaleAction(base, np.float32(-1.0), np.float32(1.0))
     model = PPO("MlpPolicy", env, seed=seed, device="cpu", policy_kwargs={"net_arch": NET_ARCH}, **HYPERPARAMETERS)
     start = time.perf_counter()
-    with tqdm(total=steps, desc=f"ppo {env.unwrapped.task.id}", unit="step", disable=not progress) as bar:
+    with tqdm(total=steps, desc=f"ppo {base.task.id}", unit="step", disable=not progress) as bar:
         model.learn(total_timesteps=steps, callback=_Progress(bar))
     seconds = time.perf_counter() - start
     rewards = [float(info["r"]) for info in model.ep_info_buffer] if model.ep_info_buffer else []

@@ -15,7 +15,9 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pybullet as pb
+from pydantic import Field
 
+from phyplan.core.options import PluginOptions
 from phyplan.core.scene import WEDGE_TRIANGLES, Placed, extent, goal_boxes, place, wedge_vertices, yaw_quaternion
 from phyplan.core.simulator import Simulator, Studio
 from phyplan.core.task import Task
@@ -369,10 +371,11 @@ class PybulletSimulator(Simulator):
     id = "pybullet"
     fidelity = "fine"
 
-    def __init__(self, workers: int = 1):
-        if not isinstance(workers, int) or workers < 1:
-            raise ValueError(f"workers must be a positive integer, got {workers!r}")
-        self.workers = workers
+    class Options(PluginOptions):
+        workers: int = Field(1, ge=1, description="processes a batch of rollouts is spread over (spawned on first use)")
+
+    def __init__(self, **options: Any):
+        self.workers = self.Options(**options).workers
         self._engine: Engine | None = None
         self._pool: ProcessPoolExecutor | None = None
 

@@ -9,13 +9,15 @@ them uses the task file's nominal values.
 from __future__ import annotations
 
 import inspect
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
+from pydantic import Field
 
 from phyplan.core.compose import PieceBatch, World
 from phyplan.core.errors import SimulationError, plugin_call
 from phyplan.core.factory import make_skill
+from phyplan.core.options import PluginOptions
 from phyplan.core.registry import get_registry
 from phyplan.core.simulator import Simulator
 from phyplan.core.skill import Skill
@@ -31,12 +33,15 @@ class SkillsSimulator(Simulator):
     id = "skills"
     fidelity = "coarse"
 
-    def __init__(self, variant: str = "pinn", data: str = "truth"):
-        from phyplan.pinn.skill import DATA_SOURCES
+    class Options(PluginOptions):
+        variant: str = Field("pinn", description="which weights of the learned skills: pinn, nn or physics")
+        data: Literal["truth", "perception"] = Field(
+            "truth", description="what the skills were trained on: ground truth, or tracks a camera perceived"
+        )
 
-        if data not in DATA_SOURCES:
-            raise ValueError(f"data must be one of {list(DATA_SOURCES)}, not {data!r}")
-        self.variant, self.data = variant, data
+    def __init__(self, **options: Any):
+        o = self.Options(**options)
+        self.variant, self.data = o.variant, o.data
         self._skills: dict[tuple[str, str], Skill] = {}
 
     def skill(self, skill_id: str, task: Task | None = None) -> Skill:
