@@ -71,6 +71,7 @@ nav:
       - Interfaces: reference/interfaces.md
       - Task files: reference/task-file.md
       - Experiment files: reference/experiment-file.md
+      - Plugin options: reference/options.md
       - Results files: reference/results-files.md
       - Python API: reference/api.md
   - Explanation:

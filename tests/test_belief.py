@@ -61,5 +61,5 @@ def test_a_real_trial_moves_the_planners_belief_to_the_true_friction():
     assert point.latents == {} and not point.belief  # the ablation: nominal values until an estimate
     point.propose(planner_rng(3, 0, 0))
     assert point.report is not None and point.report.scalars["latent_settings"] == 1
-    with pytest.raises(PluginLoadError, match="belief must be"):
+    with pytest.raises(PluginLoadError, match="'belief': Input should be 'posterior' or 'point'"):
         make_planner("phyplan", task, belief="median")
