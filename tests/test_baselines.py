@@ -47,6 +47,7 @@ def test_a_goal_patch_without_collision_is_drawn(tasks, engine):
     _goal_centroid(engine.render(task, task.context(0, 0).public()), task.spec.object(task.spec.goal).color)
 
 
+@pytest.mark.slow
 def test_short_dqn_training_lowers_the_loss(tasks):
     data = dqn.generate(tasks["launch"], contexts=12, actions=10, seed=1)
     assert data.images.shape == (12, 64, 64, 3) and data.rollouts == 120
@@ -71,6 +72,7 @@ def test_dqn_weights_round_trip_and_errors(tasks, tmp_path):
         dqn.load(path, task)
 
 
+@pytest.mark.slow
 def test_dqn_gp_learns_the_discrepancy(tasks, sim):
     task = tasks["bounce"]
     context = task.context(0, 3)
@@ -90,6 +92,7 @@ def test_dqn_gp_learns_the_discrepancy(tasks, sim):
     assert len(noadapt.gp) == 0
 
 
+@pytest.mark.slow
 def test_ppo_training_moves_the_policy_and_round_trips(tasks, tmp_path):
     """A short run changes the policy it starts from (the shipped policies' gain over zeroed ones is tested in
     tests/test_learning.py); the saved policy is the one that plans."""
@@ -109,6 +112,7 @@ def test_ppo_training_moves_the_policy_and_round_trips(tasks, tmp_path):
     tasks["launch"].check_actions(planner.propose(np.random.default_rng(0)))
 
 
+@pytest.mark.slow
 def test_ppo_explores_only_with_adaptation(tasks, sim):
     task = tasks["slide"]
     context = task.context(0, 2)
@@ -128,6 +132,7 @@ def test_ppo_explores_only_with_adaptation(tasks, sim):
     assert not np.array_equal(proposals["ppo"][1], proposals["ppo"][0])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("planner_id", ["dqn", "ppo"])
 def test_runs_are_reproducible_and_recorded(planner_id, tmp_path):
     def rewards(out):

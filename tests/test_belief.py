@@ -37,6 +37,7 @@ def test_an_estimate_concentrates_the_posterior_and_its_particles():
     assert belief.mean()["table_friction"] == pytest.approx(0.3)
 
 
+@pytest.mark.slow
 def test_a_real_trial_moves_the_planners_belief_to_the_true_friction():
     task = load_task("slide")
     fine = make_simulator("pybullet")

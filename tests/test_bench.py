@@ -75,6 +75,7 @@ def test_schema_problems_and_unknown_plugins_are_reported_together(tmp_path):
     assert {path for path, _ in info.value.problems} == {"trials", "planners[0].id"}
 
 
+@pytest.mark.slow
 def test_resume_after_a_kill_loses_and_duplicates_nothing(tmp_path):
     experiment = load_experiment(experiment_file(tmp_path))
     whole = tmp_path / "whole"
@@ -101,6 +102,7 @@ def test_resume_after_a_kill_loses_and_duplicates_nothing(tmp_path):
     assert without_timings(cut) == without_timings(whole)
 
 
+@pytest.mark.slow
 def test_a_changed_experiment_does_not_resume(tmp_path):
     out = tmp_path / "out"
     sweep(
@@ -110,6 +112,7 @@ def test_a_changed_experiment_does_not_resume(tmp_path):
         sweep(load_experiment(experiment_file(tmp_path)), out, executor="inline", resume=True)
 
 
+@pytest.mark.slow
 def test_a_planner_that_raises_does_not_stop_the_sweep(tmp_path, monkeypatch):
     import phyplan.core.factory as factory
 
@@ -152,6 +155,7 @@ def die_once(episode):
     return safe_run_episode(episode)
 
 
+@pytest.mark.slow
 def test_a_worker_that_dies_is_replaced_and_its_episode_retried(tmp_path, monkeypatch):
     monkeypatch.setenv(_MARKERS, str(tmp_path))
     experiment = load_experiment(experiment_file(tmp_path, TINY.replace("[launch, bridge]", "[launch]")))
@@ -163,6 +167,7 @@ def test_a_worker_that_dies_is_replaced_and_its_episode_retried(tmp_path, monkey
     assert any(x["attempt"] == 2 for x in lines)
 
 
+@pytest.mark.slow
 def test_executors_give_identical_results(tmp_path):
     experiment = load_experiment(experiment_file(tmp_path, TINY.replace("seeds: [0, 1]", "seeds: [0]")))
     results = {}
@@ -182,6 +187,7 @@ def test_auccess_weights_early_attempts_more():
     assert auccess([1.0, 0.0]) > auccess([0.0, 1.0])
 
 
+@pytest.mark.slow
 def test_the_report_builds_from_a_results_file(tmp_path):
     out = tmp_path / "sweep"
     shutil.copytree(DATA, out)
@@ -198,6 +204,7 @@ def test_the_report_builds_from_a_results_file(tmp_path):
         assert row in report
 
 
+@pytest.mark.slow
 def test_phyplan_run_and_a_sweep_agree(tmp_path):
     from phyplan.core.runner import RunConfig, run
 

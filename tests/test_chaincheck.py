@@ -22,6 +22,7 @@ def write(tmp_path, data: dict, name: str = "task.yaml"):
     return str(path)
 
 
+@pytest.mark.slow
 def test_the_builtin_tasks_pass_without_errors():
     for name in ("launch", "slide", "bounce", "bridge"):
         report = analyse(load_task(name), samples=128)
@@ -52,6 +53,7 @@ def test_a_skill_that_never_acts_is_an_error(tmp_path, capsys):
     assert "skills[1]: skill 'bounce' never acts on the piece" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_a_latent_no_skill_infers_is_named(tmp_path, capsys):
     data = builtin("bounce")
     data["latents"] = [{"name": "wedge_mu", "object": "wedge", "property": "friction", "low": 0.0, "high": 0.3}]
@@ -60,6 +62,7 @@ def test_a_latent_no_skill_infers_is_named(tmp_path, capsys):
     assert "warning:" in out and "latents[0]: no skill of the chain" in out and "only the GP will adapt to it" in out
 
 
+@pytest.mark.slow
 def test_queries_outside_a_training_range_are_reported_with_the_cover_command(tmp_path, capsys):
     data = builtin("launch")
     pend = data["objects"][3]
@@ -72,6 +75,7 @@ def test_queries_outside_a_training_range_are_reported_with_the_cover_command(tm
     assert "length 1.3..1.3 [0.2..1] 100% OUTSIDE" in out
 
 
+@pytest.mark.slow
 def test_a_chain_that_ends_in_flight_is_flagged(tmp_path):
     data = builtin("slide")
     data["skills"] = ["swing", "hit", "slide"]  # no throw: a puck that slides off the table is left in flight
@@ -79,6 +83,7 @@ def test_a_chain_that_ends_in_flight_is_flagged(tmp_path):
     assert any("ends with the piece in flight" in f.message for f in report.warnings)
 
 
+@pytest.mark.slow
 def test_fidelity_compares_random_actions_in_both_simulators(capsys):
     assert main(["check", "launch", "--fidelity", "6", "--samples", "64"]) == 0
     out = capsys.readouterr().out
@@ -89,6 +94,7 @@ def test_fidelity_compares_random_actions_in_both_simulators(capsys):
     assert set(f["worst_action"]) == {"phi", "theta"}
 
 
+@pytest.mark.slow
 def test_analysis_is_deterministic():
     a = analyse(load_task("bridge"), samples=64)
     b = analyse(load_task("bridge"), samples=64)
@@ -110,6 +116,7 @@ def long_pendulum(tmp_path) -> str:
     return write(tmp_path, data, "long.yaml")
 
 
+@pytest.mark.slow
 def test_cover_ranges_widen_what_the_task_queries_outside_the_training_range(tmp_path):
     from phyplan.core.chaincheck import cover_ranges
 
@@ -119,6 +126,7 @@ def test_cover_ranges_widen_what_the_task_queries_outside_the_training_range(tmp
     assert "t" not in ranges["swing"]  # long swings are chained piecewise, never trained longer
 
 
+@pytest.mark.slow
 def test_skills_train_cover_writes_weights_that_a_run_of_the_task_uses(tmp_path, capsys):
     from phyplan.plugins.simulators.skills_sim import SkillsSimulator
 

@@ -22,7 +22,18 @@ def test_skill(skill_id):
     check_skill(make_skill(skill_id))
 
 
-@pytest.mark.parametrize("sim_id", REG.ids("simulator"))
+# the fast lane (`pytest -m "not slow"`) keeps the checks that take well under a second: the plain simulators, and the
+# planners with no model to load or search
+FAST_PLANNERS = {"random", "llm"}
+_SLOW = pytest.mark.slow
+
+
+def _simulators() -> list:
+    """A variant (robot arms, a tracking camera) wraps another simulator at several times its cost: slow."""
+    return [pytest.param(i, marks=_SLOW) if REG.get("simulator", i).variant_of else i for i in REG.ids("simulator")]
+
+
+@pytest.mark.parametrize("sim_id", _simulators())
 @pytest.mark.parametrize("task_id", REG.ids("task"))
 def test_simulator(sim_id, task_id):
     check_simulator(make_simulator(sim_id), load_task(task_id))
@@ -52,7 +63,10 @@ def _planner_cases() -> list[tuple[str, str]]:
     return cases
 
 
-@pytest.mark.parametrize(("planner_id", "task_id"), _planner_cases())
+@pytest.mark.parametrize(
+    ("planner_id", "task_id"),
+    [case if case[0] in FAST_PLANNERS else pytest.param(*case, marks=_SLOW) for case in _planner_cases()],
+)
 def test_planner(planner_id, task_id, sim):
     check_planner(lambda task: make_planner(planner_id, task, **_small(planner_id)), load_task(task_id), sim)
 

@@ -94,6 +94,7 @@ def test_the_readme_plugin_is_a_working_planner(sim):
 
 
 @pytest.mark.parametrize("name", ["launch", "slide", "bounce", "bridge"])
+@pytest.mark.slow
 def test_the_task_schema_accepts_the_shipped_task_files(name):
     jsonschema = pytest.importorskip("jsonschema")
     data = yaml.safe_load(Path(get_registry().load("task", name)).read_text())

@@ -44,6 +44,7 @@ def test_a_planner_without_estimates_is_reported_as_such(tasks):
     assert summarize_estimates([_record(0, 1, {})], tasks["launch"]) == []
 
 
+@pytest.mark.slow
 def test_run_prints_the_estimates_phyplan_planned_with(tmp_path, capsys):
     from phyplan.cli import main
 

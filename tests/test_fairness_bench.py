@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import pytest
+
 from .test_benchmarks import ROOT, _run
 
 
@@ -12,12 +14,14 @@ def test_tables_use_the_contexts_every_planner_finished():
     assert "PhyPlan | phyplan | " in out and "| phyplan-reward | not run" in out  # a planner the sweep lacks
 
 
+@pytest.mark.slow
 def test_estimator_part_runs():
     out = _run("benchmarks/fairness.py", "estimator", "--contexts", "2", "--tasks", "slide")
     (row,) = [line for line in out.splitlines() if line.startswith("slide | table_friction | ")]
     assert row.split(" | ")[2] in ("0/2 (0%)", "1/2 (50%)", "2/2 (100%)")
 
 
+@pytest.mark.slow
 def test_probes_part_runs():
     out = _run("benchmarks/fairness.py", "probes", "--contexts", "3")
     rows = [line.split(" | ") for line in out.splitlines()[1:] if " | " in line]

@@ -33,6 +33,7 @@ def either_side(tasks, sim):
     return task, context, np.array([a1, a2]), history
 
 
+@pytest.mark.slow
 def test_the_landing_model_aims_between_trials_that_landed_either_side(either_side):
     task, context, unit, history = either_side
     assert history[0].score.reward == pytest.approx(history[1].score.reward)
@@ -48,6 +49,7 @@ def test_the_landing_model_aims_between_trials_that_landed_either_side(either_si
 
 
 @pytest.mark.parametrize("baseline", ["dqn", "ppo"])
+@pytest.mark.slow
 def test_landing_feedback_changes_what_the_baseline_does(baseline, either_side):
     task, context, _, history = either_side
     proposals = {}
@@ -78,6 +80,7 @@ def test_both_feedback_regimes_are_presets():
     assert options["hifi-mcts"] == {} and options["hifi-mcts-nominal"] == {"infer_latents": False}
 
 
+@pytest.mark.slow
 def test_hifi_mcts_plans_with_phyplan_s_latent_estimates(tasks, sim):
     task = tasks["slide"]
     context = task.context(0, 0)

@@ -16,6 +16,8 @@ from phyplan.bench.sweep import load_records
 from phyplan.core.recording import recording_ok, recording_path
 from phyplan.core.results import read_results
 
+pytestmark = pytest.mark.slow  # every test here runs the fine simulator or a subprocess at length
+
 TIMING = {"plan_seconds", "sim_seconds", "adapt_seconds"}
 ENV = {**os.environ, "PYTHONPATH": os.getcwd(), "PYTHONWARNINGS": "ignore"}
 

@@ -193,6 +193,7 @@ def _alive(pid: int) -> bool:
     return bool(status) and not status.startswith("Z")
 
 
+@pytest.mark.slow
 def test_workers_exit_when_the_sweep_is_killed(tmp_path):
     path = tmp_path / "exp.yaml"
     path.write_text("name: e\ntasks: [launch]\nplanners: [random]\ncontexts: 40\ntrials: 5\n")
@@ -233,6 +234,7 @@ def test_demo_never_deletes_other_runs_or_user_files(tmp_path, capsys):
     assert mine.read_text() == "my notes" and len((out / "launch" / "results.jsonl").read_text().splitlines()) == 1
 
 
+@pytest.mark.slow
 def test_report_on_a_run_folder_and_damaged_bench_lines(tmp_path, capsys):
     run(RunConfig("launch", "random", tmp_path / "run", contexts=1, trials=1, log=False))
     assert main(["report", str(tmp_path / "run")]) == 0  # a run folder has a report of its own

@@ -8,6 +8,7 @@ import json
 import math
 
 import numpy as np
+import pytest
 import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -73,6 +74,7 @@ def mutated_tasks(draw):
     return data
 
 
+@pytest.mark.slow
 @FAST
 @given(mutated_tasks())
 def test_generated_task_files_give_a_clean_error_or_a_valid_task(sim, data):

@@ -150,6 +150,7 @@ def _limited(limit: int):
     return apply
 
 
+@pytest.mark.slow
 def test_a_full_disk_is_a_clear_error_and_keeps_no_partial_file(tmp_path):
     out = tmp_path / "run"
     command = [sys.executable, "-m", "phyplan", "run", "launch", "--planner", "random", "--contexts", "1",

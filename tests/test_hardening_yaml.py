@@ -122,6 +122,7 @@ def test_physical_sanity_limits_name_the_yaml_path(tmp_path, old, new, path, wor
     assert any(p == path and words in m for p, m in err.problems), err.problems
 
 
+@pytest.mark.slow
 def test_huge_value_in_error_is_shortened(tmp_path):
     err = errors_of(tmp_path, GOOD.replace("mass: 0.03", "mass: [" + ", ".join(["7"] * 50_000) + "]"))
     assert err.problems[0][0] == "objects[1].mass"

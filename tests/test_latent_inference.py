@@ -40,6 +40,7 @@ def estimates(task: Task, coarse, sim, truths, actions) -> np.ndarray:
 # the 45° bound was 0.08 before the bounce skill was retrained at e = 1, μ = 0 (docs/planning.md); the worst case
 # there is now 0.102 (e = 0.6, one action); the 5% is not met on either incline
 @pytest.mark.parametrize("incline,tol", [(math.pi / 3, 0.06), (math.pi / 4, 0.11)])
+@pytest.mark.slow
 def test_bounce_recovers_the_wedge_restitution(coarse, sim, incline, tol):
     lat = {"name": "wedge_e", "object": "wedge", "property": "restitution", "low": 0.5, "high": 1.0}
     task = with_latent("bounce", lat, **{"1.incline": incline})

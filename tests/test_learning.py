@@ -54,11 +54,13 @@ def accuracy_problems(skill: NetworkSkill, data) -> list[str]:
 
 @pytest.mark.parametrize("variant", SHIPPED_VARIANTS)
 @pytest.mark.parametrize("skill_id", SKILLS)
+@pytest.mark.slow
 def test_each_shipped_skill_is_accurate_and_beats_its_formula(skill_id, variant, held_out):
     skill = REG.load("skill", skill_id)(variant)
     assert accuracy_problems(skill, held_out(skill_id)) == []
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("skill_id", SKILLS)
 def test_the_accuracy_check_fails_without_the_learning(skill_id, held_out):
     cls = REG.load("skill", skill_id)
@@ -90,6 +92,7 @@ def _first_rewards(planner, task, sim, contexts: int = 6) -> float:
 
 @pytest.mark.parametrize("task_id", ["launch", "slide", "bounce", "bridge"])
 @pytest.mark.parametrize("planner_id", ["dqn-noadapt", "ppo-noadapt"])
+@pytest.mark.slow
 def test_each_shipped_baseline_beats_itself_with_zeroed_weights(planner_id, task_id, tasks, sim):
     task = tasks[task_id]
     trained = _first_rewards(make_planner(planner_id, task), task, sim)
@@ -100,6 +103,7 @@ def test_each_shipped_baseline_beats_itself_with_zeroed_weights(planner_id, task
     assert trained > _first_rewards(blank, task, sim) + 0.2
 
 
+@pytest.mark.slow
 def test_skills_eval_has_a_formula_row_and_says_where_the_network_does_not_beat_it(capsys, held_out):
     from phyplan.cli import main
 

@@ -107,6 +107,7 @@ def _plan(tasks, script, retries=2):
         server.close()
 
 
+@pytest.mark.slow
 def test_the_http_client_with_good_bad_and_slow_replies(tasks):
     action, notes, requests = _plan(tasks, [("good", "ACTION: phi=0.3, theta=0.8")])
     assert np.allclose(action, [0.3, 0.8]) and notes == ""

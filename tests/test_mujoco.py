@@ -157,6 +157,7 @@ with make_simulator("mujoco") as sim:
 
 
 @pytest.mark.parametrize("name", ["slide", "launch"])
+@pytest.mark.slow
 def test_another_process_gives_bitwise_identical_landings(tasks, mj, name):
     task = tasks[name]
     actions = task.action_space.sample(np.random.default_rng(7), 3)
@@ -175,6 +176,7 @@ def test_landing_surfaces_end_the_rollout_at_the_substep_of_contact(tasks, mj):
 
 
 @pytest.mark.parametrize("name", ["launch", "slide"])
+@pytest.mark.slow
 def test_the_studio_films_a_scene_that_perception_can_read(tasks, name):
     from phyplan.perception import Perceiver
 
@@ -196,6 +198,7 @@ def test_the_studio_refuses_to_film_before_a_scene_is_staged(tasks, mj):
         studio.capture(default_camera(tasks["bounce"]))
 
 
+@pytest.mark.slow
 def test_run_bench_and_the_gymnasium_env_take_the_mujoco_simulator(tmp_path, capsys):
     import gymnasium as gym
 
@@ -247,6 +250,7 @@ def test_skills_train_takes_its_data_from_mujoco(tmp_path, monkeypatch, capsys):
     assert meta["config"]["training"]["data_source"] == "mujoco"
 
 
+@pytest.mark.slow
 def test_the_engine_benchmarks_run():
     from pathlib import Path
 

@@ -300,6 +300,7 @@ def test_tracking_camera_follows_a_fast_body(tasks, sim):
 
 
 @pytest.mark.parametrize("skill", ["swing", "hit", "bounce", "slide"])
+@pytest.mark.slow
 def test_perceived_simulator_gives_skill_data_from_the_camera(skill):
     cls = get_registry().load("skill", skill)
     with PerceivedSimulator() as sim:
@@ -369,6 +370,7 @@ def test_perception_plugin_kind_is_listed():
 
 
 @pytest.mark.parametrize("name", BUILTIN_TASKS)
+@pytest.mark.slow
 def test_perception_mode_runs_every_task(tasks, tmp_path, name):
     options = {"samples": 6, "iterations": 3}
     out = tmp_path / name

@@ -100,6 +100,7 @@ def test_projectile_matches_the_closed_form(tmp_path, fine):
         assert np.abs(track.positions[:, 2] - predicted[:, 1]).max() < 0.01
 
 
+@pytest.mark.slow
 def test_the_same_inputs_give_bitwise_identical_outcomes(tasks, fine):
     task = tasks["bridge"]
     ctx = task.context(3, 1)
@@ -132,6 +133,7 @@ def test_a_planner_context_cannot_drive_the_fine_simulator(tasks, fine):
         fine.rollout(task, task.context(0, 0).public(), [0.8, 0.6])
 
 
+@pytest.mark.slow
 def test_each_task_reaches_its_goals(tasks, fine):
     # a sanity check of the geometry: random actions land across the goal distribution's range
     for name, task in tasks.items():

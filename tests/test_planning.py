@@ -88,6 +88,7 @@ def test_the_search_finds_a_known_optimum(tmp_path):
     assert math.hypot(landing[0] - context.goal[0], landing[1] - context.goal[1]) < 0.02
 
 
+@pytest.mark.slow
 def test_the_gp_corrects_a_biased_model(tmp_path, shifted):
     task = load_task(write_task(tmp_path, TARGET))
     context = task.context(0, 1)
@@ -104,6 +105,7 @@ def test_the_gp_corrects_a_biased_model(tmp_path, shifted):
     assert paper.min() < adapted[0], "the paper's reward correction moves toward the optimum too"
 
 
+@pytest.mark.slow
 def test_latent_inference_recovers_friction_on_slide(tasks, sim):
     task = tasks["slide"]
     coarse = make_simulator("skills")
@@ -120,6 +122,7 @@ AGREEMENT = {"launch": 0.03, "bounce": 0.035, "bridge": 0.06, "slide": 0.07}
 
 
 @pytest.mark.parametrize("name", sorted(AGREEMENT))
+@pytest.mark.slow
 def test_the_coarse_simulator_agrees_with_the_fine_one(tasks, sim, name):
     task = tasks[name]
     coarse = make_simulator("skills")
@@ -143,6 +146,7 @@ def test_coarse_outcomes_have_the_fine_simulator_type(tasks):
         assert np.allclose(o.piece.positions[-1], o.landing, atol=0.05)
 
 
+@pytest.mark.slow
 def test_a_run_is_reproducible_and_beats_random(tmp_path):
     a = run(RunConfig("launch", "phyplan", tmp_path / "a", contexts=3, trials=3, seed=1, log=False))
     b = run(RunConfig("launch", "phyplan", tmp_path / "b", contexts=3, trials=3, seed=1, log=False))
@@ -153,6 +157,7 @@ def test_a_run_is_reproducible_and_beats_random(tmp_path):
 
 
 @pytest.mark.parametrize("name", ["launch", "slide", "bounce", "bridge"])
+@pytest.mark.slow
 def test_planning_smoke_per_task(tmp_path, name):
     out = tmp_path / name
     records = run(RunConfig(name, "phyplan", out, contexts=1, trials=2, seed=0))

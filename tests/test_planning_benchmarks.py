@@ -6,6 +6,10 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
+pytestmark = pytest.mark.slow  # every test here runs the fine simulator or a subprocess at length
+
 ROOT = Path(__file__).resolve().parents[1]
 
 

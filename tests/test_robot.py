@@ -63,6 +63,7 @@ def test_ik_reaches_sampled_reachable_poses_within_5mm():
         pb.disconnect(plan_cid)
 
 
+@pytest.mark.slow
 def test_pick_and_place_of_the_wedge_realises_the_yaw_within_2_degrees(tasks):
     task = tasks["bounce"]
     executor = Executor(task)
@@ -162,6 +163,7 @@ class _Learner(Planner):
         _Learner.seen.append(observation.action)
 
 
+@pytest.mark.slow
 def test_the_planner_learns_from_the_realised_action(tmp_path):
     reg = Registry(autoload=False, blocked=())
 
@@ -190,6 +192,7 @@ def test_the_planner_learns_from_the_realised_action(tmp_path):
 
 
 @pytest.mark.parametrize("task_id", BUILTIN_TASKS)
+@pytest.mark.slow
 def test_robot_smoke_run(tmp_path, capsys, task_id):
     out = tmp_path / task_id
     argv = ["run", task_id, "--planner", "random", "--robot", "--contexts", "1", "--trials", "1", "--out", str(out)]
@@ -241,6 +244,7 @@ def _task_with(tmp_path, task_id, *objects, name="scene.yaml"):
     return load_task(path)
 
 
+@pytest.mark.slow
 def test_an_obstacle_on_the_straight_path_makes_the_arm_go_round_it(tmp_path, sim):
     base, action = load_task("bounce"), np.array([0.4, 1.0])
     wedge = base.spec.object("wedge")
@@ -297,6 +301,7 @@ def test_an_arm_whose_straight_path_crosses_the_rod_goes_round_it(tasks):
 
 
 @pytest.mark.parametrize("task_id", ["launch", "bounce"])
+@pytest.mark.slow
 def test_the_retreating_arm_does_not_disturb_the_flight(tasks, sim, robot_sim, task_id):
     task = tasks[task_id]
     rng = np.random.default_rng(7)

@@ -167,6 +167,7 @@ def test_weights_files_give_clear_errors(tmp_path):
         make_skill("bounce", variant="physics")
 
 
+@pytest.mark.slow
 def test_a_short_training_run_lowers_the_loss_and_the_residual():
     data = Swing.generate(8, seed=3)
     skill = Swing("pinn", weights=None, seed=1)
@@ -184,6 +185,7 @@ def test_a_short_training_run_lowers_the_loss_and_the_residual():
     assert report["collocation_points"] >= 4 * report["data_rows"]
 
 
+@pytest.mark.slow
 def test_friction_is_recovered_from_one_observed_slide(tasks, sim):
     """What a planner does after a real Slide trial: fit (v0, mu) to the puck's observed track."""
     skill = Slide()

@@ -42,6 +42,7 @@ def demo(tmp_path_factory) -> Path:
     return root
 
 
+@pytest.mark.slow
 def test_report_reads_a_run_folder_a_demo_folder_and_a_sweep(demo, tmp_path):
     text = build(demo / "launch").read_text()
     assert "| launch | phyplan | 2 |" in text and "(run)" in text
@@ -56,6 +57,7 @@ def test_report_reads_a_run_folder_a_demo_folder_and_a_sweep(demo, tmp_path):
     assert "(sweep)" in build(sweep).read_text()
 
 
+@pytest.mark.slow
 def test_report_prints_the_provenance_the_results_were_written_with(tmp_path):
     sweep = tmp_path / "sweep"
     shutil.copytree(SWEEP, sweep)
@@ -139,6 +141,7 @@ def _cli(*argv: str) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "phyplan", *argv], capture_output=True, text=True, env=env, cwd=ROOT)
 
 
+@pytest.mark.slow
 def test_verbose_logs_to_stderr_and_the_pybullet_banner_is_kept_out(tmp_path):
     quiet = _cli("run", "launch", "--planner", "random", "--contexts", "1", "--trials", "1", "--no-log",
                  "--out", str(tmp_path / "a"))  # fmt: skip
@@ -163,6 +166,7 @@ def test_solve_returns_the_trials_as_a_table_and_is_deterministic(tmp_path):
         table.column("nope")
 
 
+@pytest.mark.slow
 def test_the_example_script_runs():
     result = subprocess.run(
         [sys.executable, str(ROOT / "examples" / "solve.py"), "--contexts", "1", "--trials", "2"],
@@ -173,6 +177,7 @@ def test_the_example_script_runs():
     assert [line.split()[0] for line in lines] == ["phyplan", "random"] and "mean regret" in lines[0]
 
 
+@pytest.mark.slow
 def test_the_first_screen_needs_only_the_core_dependencies(tmp_path):
     """``pip install -e .`` (no extras) runs, reports and exports: the extras' packages are blocked here."""
     out = tmp_path / "core"
@@ -215,6 +220,7 @@ def test_a_runs_provenance_lists_only_the_weights_it_read(tmp_path):
     assert run["provenance"]["weights"] == {} and outer == {}  # random reads no weights; the stray one is not listed
 
 
+@pytest.mark.slow
 def test_each_sweep_records_its_provenance_and_the_report_prints_it(tmp_path):
     from phyplan.bench import sweep
     from phyplan.bench.experiment import Experiment
@@ -231,6 +237,7 @@ def test_each_sweep_records_its_provenance_and_the_report_prints_it(tmp_path):
     assert f"**sweep {line['finished_at']}**" in text and f"started {prov['started_at']}" in text
 
 
+@pytest.mark.slow
 def test_a_missing_optional_dependency_names_its_extra(tmp_path):
     script = (
         "import sys\n"

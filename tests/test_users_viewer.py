@@ -23,6 +23,7 @@ def run(tmp_path_factory):
     return out
 
 
+@pytest.mark.slow
 def test_one_blueprint_per_run_and_none_in_the_trial_files(run):
     layout = run / "recordings" / BLUEPRINT_FILE
     assert layout.stat().st_size > 1000
@@ -44,6 +45,7 @@ def test_metrics_of_like_scales_share_a_panel():
     assert len({metric_panel(n) for n in ("reward", "model_evaluations", "plan_seconds", "latents/x")}) == 4
 
 
+@pytest.mark.slow
 def test_a_robot_runs_meshes_are_written_once_per_context(tmp_path):
     out = tmp_path / "robot"
     argv = ["run", "bounce", "--planner", "random", "--robot", "--contexts", "1", "--trials", "2", "--out", str(out)]
@@ -69,6 +71,7 @@ def _free_port() -> int:
     raise RuntimeError("no free port pair")
 
 
+@pytest.mark.slow
 def test_replay_web_serves_on_loopback_only_and_stops(run, capsys):
     port = _free_port()
     process = viewer.serve(recording_files(run, 0), port)
@@ -102,6 +105,7 @@ def test_replay_web_serves_on_loopback_only_and_stops(run, capsys):
     assert f"127.0.0.1:{port}" in viewer.url(port) and f"-L {port + 1}:127.0.0.1:{port + 1}" in viewer.tunnel_hint(port)
 
 
+@pytest.mark.slow
 def test_the_replay_command_prints_the_address_and_a_tunnel_and_stops_on_ctrl_c(run):
     import os
     import signal
