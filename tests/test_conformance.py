@@ -39,10 +39,13 @@ def test_simulator(sim_id, task_id):
     check_simulator(make_simulator(sim_id), load_task(task_id))
 
 
+SMALL = {"iterations": 2, "samples": 4, "rescore": 2, "particles": 2}
+
+
 def _small(planner_id):
-    """A short search for planners that have one, so the check stays quick."""
+    """A short search (and a small posterior rescoring) for planners that declare them, so the check stays quick."""
     declared = options_of("planner", planner_id).model_fields
-    return {"iterations": 2, "samples": 4} if "iterations" in declared else {}
+    return {k: v for k, v in SMALL.items() if k in declared}
 
 
 def _planner_cases() -> list[tuple[str, str]]:
