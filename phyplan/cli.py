@@ -10,8 +10,8 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from phyplan.core.errors import PhyPlanError, TaskFileError
-from phyplan.core.safeyaml import parse_yaml, short_repr
+from phyplan.core.errors import PhyPlanError, TaskFileError, short_repr
+from phyplan.taskfile.safeyaml import parse_yaml
 
 if TYPE_CHECKING:
     from phyplan.pinn import NetworkSkill
@@ -110,8 +110,8 @@ def _print_options(reg: Any) -> int:
 
 
 def cmd_check(args: argparse.Namespace) -> int:
-    from phyplan.core.chaincheck import analyse
-    from phyplan.core.factory import load_task
+    from phyplan.compose.check import analyse
+    from phyplan.taskfile.task import load_task
 
     failed = 0
     for name in args.files:
@@ -136,7 +136,7 @@ def cmd_check(args: argparse.Namespace) -> int:
 
 
 def _print_summary(records: list, title: str) -> None:
-    from phyplan.core.stats import efficiency, format_efficiency, format_table, summarize
+    from phyplan.run.stats import efficiency, format_efficiency, format_table, summarize
 
     print(format_table(summarize(records), title))
     print(format_efficiency(efficiency(records)))
@@ -144,8 +144,8 @@ def _print_summary(records: list, title: str) -> None:
 
 def _print_estimates(records: list, task_name: str) -> None:
     """For a task with hidden latents: how often the planner planned with an estimate, and its error."""
-    from phyplan.core.estimates import format_estimates, summarize_estimates
-    from phyplan.core.factory import load_task
+    from phyplan.run.estimates import format_estimates, summarize_estimates
+    from phyplan.taskfile.task import load_task
 
     task = load_task(task_name)
     if task.spec.latents:
@@ -157,7 +157,7 @@ def _run(task: str, planner: str, args: argparse.Namespace, out: Path) -> list:
     from tqdm import tqdm
 
     from phyplan.core.registry import get_registry
-    from phyplan.core.runner import RunConfig, run
+    from phyplan.run.runner import RunConfig, run
 
     simulator = get_registry().variant("simulator", args.simulator, "robot") if args.robot else args.simulator
     config = RunConfig(
@@ -185,14 +185,14 @@ def _run(task: str, planner: str, args: argparse.Namespace, out: Path) -> list:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from phyplan.core.results import check_out_dir
+    from phyplan.run.results import check_out_dir
 
     if not args.out.strip():
         check_out_dir(args.out)  # the clear error for an empty --out, before anything is built
     records = _run(args.task, args.planner, args, Path(args.out))
     _print_summary(records, f"{args.task} · planner {args.planner} · seed {args.seed} · results in {args.out}")
     _print_estimates(records, args.task)
-    from phyplan.core.chain import out_of_range_summary
+    from phyplan.compose.chain import out_of_range_summary
 
     line = out_of_range_summary(r.predicted for r in records)
     if line:
@@ -203,7 +203,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
-    from phyplan.core.results import check_out_dir
+    from phyplan.run.results import check_out_dir
 
     out = check_out_dir(args.out)
     args.resume = True  # a demo run already in --out/<task> is continued; nothing there is ever deleted
@@ -221,7 +221,7 @@ def _has_display() -> bool:
 
 
 def cmd_replay(args: argparse.Namespace) -> int:
-    from phyplan.core.recording import RECORDINGS, recording_files
+    from phyplan.run.recording import RECORDINGS, recording_files
 
     root = Path(args.dir) / RECORDINGS
     if not root.is_dir():
@@ -305,9 +305,8 @@ def cmd_skills_train(args: argparse.Namespace) -> int:
 def _train_cover(args: argparse.Namespace) -> int:
     """``skills train --cover TASK``: retrain the task's skills over input ranges that cover its queries, into the
     task's weights folder (where a run of the task finds them) or ``--out``."""
-    from phyplan.core.chaincheck import cover_ranges
-    from phyplan.core.factory import load_task
-    from phyplan.core.weights import weights_folder
+    from phyplan.compose.check import cover_ranges
+    from phyplan.taskfile.task import load_task, weights_folder
 
     if args.perception:
         raise PhyPlanError("--cover trains on the fine simulator's ground truth; drop --perception")
@@ -398,8 +397,9 @@ def cmd_skills_eval(args: argparse.Namespace) -> int:
 
 
 def cmd_baselines_train(args: argparse.Namespace) -> int:
-    from phyplan.core.factory import load_task, trainable
+    from phyplan.core.factory import trainable
     from phyplan.core.options import option_problems
+    from phyplan.taskfile.task import load_task
 
     cls = trainable(args.model)
     budget, problems = option_problems(cls.TrainOptions, _options(args.option))
@@ -419,7 +419,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from phyplan.bench import load_experiment, sweep
-    from phyplan.bench.executors import check_workers
+    from phyplan.bench.pools import check_workers
 
     check_workers(args.workers)
     if not args.out.strip():
@@ -499,7 +499,7 @@ def _add_run_args(p: argparse.ArgumentParser, contexts: int = 10) -> None:
 
 
 def _add_global_args(ap: argparse.ArgumentParser) -> None:
-    from phyplan.core.provenance import version
+    from phyplan.run.provenance import version
 
     ap.add_argument("--version", action="version", version=f"phyplan {version()}")
     ap.add_argument("-v", "--verbose", action="count", default=0, help=VERBOSE_HELP)

@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 
 from phyplan.core import WeightsError, make_planner
-from phyplan.core.runner import RunConfig, run
 from phyplan.core.types import Observation
 from phyplan.plugins.planners import dqn, ppo
 from phyplan.plugins.simulators.pybullet_sim import Engine
+from phyplan.run.runner import RunConfig, run
 
 
 @pytest.fixture(scope="module")

@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from phyplan.taskfile.task import load_task
 
 from phyplan.belief import LatentBelief
-from phyplan.core import PluginLoadError, load_task, make_planner, make_simulator
-from phyplan.core.runner import planner_rng
+from phyplan.core import PluginLoadError, make_planner, make_simulator
 from phyplan.core.types import Observation
+from phyplan.run.runner import planner_rng
 
 
 def test_the_prior_is_uniform_and_its_particles_spread_over_it():

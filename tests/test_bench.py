@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from phyplan.bench import episodes, load_experiment, load_records, sweep
-from phyplan.bench.executors import LocalExecutor
+from phyplan.bench.pools import LocalPool as LocalExecutor
 from phyplan.bench.report import auccess, build
 from phyplan.bench.sweep import RESULTS_FILE, safe_run_episode
 from phyplan.core import TaskFileError
@@ -206,7 +206,7 @@ def test_the_report_builds_from_a_results_file(tmp_path):
 
 @pytest.mark.slow
 def test_phyplan_run_and_a_sweep_agree(tmp_path):
-    from phyplan.core.runner import RunConfig, run
+    from phyplan.run.runner import RunConfig, run
 
     experiment = load_experiment(experiment_file(tmp_path, TINY.replace("seeds: [0, 1]", "seeds: [0]")))
     sweep(experiment, tmp_path / "sweep", executor="inline")

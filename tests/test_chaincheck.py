@@ -6,10 +6,10 @@ import copy
 
 import pytest
 import yaml
+from phyplan.taskfile.task import load_task
 
 from phyplan.cli import main
-from phyplan.core import load_task
-from phyplan.core.chaincheck import analyse
+from phyplan.compose.check import analyse
 
 
 def builtin(name: str) -> dict:
@@ -118,7 +118,7 @@ def long_pendulum(tmp_path) -> str:
 
 @pytest.mark.slow
 def test_cover_ranges_widen_what_the_task_queries_outside_the_training_range(tmp_path):
-    from phyplan.core.chaincheck import cover_ranges
+    from phyplan.compose.check import cover_ranges
 
     ranges = cover_ranges(load_task(long_pendulum(tmp_path)))
     lo, hi = ranges["swing"]["length"]

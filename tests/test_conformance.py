@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from phyplan.taskfile.task import load_task
 
-from phyplan.core import Planner, get_registry, load_task, make_planner, make_simulator, make_skill
-from phyplan.core.conformance import check_planner, check_simulator, check_skill, check_task
+from phyplan.conformance import check_planner, check_simulator, check_skill, check_task
+from phyplan.core import Planner, get_registry, make_planner, make_simulator, make_skill
 from phyplan.core.factory import options_of
 
 REG = get_registry()
@@ -120,7 +121,7 @@ def test_a_planner_that_reads_latents_is_rejected_by_name(task_id, tasks, sim):
 
 
 def test_the_runner_gives_planners_the_public_context_only(tasks, sim, tmp_path):
-    from phyplan.core.runner import play
+    from phyplan.run.runner import play
 
     given = []
 

@@ -8,10 +8,11 @@ from pathlib import Path
 
 import pytest
 import yaml
+from phyplan.taskfile.task import load_task
 
 from phyplan.cli import parser
-from phyplan.core import hookspecs, load_task
-from phyplan.core.conformance import check_planner
+from phyplan.conformance import check_planner
+from phyplan.core import hookspecs
 from phyplan.core.registry import get_registry
 from phyplan.docgen import cli_reference, commands, schemas
 

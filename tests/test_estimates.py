@@ -6,8 +6,8 @@ import math
 
 import pytest
 
-from phyplan.core.estimates import format_estimates, summarize_estimates
-from phyplan.core.types import TrialRecord
+from phyplan.run.estimates import format_estimates, summarize_estimates
+from phyplan.run.results import TrialRecord
 
 
 def _record(context: int, trial: int, estimates: dict[str, float]) -> TrialRecord:

@@ -57,7 +57,7 @@ def test_the_example_plugins_are_listed(site):
 
 def test_the_example_skill_passes_the_conformance_check(site):
     code = (
-        "from phyplan.core import make_skill; from phyplan.core.conformance import check_skill; "
+        "from phyplan.core import make_skill; from phyplan.conformance import check_skill; "
         "check_skill(make_skill('ramp-roll')); print('conformant')"
     )
     env = {**os.environ, "PYTHONPATH": str(site)}

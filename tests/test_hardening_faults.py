@@ -13,8 +13,8 @@ import time
 import pytest
 
 from phyplan.bench.sweep import load_records
-from phyplan.core.recording import recording_ok, recording_path
-from phyplan.core.results import read_results
+from phyplan.run.recording import recording_ok, recording_path
+from phyplan.run.results import read_results
 
 pytestmark = pytest.mark.slow  # every test here runs the fine simulator or a subprocess at length
 

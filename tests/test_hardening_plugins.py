@@ -21,8 +21,8 @@ from phyplan.bench import load_experiment, sweep
 from phyplan.bench.sweep import RESULTS_FILE, load_records
 from phyplan.cli import main
 from phyplan.core import Planner, PluginError, PluginSpec, Registry, ResultsError, Simulator, hookimpl
-from phyplan.core.runner import RunConfig, run
 from phyplan.core.types import LandingEvent, Outcome, Track
+from phyplan.run.runner import RunConfig, run
 
 from .conftest import fake_distribution
 

@@ -15,9 +15,9 @@ from hypothesis import strategies as st
 
 from phyplan.cli import _options
 from phyplan.core import PhyPlanError, Task, make_planner
-from phyplan.core.results import RESULTS_FILE, read_results
-from phyplan.core.safeyaml import parse_yaml
-from phyplan.core.taskspec import validate_task_dict
+from phyplan.run.results import RESULTS_FILE, read_results
+from phyplan.taskfile.safeyaml import parse_yaml
+from phyplan.taskfile.schema import validate_task_dict
 
 from .test_taskspec import GOOD
 

@@ -13,9 +13,9 @@ import sys
 import pytest
 
 from phyplan.core import ResultsError
-from phyplan.core.recording import recording_ok, recording_path
-from phyplan.core.results import RESULTS_FILE, OutputLock, ResultsStore, read_results
-from phyplan.core.runner import RunConfig, run
+from phyplan.run.recording import recording_ok, recording_path
+from phyplan.run.results import RESULTS_FILE, OutputLock, ResultsStore, read_results
+from phyplan.run.runner import RunConfig, run
 
 from .conftest import write_task
 from .test_taskspec import GOOD
@@ -110,7 +110,7 @@ def test_a_second_writer_is_refused(tmp_path, finished):
 
 def test_a_second_process_is_refused_while_the_first_writes(tmp_path, finished):
     holder = subprocess.Popen(
-        [sys.executable, "-c", "import sys, time; from phyplan.core.results import OutputLock\n"
+        [sys.executable, "-c", "import sys, time; from phyplan.run.results import OutputLock\n"
          "with OutputLock(sys.argv[1]):\n    print('held', flush=True); time.sleep(30)", str(finished)],
         stdout=subprocess.PIPE, text=True,
     )  # fmt: skip
@@ -179,7 +179,7 @@ def test_a_full_results_file_keeps_no_partial_line(tmp_path):
 
 
 def read_results_record():
-    from phyplan.core.types import TrialRecord
+    from phyplan.run.results import TrialRecord
 
     return TrialRecord("launch", "random", 0, 0, 0, {"phi": 0.1, "theta": 1.0}, 0.5, 0.5, False, False, 0.2,
                        [0.0, 0.0, 0.0], "contact", [0.2, 0.0, 0.0], 0.0, 0.0)  # fmt: skip
@@ -198,7 +198,9 @@ def test_a_goal_on_the_piece_start_is_refused(tmp_path):
     text = GOOD.replace(
         "polar: {angle: [-pi, pi], distance: [0.2, 0.5]}", "regions: [{x: [-1e-5, 1e-5], y: [-1e-5, 1e-5]}]"
     )
-    from phyplan.core import PhyPlanError, load_task
+    from phyplan.taskfile.task import load_task
+
+    from phyplan.core import PhyPlanError
 
     task = load_task(write_task(tmp_path, text))
     with pytest.raises(PhyPlanError, match=r"context.goal: 100 goals drawn .* within 0.001 m of the piece's start"):

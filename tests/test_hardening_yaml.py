@@ -6,11 +6,12 @@ import resource
 import time
 
 import pytest
+from phyplan.taskfile.task import load_task
 
 from phyplan.bench.experiment import load_experiment
 from phyplan.cli import main
-from phyplan.core import TaskFileError, load_task
-from phyplan.core.safeyaml import MAX_BYTES, parse_yaml
+from phyplan.core import TaskFileError
+from phyplan.taskfile.safeyaml import MAX_BYTES, parse_yaml
 
 from .test_taskspec import GOOD
 

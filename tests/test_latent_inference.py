@@ -7,9 +7,10 @@ import math
 
 import numpy as np
 import pytest
+from phyplan.taskfile.task import load_task
 
-from phyplan.core import Task, load_task, make_simulator
-from phyplan.core.taskspec import validate_task_dict
+from phyplan.core import Task, make_simulator
+from phyplan.taskfile.schema import validate_task_dict
 
 
 @pytest.fixture(scope="module")

@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 
 from phyplan.core import make_planner
-from phyplan.core.runner import RunConfig, run
 from phyplan.core.types import Context
 from phyplan.plugins.planners.llm import feedback
+from phyplan.run.runner import RunConfig, run
 
 
 def test_the_stub_loop_runs_and_improves(tmp_path):

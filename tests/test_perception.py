@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 import rerun as rr
 import torch
+from phyplan.taskfile.task import load_task
 
 from phyplan.cli import main
 from phyplan.core import (
@@ -22,17 +23,15 @@ from phyplan.core import (
     SimulationError,
     TaskFileError,
     hookimpl,
-    load_task,
     make_planner,
 )
-from phyplan.core.factory import make_perception
-from phyplan.core.perception import Appearance, Detection, Frame, Perception, appearances
 from phyplan.core.registry import get_registry
-from phyplan.core.runner import RunConfig, run
-from phyplan.core.taskspec import validate_task_dict
 from phyplan.perception import Camera, ColorDetector, Perceiver, default_camera
+from phyplan.perception.detection import Appearance, Detection, Frame, Perception, appearances, make_perception
 from phyplan.perception.simulator import PerceivedSimulator
 from phyplan.pinn.data import first_impact
+from phyplan.run.runner import RunConfig, run
+from phyplan.taskfile.schema import validate_task_dict
 
 from .conftest import BUILTIN_TASKS
 

@@ -8,8 +8,9 @@ import math
 import numpy as np
 import pytest
 import torch
+from phyplan.taskfile.task import load_task
 
-from phyplan.core import LandingEvent, load_task, make_simulator, make_skill
+from phyplan.core import LandingEvent, make_simulator, make_skill
 
 from .conftest import write_task
 

@@ -6,11 +6,12 @@ import math
 
 import numpy as np
 import pytest
+from phyplan.taskfile.task import load_task
 
-from phyplan.core import PluginSpec, Simulator, get_registry, hookimpl, load_task, make_planner, make_simulator
+from phyplan.core import PluginSpec, Simulator, get_registry, hookimpl, make_planner, make_simulator
 from phyplan.core.registry import reset_registry
-from phyplan.core.runner import RunConfig, planner_rng, run
 from phyplan.core.types import Observation
+from phyplan.run.runner import RunConfig, planner_rng, run
 
 from .conftest import write_task
 

@@ -13,18 +13,19 @@ import pybullet as pb
 import pytest
 import rerun as rr
 import yaml
+from phyplan.taskfile.task import load_task
 
 from phyplan.cli import main
-from phyplan.core import PluginSpec, Registry, TaskFileError, hookimpl, load_task
+from phyplan.core import PluginSpec, Registry, TaskFileError, hookimpl
 from phyplan.core.planner import Planner
-from phyplan.core.recording import recording_path
-from phyplan.core.results import read_results
-from phyplan.core.runner import RunConfig, run
-from phyplan.core.taskspec import RobotSpec
 from phyplan.robot.arm import HOME, LINKS, Arm
 from phyplan.robot.collision import FAR, NoPathError
 from phyplan.robot.executor import CLEARANCE, TUCK, Executor
 from phyplan.robot.simulator import RobotSimulator
+from phyplan.run.recording import recording_path
+from phyplan.run.results import read_results
+from phyplan.run.runner import RunConfig, run
+from phyplan.taskfile.schema import RobotSpec
 
 from .conftest import BUILTIN_TASKS
 

@@ -22,7 +22,7 @@ from phyplan.bench.report import bootstrap_ci, build, wilson
 from phyplan.bench.results import load_results
 from phyplan.cli import DEMO_CONTEXTS, main, parser
 from phyplan.core.errors import ResultsError
-from phyplan.core.types import TrialRecord
+from phyplan.run.results import TrialRecord
 
 ROOT = Path(__file__).resolve().parents[1]
 SWEEP = ROOT / "tests" / "data" / "smoke-sweep"
@@ -150,7 +150,7 @@ def test_verbose_logs_to_stderr_and_the_pybullet_banner_is_kept_out(tmp_path):
     loud = _cli("run", "launch", "--planner", "random", "--contexts", "1", "--trials", "1", "--no-log",
                 "--out", str(tmp_path / "b"), "-vv")  # fmt: skip
     assert loud.returncode == 0, loud.stderr
-    assert "INFO phyplan.core.runner: starting" in loud.stderr and "DEBUG phyplan.core.runner: context 0 trial 0" in (
+    assert "INFO phyplan.run.runner: starting" in loud.stderr and "DEBUG phyplan.run.runner: context 0 trial 0" in (
         loud.stderr
     )
 
@@ -209,7 +209,7 @@ def test_logging_is_configured_once_however_often_main_runs():
 
 
 def test_a_runs_provenance_lists_only_the_weights_it_read(tmp_path):
-    from phyplan.core.provenance import collect_weights, note_weights
+    from phyplan.run.provenance import collect_weights, note_weights
 
     stray = tmp_path / "stray.pt"
     stray.write_bytes(b"not read by the run")

@@ -13,7 +13,7 @@ import rerun as rr
 
 from phyplan import viewer
 from phyplan.cli import main
-from phyplan.core.recording import ASSETS_FILE, BLUEPRINT_FILE, metric_panel, recording_files, recording_path
+from phyplan.run.recording import ASSETS_FILE, BLUEPRINT_FILE, metric_panel, recording_files, recording_path
 
 
 @pytest.fixture(scope="module")

@@ -12,17 +12,16 @@ from typing import Any
 
 from pydantic import BaseModel
 
-from phyplan.core.errors import PluginLoadError
+from phyplan.core.errors import PluginLoadError, short_repr
 from phyplan.core.options import PluginOptions, json_schema, option_problems
 from phyplan.core.options import options_model as _declared
-from phyplan.core.perception import Perception
 from phyplan.core.planner import Planner
 from phyplan.core.registry import Registry, get_registry
-from phyplan.core.safeyaml import short_repr
 from phyplan.core.simulator import Simulator
 from phyplan.core.skill import Skill
 from phyplan.core.task import Task
 from phyplan.core.trainable import Trainable
+from phyplan.perception.detection import Perception
 
 
 def load_task(name_or_path: str | Path, registry: Registry | None = None) -> Task:

@@ -61,4 +61,4 @@ def phyplan_planners() -> list[PluginSpec]:
 
 @hookspec
 def phyplan_perceptions() -> list[PluginSpec]:
-    """Perception: targets are :class:`phyplan.core.perception.Perception` subclasses (object poses from RGB-D)."""
+    """Perception: targets are :class:`phyplan.perception.detection.Perception` subclasses (object poses from RGB-D)."""

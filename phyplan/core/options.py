@@ -34,7 +34,7 @@ import annotated_types as at
 from pydantic import BaseModel, ConfigDict, ValidationError, ValidatorFunctionWrapHandler, create_model, field_validator
 from pydantic_core import PydanticCustomError, PydanticUndefined
 
-from phyplan.core.safeyaml import short_repr
+from phyplan.core.errors import short_repr
 
 MAX_INT = 10**15  # larger integers are a typo, and some would take seconds to print in an error message
 

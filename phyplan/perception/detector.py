@@ -16,7 +16,7 @@ import numpy as np
 from pydantic import Field, field_validator
 
 from phyplan.core.options import PluginOptions
-from phyplan.core.perception import Appearance, Detection, Frame, Perception
+from phyplan.perception.detection import Appearance, Detection, Frame, Perception
 
 _BITS = 6  # colour quantisation of the lookup table, bits per channel
 _LUTS: dict[tuple, np.ndarray] = {}  # (palette, tolerance, shading) -> labels of every quantised colour

@@ -197,7 +197,7 @@ def train(
     """Generate data for ``task`` (a plugin id or task file) and fit the network; returns it and its costs."""
     from tqdm import tqdm
 
-    from phyplan.core.factory import load_task
+    from phyplan.taskfile.task import load_task
 
     spec = load_task(task)
     bar = (lambda it: tqdm(it, total=contexts, desc=f"dqn {spec.id} data", unit="context")) if progress else None

@@ -18,10 +18,10 @@ import pybullet as pb
 from pydantic import Field
 
 from phyplan.core.options import PluginOptions
-from phyplan.core.scene import WEDGE_TRIANGLES, Placed, extent, goal_boxes, place, wedge_vertices, yaw_quaternion
 from phyplan.core.simulator import Simulator, Studio
 from phyplan.core.task import Task
 from phyplan.core.types import Context, LandingEvent, Outcome, Track
+from phyplan.taskfile.scene import WEDGE_TRIANGLES, Placed, extent, goal_boxes, place, wedge_vertices, yaw_quaternion
 
 if TYPE_CHECKING:
     from phyplan.core.camera import Camera
@@ -200,7 +200,7 @@ class Engine:
     def render(self, task: Task, context: Context, size: int = 64, action: np.ndarray | None = None) -> np.ndarray:
         """A top-down RGB image (size, size, 3) of the scene, uint8, every object in its declared colour.
 
-        The view covers :func:`~phyplan.core.scene.extent`: every goal the task's sampler can draw. Image rows
+        The view covers :func:`~phyplan.taskfile.scene.extent`: every goal the task's sampler can draw. Image rows
         run from +y (top) to -y, columns from -x to +x.
         """
         cid = self.cid

@@ -14,7 +14,7 @@ from typing import Any, Literal
 import numpy as np
 from pydantic import Field
 
-from phyplan.core.compose import PieceBatch, World
+from phyplan.compose.world import PieceBatch, World
 from phyplan.core.errors import SimulationError, plugin_call
 from phyplan.core.factory import make_skill
 from phyplan.core.options import PluginOptions
@@ -23,7 +23,7 @@ from phyplan.core.simulator import Simulator
 from phyplan.core.skill import Skill
 from phyplan.core.task import Task
 from phyplan.core.types import Context, LandingEvent, Outcome, Track
-from phyplan.core.weights import task_weights
+from phyplan.taskfile.task import task_weights
 
 
 class SkillsSimulator(Simulator):
