@@ -73,6 +73,7 @@ nav:
       - Task files: reference/task-file.md
       - Object types: reference/objects.md
       - Experiment files: reference/experiment-file.md
+      - Plugin options: reference/options.md
       - Results files: reference/results-files.md
       - Python API: reference/api.md
   - Explanation:

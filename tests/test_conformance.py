@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import inspect
-
 import numpy as np
 import pytest
 
 from phyplan.conformance import check_planner, check_simulator, check_skill, check_task
 from phyplan.core import Planner, get_registry, make_planner, make_simulator, make_skill
+from phyplan.core.factory import options_of
 from phyplan.taskfile.task import load_task
 
 REG = get_registry()
@@ -24,17 +23,30 @@ def test_skill(skill_id):
     check_skill(make_skill(skill_id))
 
 
-@pytest.mark.parametrize("sim_id", REG.ids("simulator"))
+# the fast lane (`pytest -m "not slow"`) keeps the checks that take well under a second: the plain simulators, and the
+# planners with no model to load or search
+FAST_PLANNERS = {"random", "llm"}
+_SLOW = pytest.mark.slow
+
+
+def _simulators() -> list:
+    """A variant (robot arms, a tracking camera) wraps another simulator at several times its cost: slow."""
+    return [pytest.param(i, marks=_SLOW) if REG.get("simulator", i).variant_of else i for i in REG.ids("simulator")]
+
+
+@pytest.mark.parametrize("sim_id", _simulators())
 @pytest.mark.parametrize("task_id", REG.ids("task"))
 def test_simulator(sim_id, task_id):
     check_simulator(make_simulator(sim_id), load_task(task_id))
 
 
+SMALL = {"iterations": 2, "samples": 4, "rescore": 2, "particles": 2}
+
+
 def _small(planner_id):
-    """A short search for planners that have one, so the check stays quick."""
-    cls = REG.load("planner", planner_id)
-    params = inspect.signature(cls.__init__).parameters
-    return {"iterations": 2, "samples": 4} if "iterations" in params else {}
+    """A short search (and a small posterior rescoring) for planners that declare them, so the check stays quick."""
+    declared = options_of("planner", planner_id).model_fields
+    return {k: v for k, v in SMALL.items() if k in declared}
 
 
 def _planner_cases() -> list[tuple[str, str]]:
@@ -55,7 +67,10 @@ def _planner_cases() -> list[tuple[str, str]]:
     return cases
 
 
-@pytest.mark.parametrize(("planner_id", "task_id"), _planner_cases())
+@pytest.mark.parametrize(
+    ("planner_id", "task_id"),
+    [case if case[0] in FAST_PLANNERS else pytest.param(*case, marks=_SLOW) for case in _planner_cases()],
+)
 def test_planner(planner_id, task_id, sim):
     check_planner(lambda task: make_planner(planner_id, task, **_small(planner_id)), load_task(task_id), sim)
 

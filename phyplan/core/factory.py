@@ -1,98 +1,71 @@
 """Build simulators, planners and skills by plugin id (:func:`make_plugin` builds a plugin of any kind).
 
-A plugin's options are what its constructor declares: the keyword parameters of ``__init__`` (following ``**kwargs``
-up the class hierarchy), typed by their annotations, or a pydantic model in the class attribute ``Options``. Options
-given on the command line or in an experiment file are checked against them before anything runs: an unknown name is
-refused with the closest declared one, a value of the wrong type (an int given 2.5, a float given nan or inf unless
-declared ``Annotated[float, Field(allow_inf_nan=True)]``, a bool or a string where a number is declared) is refused,
-and ``Field`` constraints in ``Annotated`` hints (``Annotated[int, Field(ge=0)]``) hold.
+Options given on the command line or in an experiment file are checked against the plugin's declared options
+(:mod:`phyplan.core.options`) before anything is built: an unknown name is refused with the closest declared one,
+and a value of the wrong type or out of range is refused with what was expected.
 """
 
 from __future__ import annotations
 
-import difflib
-import inspect
-import typing
 from typing import Any
 
-from pydantic import BaseModel, ConfigDict, ValidationError, create_model
+from pydantic import BaseModel
 
 from phyplan.core.errors import PluginLoadError, short_repr
+from phyplan.core.options import PluginOptions, json_schema, option_problems
+from phyplan.core.options import options_model as _declared
 from phyplan.core.planner import Planner
 from phyplan.core.registry import Registry, get_registry
 from phyplan.core.simulator import Simulator
 from phyplan.core.skill import Skill
 from phyplan.core.task import Task
+from phyplan.core.trainable import Trainable
 
 _BASES = {"planner": Planner, "simulator": Simulator, "skill": Skill}
-_POSITIONAL = {"planner": 1}  # arguments the factory passes before the options: a planner's task
-_MAX_INT = 10**15
 
 
 def options_model(cls: type, kind: str) -> type[BaseModel]:
-    """The pydantic model of the options ``cls`` declares (see the module docstring)."""
-    declared = getattr(cls, "Options", None)
-    if isinstance(declared, type) and issubclass(declared, BaseModel):
-        return declared
-    fields: dict[str, Any] = {}
-    for klass in cls.__mro__:
-        init = klass.__dict__.get("__init__")
-        if init is None:
+    """The options model plugin class ``cls`` of ``kind`` declares (see :mod:`phyplan.core.options`)."""
+    return _declared(cls, kind, tuple(_BASES.values()))  # the interfaces take no options
+
+
+def trainable(id: str, registry: Registry | None = None) -> Trainable:
+    """The class of planner ``id``, if it is :class:`Trainable`; else an error naming those that are."""
+    reg = registry or get_registry()
+    cls = reg.load("planner", id)
+    if isinstance(cls, type) and isinstance(cls, Trainable):
+        return cls
+    found = []
+    for other in reg.ids("planner"):
+        try:
+            target = reg.load("planner", other)
+        except PluginLoadError:  # a broken plugin is not the question here
             continue
-        if klass is object or klass in _BASES.values():  # the interfaces take no options
-            break
-        try:
-            params = list(inspect.signature(init).parameters.values())[1 + _POSITIONAL.get(kind, 0) :]
-        except (TypeError, ValueError):
-            break
-        try:
-            hints = typing.get_type_hints(init, include_extras=True)
-        except Exception:  # an annotation that cannot be resolved here: that parameter is unchecked
-            hints = {}
-        for p in params:
-            if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY) and p.name not in fields:
-                default = ... if p.default is p.empty else p.default
-                fields[p.name] = (hints.get(p.name, Any), default)
-        if not any(p.kind is p.VAR_KEYWORD for p in params):
-            break
-    config = ConfigDict(extra="forbid", allow_inf_nan=False, arbitrary_types_allowed=True)
-    return create_model(f"{cls.__name__}Options", __config__=config, **fields)
+        if isinstance(target, Trainable) and not reg.get("planner", other).options:
+            found.append(other)
+    raise PluginLoadError(f"planner {id!r} has nothing to train; trainable planners: {', '.join(found) or 'none'}")
 
 
-def _option_problems(model: type[BaseModel], options: dict[str, Any]) -> tuple[dict[str, Any], list[tuple[str, str]]]:
-    """The validated options (only those given), and (option, message) for each that is wrong."""
-    declared = sorted(model.model_fields)
-    problems: list[tuple[str, str]] = []
-    for name in options:
-        if name not in model.model_fields:
-            close = difflib.get_close_matches(name, declared, n=1, cutoff=0.5)
-            hint = f"did you mean {close[0]!r}? " if close else ""
-            listed = f"its options are: {', '.join(declared)}" if declared else "it takes no options"
-            problems.append((name, f"unknown option; {hint}{listed}"))
-    known = {k: v for k, v in options.items() if k in model.model_fields}
-    try:
-        values = model.model_validate(known)
-    except ValidationError as exc:
-        for err in exc.errors():
-            if err["type"] == "extra_forbidden":
-                continue
-            where = ".".join(map(str, err["loc"])) or "?"
-            if err["type"] == "missing":
-                problems.append((where, "a required option is missing"))
-            else:
-                problems.append((where, f"{err['msg']}, found {short_repr(err.get('input'))}"))
-        return {}, problems
-    out = {k: getattr(values, k) for k in known}
-    for k, given in known.items():
-        got = out[k]
-        numeric = isinstance(got, int | float) and not isinstance(got, bool)
-        if numeric and isinstance(given, bool | str):
-            problems.append((k, f"expected a number, found {short_repr(given)}"))
-        elif isinstance(got, int) and not isinstance(got, bool) and abs(got) > _MAX_INT:
-            problems.append(
-                (k, f"expected an integer of magnitude at most {_MAX_INT:.0e}, found one of {got.bit_length()} bits")
-            )
-    return out, problems
+def options_of(kind: str, id: str, registry: Registry | None = None) -> type[BaseModel]:
+    """The options model of plugin ``id`` (its class's; a preset's defaults are in its :class:`PluginInfo`)."""
+    cls = (registry or get_registry()).load(kind, id)
+    return options_model(cls, kind) if isinstance(cls, type) else PluginOptions
+
+
+def options_schemas(registry: Registry | None = None) -> dict[str, dict[str, Any]]:
+    """JSON schema of every plugin's options, by kind and id, with each preset's defaults (tasks take none)."""
+    reg = registry or get_registry()
+    out: dict[str, dict[str, Any]] = {}
+    for info in reg.all():
+        if info.kind == "task":
+            continue
+        try:
+            model = options_of(info.kind, info.id, reg)
+        except PluginLoadError as exc:  # listed, not hidden: the schema says why it is missing
+            out.setdefault(info.kind, {})[info.id] = {"title": f"{info.kind} {info.id}", "description": str(exc)}
+            continue
+        out.setdefault(info.kind, {})[info.id] = json_schema(model, info.options, f"{info.kind} {info.id} options")
+    return out
 
 
 def check_options(
@@ -104,7 +77,7 @@ def check_options(
     cls = reg.load(kind, id)
     if not isinstance(cls, type):
         return []
-    return _option_problems(options_model(cls, kind), {**reg.get(kind, id).options, **options})[1]
+    return option_problems(options_model(cls, kind), {**reg.get(kind, id).options, **options})[1]
 
 
 def make_plugin(kind: str, base: type, id: str, registry: Registry | None, *args: Any, **options: Any) -> Any:
@@ -114,7 +87,7 @@ def make_plugin(kind: str, base: type, id: str, registry: Registry | None, *args
     options = {**reg.get(kind, id).options, **options}  # a preset's defaults, overridden by the caller
     if not (isinstance(cls, type) and issubclass(cls, base)):
         raise PluginLoadError(f"{kind} {id!r}: target {reg.get(kind, id).target!r} is not a {base.__name__} subclass")
-    options, problems = _option_problems(options_model(cls, kind), options)
+    options, problems = option_problems(options_model(cls, kind), options)
     if problems:
         raise PluginLoadError(f"{kind} {id!r}: " + "; ".join(f"option {k!r}: {m}" for k, m in problems))
     try:
@@ -130,7 +103,7 @@ def make_plugin(kind: str, base: type, id: str, registry: Registry | None, *args
 EXTRAS = {"gymnasium": "rl", "stable_baselines3": "rl", "ray": "ray", "pandas": "report"}
 
 
-def _extra_hint(exc: Exception) -> str:
+def _extra_hint(exc: BaseException) -> str:
     if isinstance(exc, ModuleNotFoundError) and (exc.name or "").split(".")[0] in EXTRAS:
         extra = EXTRAS[(exc.name or "").split(".")[0]]
         return f" (an optional dependency: pip install 'phyplan[{extra}]', or -e '.[{extra}]' in a checkout)"

@@ -3,6 +3,8 @@
 Targets are strings, so listing plugins imports neither torch nor pybullet.
 """
 
+from typing import Any
+
 from phyplan.core.hookspecs import PluginSpec, hookimpl
 
 _TASKS = {
@@ -30,11 +32,13 @@ def phyplan_simulators() -> list[PluginSpec]:
             "pybullet-robot",
             "phyplan.plugins.simulators.pybullet.robot.simulator:RobotSimulator",
             "fine simulator with robot execution: the task's Franka Panda arms carry out each action",
+            variant_of=("pybullet", "robot"),
         ),
         PluginSpec(
             "pybullet-perceived",
             "phyplan.plugins.simulators.pybullet.perceived:PerceivedSimulator",
             "pybullet, with every outcome's tracks as a tracking camera perceives them (skill data from perception)",
+            variant_of=("pybullet", "perceived"),
         ),
         PluginSpec(
             "mujoco",
@@ -53,7 +57,7 @@ _PHYPLAN = "phyplan.plugins.planners.phyplan_planner:PhyPlanPlanner"
 _DQN = "phyplan.plugins.planners.dqn:DQNPlanner"
 _PPO = "phyplan.plugins.planners.ppo:PPOPlanner"
 _HIFI = "phyplan.plugins.planners.hifi_mcts:HifiMCTSPlanner"
-_PLANNERS = {
+_PLANNERS: dict[str, tuple[str, str, dict[str, Any]]] = {
     "random": ("phyplan.plugins.planners.random_planner:RandomPlanner", "uniform random actions within the bounds", {}),
     "llm": ("phyplan.plugins.planners.llm:LLMPlanner", "a language model asked in words (offline stub by default)", {}),
     "dqn": (_DQN, "a CNN scores (top-down image, action); GP discrepancy correction (PHYRE-style DQN)", {}),

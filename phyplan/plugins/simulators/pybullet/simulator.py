@@ -5,9 +5,12 @@ from __future__ import annotations
 
 import multiprocessing
 from concurrent.futures import ProcessPoolExecutor
+from typing import Any
 
 import numpy as np
+from pydantic import Field
 
+from phyplan.core.options import PluginOptions
 from phyplan.core.simulator import Simulator
 from phyplan.core.task import Task
 from phyplan.core.types import Context, Outcome
@@ -31,10 +34,11 @@ class PybulletSimulator(Simulator):
     id = "pybullet"
     fidelity = "fine"
 
-    def __init__(self, workers: int = 1):
-        if not isinstance(workers, int) or workers < 1:
-            raise ValueError(f"workers must be a positive integer, got {workers!r}")
-        self.workers = workers
+    class Options(PluginOptions):
+        workers: int = Field(1, ge=1, description="processes a batch of rollouts is spread over (spawned on first use)")
+
+    def __init__(self, **options: Any):
+        self.workers = self.Options(**options).workers
         self._engine: Engine | None = None
         self._pool: ProcessPoolExecutor | None = None
 
