@@ -17,7 +17,7 @@ from typing import Any
 from phyplan.core.scene import Placed, goal_boxes, wedge_vertices
 from phyplan.core.task import Task
 
-from .contact import pair_attributes, substeps
+from .contact import LOOKAHEAD, elastic, pair_attributes, substeps
 
 
 def _num(*values: float) -> str:
@@ -129,6 +129,7 @@ class Scene:
     poses: dict[str, tuple[tuple[float, ...], tuple[float, ...]]]  # body -> (position, quaternion w x y z)
     movers: tuple[str, ...]  # bodies with a joint, the piece first
     surfaces: tuple[str, ...]  # landing surfaces that collide, in the order of their contact sensors
+    watched: int = 0  # pairs watched (see .simulator): a distance and a relative-velocity sensor each
 
     def xml(self) -> str:
         """The whole MJCF, poses included."""
@@ -164,7 +165,8 @@ def scene(task: Task, placed: dict[str, Placed], known: dict | None = None) -> S
     if known is not None and key in known and known[key][0] is task:
         return Scene(known[key][1], poses, *known[key][2:])
 
-    substep = spec.physics.timestep / substeps(spec.physics.timestep)
+    step = spec.physics.timestep
+    substep = step / substeps(step)
     root = ET.Element("mujoco", model=spec.name)
     ET.SubElement(root, "compiler", angle="radian")
     ET.SubElement(root, "option", timestep=repr(substep), gravity=_num(0, 0, -spec.physics.gravity))
@@ -176,23 +178,31 @@ def scene(task: Task, placed: dict[str, Placed], known: dict | None = None) -> S
     ignored = {frozenset(pair) for pair in spec.ignore_collisions}
     contact = ET.SubElement(root, "contact")
     names = list(built)
+    surfaces = tuple(s for s in spec.scoring.landing_surfaces if s in built and s != spec.piece)
+    watched = []  # elastic pairs, and the piece with its landing surfaces (a landing is timed to the substep)
     for i, a in enumerate(names):
         for b in names[i + 1 :]:
             if not (built[a].moves or built[b].moves) or frozenset((a, b)) in ignored:
                 continue
-            attributes = pair_attributes(placed[a].spec, placed[b].spec, substep)
+            if elastic(placed[a].spec, placed[b].spec) or {a, b} in ({spec.piece, s} for s in surfaces):
+                watched.append((a, b))
+            attributes = pair_attributes(placed[a].spec, placed[b].spec, substep, step, spec.physics.gravity)
             for ga in built[a].body.iter("geom"):
                 for gb in built[b].body.iter("geom"):
                     ET.SubElement(contact, "pair", geom1=ga.get("name"), geom2=gb.get("name"), **attributes)
 
-    surfaces = tuple(s for s in spec.scoring.landing_surfaces if s in built and s != spec.piece)
     sensors = ET.SubElement(root, "sensor")
     for s in surfaces:
         ET.SubElement(sensors, "contact", name=f"landing/{s}", body1=spec.piece, body2=s, data="found", num="1")
+    for a, b in watched:
+        ET.SubElement(sensors, "distance", name=f"near/{a}/{b}", body1=a, body2=b, cutoff=repr(LOOKAHEAD))
+    for a, b in watched:
+        ET.SubElement(sensors, "framelinvel", name=f"speed/{a}/{b}", objtype="body", objname=a, reftype="body",
+                      refname=b)  # fmt: skip
     movers = (spec.piece, *(n for n in names if built[n].moves and n != spec.piece))
     template = ET.tostring(root, encoding="unicode")
     if known is not None:
         if len(known) >= 64:
             known.pop(next(iter(known)))
-        known[key] = (task, template, movers, surfaces)
-    return Scene(template, poses, movers, surfaces)
+        known[key] = (task, template, movers, surfaces, len(watched))
+    return Scene(template, poses, movers, surfaces, len(watched))

@@ -8,6 +8,11 @@ declared as an explicit ``<pair>`` that carries the product values:
 * restitution: a contact is a spring-damper in MuJoCo (``solref``). The spring is as stiff as the integration step
   allows, ``ω·dt = STIFFNESS`` (ω² = k); its damping ratio ζ sets how much of the normal speed comes back. ζ(e) is read
   off :data:`BOUNCE`, measured by ``python benchmarks/mujoco_contact.py`` (docs/mujoco.md).
+
+Only a bouncing contact needs the short step: an *elastic* pair (restitution above what a critically damped contact
+gives anyway, :data:`MIN_RESTITUTION`) gets the spring of :data:`MAX_SUBSTEP`, and the rollout takes substeps
+while such a pair is near (see :mod:`.simulator`). An inelastic pair (a puck resting and sliding on a table) is
+critically damped with the spring the task step allows, so it is stable at either step.
 """
 
 from __future__ import annotations
@@ -18,6 +23,9 @@ import numpy as np
 
 #: the longest MuJoCo step: every task step is split into substeps no longer than this
 MAX_SUBSTEP = 1 / 1200
+#: how near (m) a watched pair may come before the rollout switches to substeps: farther than any body here moves in
+#: one task step (12 m/s at 1/240 s); a pair found inside its surface after a task step makes that step be redone
+LOOKAHEAD = 0.05
 #: ω·dt of the contact spring: stiffer is unstable at this step, softer lets a ball sink further into what it hits
 STIFFNESS = 0.45
 #: damping ratio ζ -> the restitution a dropped ball measures with it (ω·dt = 0.45 at 1/1200 s, default solimp), from
@@ -37,6 +45,7 @@ BOUNCE = (
 )
 #: the lowest restitution MuJoCo reaches at this stiffness: an inelastic contact (e = 0) bounces this much
 MIN_RESTITUTION = BOUNCE[-1][1]
+_IMPEDANCE = 0.9  # MuJoCo's default solimp dmin: the share of the spring's force a shallow contact gets
 _ZETA, _E = (np.array(column[::-1]) for column in zip(*BOUNCE, strict=True))  # e increasing, for interpolation
 
 
@@ -56,15 +65,47 @@ def solref(restitution: float, substep: float) -> tuple[float, float]:
     return -omega * omega, -2.0 * damping_ratio(restitution) * omega
 
 
-def pair_attributes(a: object, b: object, substep: float) -> dict[str, str]:
-    """The ``<pair>`` attributes for a contact between objects (specs) ``a`` and ``b``."""
+def restitution(a: object, b: object) -> float:
+    """The restitution of a contact between objects (specs) ``a`` and ``b``: the product, as in pybullet."""
+    return getattr(a, "restitution", 0.0) * getattr(b, "restitution", 0.0)
+
+
+def elastic(a: object, b: object) -> bool:
+    """Whether a contact between ``a`` and ``b`` bounces more than an inelastic one: it needs the substep."""
+    return restitution(a, b) > MIN_RESTITUTION
+
+
+def spring(restitution: float, step: float, gravity: float) -> tuple[float, float, float, float, float]:
+    """A contact's spring at ``step``: ``solref`` (-k, -b), ``margin``, ``solreffriction`` (-k, -b).
+
+    The margin is the depth at which the spring holds a body at rest against ``gravity`` (MuJoCo's impedance at its
+    lowest, 0.9): a body placed touching a surface starts at rest instead of falling into it for a step, and a body
+    resting on a surface rests at the same place whichever step its springs are for. Friction constrains velocity
+    alone (only its damping acts): it pulls the slip toward zero by half each step."""
+    k, b = solref(restitution, step)
+    return k, b, (1 - _IMPEDANCE) / _IMPEDANCE * gravity / -k, k, -0.5 / step
+
+
+def resting(step: float, gravity: float) -> tuple[float, float, float, float, float]:
+    """Every pair's spring while the rollout takes task steps: critically damped (it is only taken while no watched
+    pair is near and moving, so no contact bounces)."""
+    return spring(0.0, step, gravity)
+
+
+def pair_attributes(
+    a: object, b: object, substep: float, step: float | None = None, gravity: float = 9.8
+) -> dict[str, str]:
+    """The ``<pair>`` attributes for a contact between objects (specs) ``a`` and ``b``, for the substep.
+
+    An elastic pair's spring is tied to ``substep``; an inelastic one's to ``step`` (the task step, default
+    ``substep``), critically damped, so that it is stable at both steps (see :func:`spring`)."""
     mu = getattr(a, "friction", 0.0) * getattr(b, "friction", 0.0)
-    e = getattr(a, "restitution", 0.0) * getattr(b, "restitution", 0.0)
-    k, d = solref(e, substep)
+    e = restitution(a, b)
+    k, d, margin, kf, df = spring(e, substep, gravity) if elastic(a, b) or step is None else resting(step, gravity)
     return {
+        "margin": repr(margin),
         "condim": "3",
         "friction": f"{mu!r} {mu!r} 0 0 0",
         "solref": f"{k!r} {d!r}",
-        # friction constrains velocity alone (only the damping acts): pull the slip toward zero by half each step
-        "solreffriction": f"{k!r} {-0.5 / substep!r}",
+        "solreffriction": f"{kf!r} {df!r}",
     }

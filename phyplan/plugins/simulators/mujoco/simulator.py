@@ -21,12 +21,13 @@ from phyplan.core.task import Task
 from phyplan.core.types import Context, LandingEvent, Outcome, Track
 
 from .builders import Scene, scene
-from .contact import substeps
+from .contact import LOOKAHEAD, resting, substeps
 
 _HINGE = mujoco.mjtJoint.mjJNT_HINGE
 _FULL = mujoco.mjtState.mjSTATE_FULLPHYSICS
-#: task steps in each chunk of a rollout (a landing ends it within the chunk: what is simulated past it is wasted)
-_CHUNK = 16
+#: task steps in each chunk of a rollout, in substeps and in task steps (a landing or a change of step ends a chunk
+#: early: what is simulated past it is wasted)
+_FINE, _COARSE = 8, 32
 
 
 class Engine:
@@ -37,21 +38,40 @@ class Engine:
         self._size = cache
         self.templates: dict = {}  # scene templates made so far (see builders.scene)
 
-    def model(self, sc: Scene) -> tuple[mujoco.MjModel, mujoco.MjData]:
-        """The model of ``sc``'s template with ``sc``'s poses, and a data reset to its initial state."""
+    def model(self, sc: Scene, step: float) -> tuple[mujoco.MjModel, mujoco.MjData, tuple[np.ndarray, np.ndarray]]:
+        """The model of ``sc``'s template with ``sc``'s poses, a data reset to its initial state, and its pairs'
+        contact parameters at the substep and at the task ``step`` (see :meth:`_at`)."""
         hit = self._models.pop(sc.template, None)
         if hit is None:
             m = mujoco.MjModel.from_xml_string(sc.template)
-            hit = (m, mujoco.MjData(m))
+            fine = np.hstack([m.pair_solref, m.pair_margin[:, None], m.pair_solreffriction])
+            coarse = np.tile(resting(step, -float(m.opt.gravity[2])), (len(fine), 1))
+            hit = (m, mujoco.MjData(m), (fine, coarse))
         self._models[sc.template] = hit
         while len(self._models) > self._size:
             self._models.popitem(last=False)
-        m, d = hit
+        m, d, params = hit
         for name, (pos, quat) in sc.poses.items():
             body = m.body(name).id
             m.body_pos[body], m.body_quat[body] = pos, quat
         mujoco.mj_resetData(m, d)
-        return m, d
+        return m, d, params
+
+    @staticmethod
+    def _at(m: mujoco.MjModel, timestep: float, params: np.ndarray) -> None:
+        """Set the step and the pairs' contact parameters (solref, margin, solreffriction) for it."""
+        m.opt.timestep = timestep
+        m.pair_solref[:], m.pair_margin[:], m.pair_solreffriction[:] = params[:, :2], params[:, 2], params[:, 3:]
+
+    @staticmethod
+    def _busy(sensed: np.ndarray, n_land: int, watched: int, still: float) -> tuple[np.ndarray, np.ndarray]:
+        """Per sensed row: whether a watched pair is near and moving (needs the substep), and whether such a pair
+        is inside its surface. Rows hold the landing contact sensors, then a distance and a relative velocity per
+        watched pair."""
+        dist = sensed[:, n_land : n_land + watched]
+        speed = np.linalg.norm(sensed[:, n_land + watched :].reshape(len(sensed), watched, 3), axis=2)
+        moving = (dist < LOOKAHEAD) & (speed > still)
+        return moving.any(axis=1), (moving & (dist < 0)).any(axis=1)
 
     def rollout(self, task: Task, placed: dict[str, Placed]) -> Outcome:
         """Step the scene as ``placed`` puts it until the piece touches a landing surface, comes to rest, or the
@@ -59,7 +79,7 @@ class Engine:
         spec = task.spec
         phys, scoring = spec.physics, spec.scoring
         sc = scene(task, placed, self.templates)
-        m, d = self.model(sc)
+        m, d, (fine_at, coarse_at) = self.model(sc, spec.physics.timestep)
         joints = [int(m.body(name).jntadr[0]) for name in sc.movers]
         for name, j in zip(sc.movers, joints, strict=True):  # the initial state
             p, q, v = placed[name], m.jnt_qposadr[j], m.jnt_dofadr[j]
@@ -74,44 +94,68 @@ class Engine:
         state = np.empty(mujoco.mj_stateSize(m, _FULL))
         mujoco.mj_getState(m, d, state, _FULL)
 
-        n_sub = substeps(phys.timestep)
-        n_max = round(phys.max_time / phys.timestep)
-        need_rest = max(1, int(np.ceil(scoring.rest_time / phys.timestep - 1e-9)))
+        n_sub, step = substeps(phys.timestep), phys.timestep
+        n_max = round(phys.max_time / step)
+        need_rest = max(1, int(np.ceil(scoring.rest_time / step - 1e-9)))
         v_piece = 1 + m.nq + m.jnt_dofadr[joints[0]]  # in a state: time, qpos, qvel, ...
-        states = [state[None]]  # the state after every substep, chunk by chunk
-        done = 0
-        event, end, surface = LandingEvent.TIMEOUT, n_max * n_sub, None
-        while done < n_max * n_sub:
-            steps = min(_CHUNK * n_sub, n_max * n_sub - done)
-            out, sensed = np.empty((1, steps, len(state))), np.empty((1, steps, m.nsensordata))
-            mj_rollout.rollout([m], [d], np.ascontiguousarray(states[-1][-1:]), nstep=steps, skip_checks=True,
+        n_land, watched, slow = len(sc.surfaces), sc.watched, scoring.rest_speed
+        rows = [state]  # the state at every task step
+        last_fast = -1  # the last task step at which the piece moved faster than the rest speed
+        event, landing, surface = LandingEvent.TIMEOUT, None, None
+        forced = False  # a task step took a watched pair inside its surface: redo it in substeps
+        while len(rows) <= n_max:
+            done = len(rows) - 1
+            fine = forced
+            if watched and not forced:  # does the state at hand need the substep?
+                mujoco.mj_setState(m, d, rows[-1], _FULL)
+                mujoco.mj_forward(m, d)
+                fine = bool(self._busy(d.sensordata[None], n_land, watched, slow)[0][0])
+            forced = False
+            k = min(_FINE if fine else _COARSE, n_max - done)
+            n = k * n_sub if fine else k
+            self._at(m, step / n_sub if fine else step, fine_at if fine else coarse_at)
+            out, sensed = np.empty((1, n, len(state))), np.empty((1, n, m.nsensordata))
+            mj_rollout.rollout([m], [d], np.ascontiguousarray(rows[-1][None]), nstep=n, skip_checks=True,
                                state=out, sensordata=sensed)  # fmt: skip
-            states.append(out[0])
-            done += steps
-            touched = np.flatnonzero(sensed[0].any(axis=1)) if sensed.shape[-1] else np.empty(0, int)
-            # rest: the piece's speed at each task step so far, below the rest speed for rest_time after it moved
-            taken = np.concatenate(states)[::n_sub]
-            speed = np.linalg.norm(taken[1:, v_piece : v_piece + 3], axis=1)
-            rest = None
-            if (speed > scoring.rest_speed).any():
-                last_fast = np.maximum.accumulate(np.where(speed > scoring.rest_speed, np.arange(len(speed)), -1))
-                still = np.flatnonzero((last_fast >= 0) & (np.arange(len(speed)) - last_fast >= need_rest))
-                rest = int(still[0]) + 1 if len(still) else None  # a task step (1-based)
-            contact = done - steps + int(touched[0]) + 1 if len(touched) else None  # a substep (1-based)
-            if contact is not None and (rest is None or -(-contact // n_sub) <= rest):
-                event, end = LandingEvent.CONTACT, contact
-                surface = sc.surfaces[int(np.argmax(sensed[0, touched[0]] > 0))]
-                break
+            out, sensed = out[0], sensed[0]  # sensed[i]: the sensors at the state before step i
+            if watched:
+                busy, inside = self._busy(sensed, n_land, watched, slow)
+                if fine:  # back to task steps at the first task step after which no watched pair needs substeps
+                    free = np.flatnonzero(~busy[n_sub::n_sub])
+                    n = (int(free[0]) + 1) * n_sub if len(free) else n
+                else:  # task steps until a watched pair needs substeps
+                    close = np.flatnonzero(busy[1:])
+                    if len(close):
+                        n = int(close[0]) + 1
+                        if inside[n]:  # it came inside in one task step
+                            n, forced = n - 1, True
+            touched = np.flatnonzero(sensed[:n, :n_land].any(axis=1))
+            taken = out[n_sub - 1 : n : n_sub] if fine else out[:n]  # the new task steps
+            speed = np.linalg.norm(taken[:, v_piece : v_piece + 3], axis=1)
+            index = np.arange(done + 1, done + 1 + len(taken))  # their task steps (1-based)
+            fast = np.maximum.accumulate(np.where(speed > slow, index, last_fast))
+            still = np.flatnonzero((fast >= 0) & (index - fast >= need_rest))
+            rest = int(index[still[0]]) if len(still) else None
+            if len(touched):  # the landing: the state after the step at which the contact was found
+                at = int(touched[0])
+                contact = done + (at // n_sub + 1 if fine else at + 1)  # its task step (1-based, rounded up)
+                if rest is None or contact <= rest:
+                    event, surface = LandingEvent.CONTACT, sc.surfaces[int(np.argmax(sensed[at, :n_land] > 0))]
+                    rows.extend(taken[: contact - done - 1])
+                    landing = (out[at], done + ((at + 1) / n_sub if fine else at + 1))
+                    break
             if rest is not None:
-                event, end = LandingEvent.REST, rest * n_sub
+                event = LandingEvent.REST
+                rows.extend(taken[: rest - done])
                 break
+            rows.extend(taken)
+            last_fast = int(fast[-1]) if len(fast) else last_fast
 
-        every = np.concatenate(states)[: end + 1]
-        rows = np.unique(np.append(np.arange(0, end + 1, n_sub), end))  # task steps, and the landing's substep
-        sampled = every[rows]
-        times = np.arange(len(rows)) * phys.timestep
-        if end % n_sub:  # the landing, between two task steps
-            times[-1] = end * m.opt.timestep
+        sampled = np.array(rows)
+        times = np.arange(len(rows)) * step
+        if landing is not None:  # the landing's state, between two task steps or at one
+            sampled = np.concatenate([sampled, landing[0][None]])
+            times = np.append(times, landing[1] * step)
         tracks = {}
         for name, j in zip(sc.movers, joints, strict=True):
             if j in hinges:
