@@ -23,9 +23,9 @@ import numpy as np
 
 #: the longest MuJoCo step: every task step is split into substeps no longer than this
 MAX_SUBSTEP = 1 / 1200
-#: how near (m) a watched pair may come before the rollout switches to substeps: farther than any body here moves in
-#: one task step (12 m/s at 1/240 s); a pair found inside its surface after a task step makes that step be redone
-LOOKAHEAD = 0.05
+#: how far (m) the rollout looks for a watched pair's distance (its sensors' cutoff): farther than a body at 10 m/s
+#: goes in three task steps; a pair found inside its surface after a task step makes that step be redone
+LOOKAHEAD = 0.15
 #: ω·dt of the contact spring: stiffer is unstable at this step, softer lets a ball sink further into what it hits
 STIFFNESS = 0.45
 #: damping ratio ζ -> the restitution a dropped ball measures with it (ω·dt = 0.45 at 1/1200 s, default solimp), from

@@ -3,8 +3,16 @@
 A scene's model is compiled once for its template (everything but where the bodies stand, see
 :class:`~.builders.Scene`) and reused: each rollout sets the bodies' poses and a fresh initial state, so an outcome
 depends on (task, context, action) alone and the same inputs give bitwise identical outcomes in any process and any
-order. A task step is split into MuJoCo substeps (:func:`~.contact.substeps`), run in MuJoCo's C rollout loop in
-chunks; tracks are sampled at the task's step, and a landing contact is found at the substep where it happens.
+order.
+
+The rollout runs in MuJoCo's C rollout loop, in chunks, at one of two steps. It takes the task's step (as pybullet
+does) while no *watched* pair needs more: watched are the elastic pairs and the piece with its landing surfaces,
+each with a distance and a relative-velocity sensor. When such a pair is in contact and moving, or closing fast
+enough to touch within :data:`REACH` task steps, the rollout splits task steps into substeps
+(:func:`~.contact.substeps`) and the elastic pairs get their stiff springs, so that a bounce is as clean as at
+1/1200 s throughout; every other contact, and every contact at the task step, is the critically damped spring of
+:func:`~.contact.resting`. A task step that takes a watched pair inside its surface is redone in substeps. Tracks
+are sampled at the task's step; a landing contact is found at the substep where it happens.
 """
 
 from __future__ import annotations
@@ -21,13 +29,15 @@ from phyplan.core.task import Task
 from phyplan.core.types import Context, LandingEvent, Outcome, Track
 
 from .builders import Scene, scene
-from .contact import LOOKAHEAD, resting, substeps
+from .contact import resting, substeps
 
 _HINGE = mujoco.mjtJoint.mjJNT_HINGE
 _FULL = mujoco.mjtState.mjSTATE_FULLPHYSICS
-#: task steps in each chunk of a rollout, in substeps and in task steps (a landing or a change of step ends a chunk
-#: early: what is simulated past it is wasted)
-_FINE, _COARSE = 8, 32
+#: task steps in each chunk of a rollout, taken in substeps and at the task step (a landing or a change of step ends a
+#: chunk early: what is simulated past it is wasted; a chunk is one C call, so a longer one costs less Python)
+_FINE, _COARSE = 4, 24
+#: how many task steps ahead (at the pair's present relative speed) a watched pair switches the rollout to substeps
+REACH = 3
 
 
 class Engine:
@@ -37,6 +47,7 @@ class Engine:
         self._models: OrderedDict[str, tuple[mujoco.MjModel, mujoco.MjData]] = OrderedDict()
         self._size = cache
         self.templates: dict = {}  # scene templates made so far (see builders.scene)
+        self._roll = mj_rollout.Rollout(nthread=0)  # MuJoCo's rollout loop, on this thread
 
     def model(self, sc: Scene, step: float) -> tuple[mujoco.MjModel, mujoco.MjData, tuple[np.ndarray, np.ndarray]]:
         """The model of ``sc``'s template with ``sc``'s poses, a data reset to its initial state, and its pairs'
@@ -64,13 +75,21 @@ class Engine:
         m.pair_solref[:], m.pair_margin[:], m.pair_solreffriction[:] = params[:, :2], params[:, 2], params[:, 3:]
 
     @staticmethod
-    def _busy(sensed: np.ndarray, n_land: int, watched: int, still: float) -> tuple[np.ndarray, np.ndarray]:
-        """Per sensed row: whether a watched pair is near and moving (needs the substep), and whether such a pair
-        is inside its surface. Rows hold the landing contact sensors, then a distance and a relative velocity per
-        watched pair."""
+    def _busy(
+        sensed: np.ndarray, n_land: int, watched: int, slow: float, step: float, h: float
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Per sensed row (one every ``h`` s): whether a watched pair needs the substep, and whether such a pair
+        is inside its surface.
+
+        A pair needs it when its bodies move relative to each other faster than ``slow`` and it is in contact, or
+        closing so fast that it would touch within :data:`REACH` task steps (``step``). The closing speed is the
+        distance's change since the row before (the first row: the relative speed). Rows hold the landing contact
+        sensors, then a distance and a relative velocity per watched pair."""
         dist = sensed[:, n_land : n_land + watched]
-        speed = np.linalg.norm(sensed[:, n_land + watched :].reshape(len(sensed), watched, 3), axis=2)
-        moving = (dist < LOOKAHEAD) & (speed > still)
+        v = sensed[:, n_land + watched :].reshape(len(sensed), watched, 3)
+        speed = np.sqrt(np.einsum("ijk,ijk->ij", v, v))
+        closing = np.vstack([speed[:1], (dist[:-1] - dist[1:]) / h])
+        moving = (speed > slow) & ((dist < 0) | (dist < REACH * step * closing))
         return moving.any(axis=1), (moving & (dist < 0)).any(axis=1)
 
     def rollout(self, task: Task, placed: dict[str, Placed]) -> Outcome:
@@ -102,47 +121,47 @@ class Engine:
         rows = [state]  # the state at every task step
         last_fast = -1  # the last task step at which the piece moved faster than the rest speed
         event, landing, surface = LandingEvent.TIMEOUT, None, None
-        forced = False  # a task step took a watched pair inside its surface: redo it in substeps
+        fine = False
+        if watched:  # does the initial state need the substep?
+            mujoco.mj_forward(m, d)
+            fine = bool(self._busy(d.sensordata[None], n_land, watched, slow, step, step)[0][0])
         while len(rows) <= n_max:
             done = len(rows) - 1
-            fine = forced
-            if watched and not forced:  # does the state at hand need the substep?
-                mujoco.mj_setState(m, d, rows[-1], _FULL)
-                mujoco.mj_forward(m, d)
-                fine = bool(self._busy(d.sensordata[None], n_land, watched, slow)[0][0])
-            forced = False
             k = min(_FINE if fine else _COARSE, n_max - done)
             n = k * n_sub if fine else k
+            # one step more than the chunk: its sensors say which step the chunk's last state needs
             self._at(m, step / n_sub if fine else step, fine_at if fine else coarse_at)
-            out, sensed = np.empty((1, n, len(state))), np.empty((1, n, m.nsensordata))
-            mj_rollout.rollout([m], [d], np.ascontiguousarray(rows[-1][None]), nstep=n, skip_checks=True,
+            out, sensed = np.empty((1, n + 1, len(state))), np.empty((1, n + 1, m.nsensordata))
+            self._roll.rollout([m], [d], np.ascontiguousarray(rows[-1][None]), nstep=n + 1, skip_checks=True,
                                state=out, sensordata=sensed)  # fmt: skip
             out, sensed = out[0], sensed[0]  # sensed[i]: the sensors at the state before step i
+            was = fine
             if watched:
-                busy, inside = self._busy(sensed, n_land, watched, slow)
+                busy, inside = self._busy(sensed, n_land, watched, slow, step, m.opt.timestep)
                 if fine:  # back to task steps at the first task step after which no watched pair needs substeps
                     free = np.flatnonzero(~busy[n_sub::n_sub])
-                    n = (int(free[0]) + 1) * n_sub if len(free) else n
+                    if len(free):
+                        n, fine = (int(free[0]) + 1) * n_sub, False
                 else:  # task steps until a watched pair needs substeps
                     close = np.flatnonzero(busy[1:])
                     if len(close):
-                        n = int(close[0]) + 1
-                        if inside[n]:  # it came inside in one task step
-                            n, forced = n - 1, True
+                        n, fine = int(close[0]) + 1, True
+                        if inside[n]:  # it came inside in one task step: redo that step in substeps
+                            n -= 1
             touched = np.flatnonzero(sensed[:n, :n_land].any(axis=1))
-            taken = out[n_sub - 1 : n : n_sub] if fine else out[:n]  # the new task steps
-            speed = np.linalg.norm(taken[:, v_piece : v_piece + 3], axis=1)
+            taken = out[n_sub - 1 : n : n_sub] if was else out[:n]  # the new task steps
+            v = taken[:, v_piece : v_piece + 3]
             index = np.arange(done + 1, done + 1 + len(taken))  # their task steps (1-based)
-            fast = np.maximum.accumulate(np.where(speed > slow, index, last_fast))
+            fast = np.maximum.accumulate(np.where(np.einsum("ij,ij->i", v, v) > slow * slow, index, last_fast))
             still = np.flatnonzero((fast >= 0) & (index - fast >= need_rest))
             rest = int(index[still[0]]) if len(still) else None
             if len(touched):  # the landing: the state after the step at which the contact was found
                 at = int(touched[0])
-                contact = done + (at // n_sub + 1 if fine else at + 1)  # its task step (1-based, rounded up)
+                contact = done + (at // n_sub + 1 if was else at + 1)  # its task step (1-based, rounded up)
                 if rest is None or contact <= rest:
                     event, surface = LandingEvent.CONTACT, sc.surfaces[int(np.argmax(sensed[at, :n_land] > 0))]
                     rows.extend(taken[: contact - done - 1])
-                    landing = (out[at], done + ((at + 1) / n_sub if fine else at + 1))
+                    landing = (out[at], done + ((at + 1) / n_sub if was else at + 1))
                     break
             if rest is not None:
                 event = LandingEvent.REST
