@@ -1,40 +1,73 @@
-"""Planning across engines: PhyPlan with the shipped skills (learned from pybullet) and its real trials in MuJoCo,
-against the same planner with its real trials in pybullet, on the same seeded contexts and the same feedback.
+"""Planning across engines: PhyPlan whose skills were learned in one physics engine and whose real trials run in
+the other, against the same planner with its trials in the engine its skills were learned in, on the same seeded
+contexts and the same feedback.
 
-For each task and row: regret after the first and the last trial (mean ± 95% CI over contexts), the share of
-contexts solved within 1, 3 and the last trial, and the skill model's landing error (metres, the planner's
-predicted landing of the action it chose, with its inferred latents, against where the piece really landed) at the
-first trial, before any adaptation, and at the last. The ablation rows (cross-engine, without the GP correction;
-without latent inference) show how much of the gap those two recover.
+Forward: the shipped skills (learned from pybullet rollouts), trials in MuJoCo. Reverse (``--mujoco-skills DIR``):
+skills learned from MuJoCo rollouts (``python -m phyplan skills train --variant pinn --simulator mujoco --out DIR``),
+trials in pybullet. For each task and row: regret after the first and the last trial (mean ± 95% CI over contexts),
+the share of contexts solved within 1, 3 and the last trial, and the skill model's landing error (metres, the
+planner's predicted landing of the action it chose, with its inferred latents, against where the piece really
+landed) at the first trial, before any adaptation, and at the last. The ablation rows (cross-engine without the GP
+correction; without latent inference) show how much of the gap those two recover. A last table gives, per task
+and direction, cross-engine minus same-engine solved within the last trial, in points.
 
     python benchmarks/cross_engine.py [--contexts 50] [--trials 5] [--tasks launch slide ...] [--seed 0]
+                                      [--mujoco-skills DIR] [--directions forward reverse]
 """
 
 from __future__ import annotations
 
 import argparse
 import statistics
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
+import yaml
 
 from phyplan.core import load_task, make_planner, make_simulator
 from phyplan.core.runner import Trial, play, single_threaded
 from phyplan.core.stats import mean_ci
+from phyplan.core.task import Task
 from phyplan.core.types import TrialRecord
 
-#: (row, planner, fine simulator of the real trials)
-ROWS = (
-    ("same engine (pybullet)", "phyplan", "pybullet"),
-    ("cross engine (mujoco)", "phyplan", "mujoco"),
-    ("cross, no GP", "phyplan-noadapt", "mujoco"),
-    ("cross, no latent inference", "phyplan-nolatent", "mujoco"),
-)
+#: direction -> its rows: (row, planner, fine simulator of the real trials); the first row is the same-engine one
+ROWS = {
+    "forward": (
+        ("same engine (pybullet)", "phyplan", "pybullet"),
+        ("cross engine (mujoco)", "phyplan", "mujoco"),
+        ("cross, no GP", "phyplan-noadapt", "mujoco"),
+        ("cross, no latent inference", "phyplan-nolatent", "mujoco"),
+    ),
+    "reverse": (
+        ("mujoco skills, same engine (mujoco)", "phyplan", "mujoco"),
+        ("mujoco skills, cross engine (pybullet)", "phyplan", "pybullet"),
+        ("mujoco skills, cross, no GP", "phyplan-noadapt", "pybullet"),
+        ("mujoco skills, cross, no latent inference", "phyplan-nolatent", "pybullet"),
+    ),
+}
 
 
-def episode_rows(task_id: str, planner_id: str, fine: str, contexts: int, trials: int, seed: int) -> tuple:
+def with_skills(task: Task, folder: Path, out: Path) -> Task:
+    """``task`` read from a copy of its file whose ``skill_weights`` is ``folder`` (every skill of its chain there)."""
+    spec = yaml.safe_load(Path(task.source).read_text())
+    spec["skill_weights"] = str(folder.resolve())
+    path = out / Path(task.source).name
+    path.write_text(yaml.safe_dump(spec, sort_keys=False))
+    copy = load_task(path)
+    names = {getattr(entry, "skill", entry) for entry in task.spec.skills}
+    missing = [s for s in sorted(map(str, names)) if not (folder / f"{s}-pinn.pt").is_file()]
+    if missing:
+        train = f"python -m phyplan skills train --variant pinn --simulator mujoco --out {folder}"
+        raise SystemExit(f"--mujoco-skills {folder}: no weights for {missing} (task {task.id}); train them: {train}")
+    if copy.context(0, 0).goal != task.context(0, 0).goal:
+        raise SystemExit(f"{path}: the copy of task {task.id} draws other contexts")
+    return copy
+
+
+def episode_rows(task: Task, planner_id: str, fine: str, contexts: int, trials: int, seed: int) -> tuple:
     """Every trial record, and the model's landing error per (context, trial)."""
-    task = load_task(task_id)
     records: list[TrialRecord] = []
     error: dict[tuple[int, int], float] = {}
     with single_threaded(), make_simulator(fine) as simulator:
@@ -62,24 +95,45 @@ def main() -> None:
     ap.add_argument("--trials", type=int, default=5)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--tasks", nargs="+", default=["launch", "slide", "bounce", "bridge"])
+    ap.add_argument("--directions", nargs="+", choices=list(ROWS), default=["forward"])
+    ap.add_argument("--mujoco-skills", type=Path, help="weights folder of skills trained on MuJoCo (for reverse)")
+    ap.add_argument("--no-ablations", action="store_true", help="only the same-engine and cross-engine rows")
     args = ap.parse_args()
+    if "reverse" in args.directions and args.mujoco_skills is None:
+        ap.error("--directions reverse needs --mujoco-skills DIR")
     k, mid = args.trials, min(3, args.trials)
     head = ["task", "row", "C", "regret@1", f"regret@{k}", "solved@1", f"solved@{mid}", f"solved@{k}"]
     print(" | ".join([*head, "model err@1 m", f"model err@{k} m", "wall s"]), flush=True)
-    for task in args.tasks:
-        for label, planner, fine in ROWS:
-            t0 = time.perf_counter()
-            records, error = episode_rows(task, planner, fine, args.contexts, args.trials, args.seed)
-            cells = [task, label, str(args.contexts)]
-            for trial in (0, k - 1):
-                mean, ci = mean_ci([r.regret for r in records if r.trial == trial])
-                cells.append(f"{mean:.3f} ± {ci:.3f}")
-            cells += [f"{statistics.mean(r.solved for r in records if r.trial == t):.0%}" for t in (0, mid - 1, k - 1)]
-            for trial in (0, k - 1):
-                errs = [e for (_, t), e in error.items() if t == trial]
-                mean, ci = mean_ci(errs) if errs else (float("nan"), float("nan"))
-                cells.append(f"{mean:.3f} ± {ci:.3f}")
-            print(" | ".join([*cells, f"{time.perf_counter() - t0:.0f}"]), flush=True)
+    gaps: dict[tuple[str, str], float] = {}
+    with tempfile.TemporaryDirectory() as scratch:
+        for name in args.tasks:
+            for direction in args.directions:
+                task = load_task(name)
+                if direction == "reverse":
+                    task = with_skills(task, args.mujoco_skills, Path(scratch))
+                solved = {}
+                for i, (label, planner, fine) in enumerate(ROWS[direction]):
+                    if args.no_ablations and i > 1:
+                        continue
+                    t0 = time.perf_counter()
+                    records, error = episode_rows(task, planner, fine, args.contexts, args.trials, args.seed)
+                    cells = [name, label, str(args.contexts)]
+                    for trial in (0, k - 1):
+                        mean, ci = mean_ci([r.regret for r in records if r.trial == trial])
+                        cells.append(f"{mean:.3f} ± {ci:.3f}")
+                    shares = [statistics.mean(r.solved for r in records if r.trial == t) for t in (0, mid - 1, k - 1)]
+                    cells += [f"{s:.0%}" for s in shares]
+                    solved[i] = shares[-1]
+                    for trial in (0, k - 1):
+                        errs = [e for (_, t), e in error.items() if t == trial]
+                        mean, ci = mean_ci(errs) if errs else (float("nan"), float("nan"))
+                        cells.append(f"{mean:.3f} ± {ci:.3f}")
+                    print(" | ".join([*cells, f"{time.perf_counter() - t0:.0f}"]), flush=True)
+                gaps[name, direction] = 100 * (solved[1] - solved[0])
+    print(f"\ncross minus same engine, solved@{k} (points)")
+    print(" | ".join(["task", *args.directions]))
+    for name in args.tasks:
+        print(" | ".join([name, *(f"{gaps[name, d]:+.0f}" for d in args.directions)]))
 
 
 if __name__ == "__main__":
