@@ -6,6 +6,13 @@ to test the friction rule.
 
     python benchmarks/mujoco_contact.py              # alternatives, the chosen mapping, friction
     python benchmarks/mujoco_contact.py --calibrate  # the damping ratio -> restitution table (contact.BOUNCE)
+    python benchmarks/mujoco_contact.py --engines    # the tasks' contacts in both engines, side by side
+
+``--engines`` measures, in the tasks' own scenes and in both fine simulators, the three contacts the tasks turn on:
+the strike (the piece's speed three task steps after the bob hits it, over the bob's speed before, and the
+vertical speed it gets; an ideal elastic strike of a light piece gives about 2 and 0), the slide (distance over
+v²/(2μg) for a puck sent over a table) and the bounce off Bounce's wedge (outgoing over incoming speed, and the
+outgoing vertical speed, which the reflection law puts at 0 on a 45° incline).
 """
 
 from __future__ import annotations
@@ -52,7 +59,11 @@ def row(label: str, dt: float, solref: str) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--calibrate", action="store_true", help="measure the damping ratio -> restitution table")
+    ap.add_argument("--engines", action="store_true", help="the tasks' contacts in pybullet and MuJoCo")
     args = ap.parse_args()
+    if args.engines:
+        engines()
+        return
     dt = (1 / 240) / substeps(1 / 240)
     omega = STIFFNESS / dt
     print(f"{'setting':<44} {'dt ms':>7} {'solref':>22} {'restitution':>15} {'sink mm':>8}")
@@ -107,6 +118,75 @@ def friction() -> None:
         mujoco.mj_step(m, d, int(3.0 / dt))
         expected = 2.0**2 / (2 * 0.2 * G)
         print(f"{label:<44} {d.qpos[0] + 2:>10.3f} {expected:>14.3f} {(d.qpos[0] + 2) / expected:>7.3f}  (mu {mu})")
+
+
+def engines() -> None:
+    """The strike, the slide and the bounce of the tasks, in pybullet and MuJoCo side by side."""
+    import tempfile
+    from pathlib import Path
+
+    from phyplan.core import load_task, make_simulator
+
+    sims = [make_simulator("pybullet"), make_simulator("mujoco")]
+    print(f"{'strike (phi 0.8)':<22} {'theta':>6}  " + "  ".join(f"{s.id + ' out/in':>15} {'vz m/s':>7}" for s in sims))
+    for name in ("launch", "slide", "bridge"):
+        task = load_task(name)
+        ctx = task.context(0, 0)
+        for theta in (0.3, 0.6, 1.0, 1.4):
+            cells = []
+            for sim in sims:
+                o = sim.rollout(task, ctx, [0.8, theta, 0.8][: task.action_space.dim])[0]
+                speed = np.linalg.norm(o.piece.velocities, axis=1)
+                k = int(np.flatnonzero(speed > 0.05)[0])  # the first task step after the strike
+                u = np.linalg.norm(o.tracks["pendulum"].velocities[k - 1])
+                cells.append(f"{speed[k + 2] / u:>15.3f} {o.piece.velocities[k + 2, 2]:>+7.3f}")
+            print(f"{name:<22} {theta:>6.1f}  " + "  ".join(cells))
+    print(f"\n{'slide (mu, v0)':<29}" + "  ".join(f"{s.id + ' d/(v^2/2mu g)':>24}" for s in sims))
+    with tempfile.TemporaryDirectory() as folder:
+        for mu, v0 in ((0.15, 1.0), (0.3, 2.0), (0.45, 3.0)):
+            path = Path(folder) / f"slide_{mu}_{v0}.yaml"
+            path.write_text(SLIDE_TASK.format(mu=mu, v0=v0))
+            task = load_task(path)
+            ideal = v0**2 / (2 * mu * G)
+            cells = [(s.rollout(task, task.context(0, 0), [0.0])[0].landing[0] + 2) / ideal for s in sims]
+            print(f"{f'{mu}, {v0} m/s':<29}" + "  ".join(f"{c:>24.3f}" for c in cells))
+    task = load_task("bounce")
+    ctx = task.context(0, 0)
+    columns = "  ".join(f"{s.id + ' out/in':>15} {'vz m/s':>7}" for s in sims)
+    print(f"\n{'bounce (psi 0.3)':<22} {'height':>6}  {columns}")
+    for height in (0.5, 1.0, 1.5):
+        cells = []
+        for sim in sims:
+            track = sim.rollout(task, ctx, [0.3, height])[0].piece
+            dt = np.diff(track.times)[:, None]
+            jump = np.linalg.norm(np.diff(track.velocities, axis=0) - np.array([0, 0, -G]) * dt, axis=1)
+            k = int(np.flatnonzero(jump > 0.05)[0])  # velocities[k]: the last before the impact
+            after = track.velocities[k + 6] + np.array([0, 0, G]) * (track.times[k + 6] - track.times[k + 1])
+            before = track.velocities[k] + np.array([0, 0, -G]) * (track.times[k + 1] - track.times[k])
+            cells.append(f"{np.linalg.norm(after) / np.linalg.norm(before):>15.3f} {after[2]:>+7.3f}")
+        print(f"{'bounce':<22} {height:>6.1f}  " + "  ".join(cells))
+    for sim in sims:
+        sim.close()
+
+
+SLIDE_TASK = """\
+name: slide_check
+objects:
+  - {{name: floor, type: plane}}
+  - {{name: table, type: box, size: [8, 8, 0.2], position: [0, 0, 0.1], fixed: true, friction: {mu}}}
+  - {{name: puck, type: cylinder, radius: 0.02, height: 0.01, mass: 0.0025, position: [-2, 0, 0.205],
+     friction: 1.0, inertia: [1, 1, 1], velocity: [{v0}, 0, 0]}}
+  - {{name: goal, type: goal, size: [0.1, 0.1], z: 0.2, collide: false}}
+piece: puck
+goal: goal
+actions:
+  - {{name: turn, object: puck, mode: yaw, low: 0, high: 1, unit: rad}}
+context:
+  goal:
+    polar: {{angle: [0, 1], distance: [1, 2]}}
+scoring:
+  landing_surfaces: [floor]
+"""
 
 
 if __name__ == "__main__":

@@ -129,7 +129,8 @@ class Scene:
     poses: dict[str, tuple[tuple[float, ...], tuple[float, ...]]]  # body -> (position, quaternion w x y z)
     movers: tuple[str, ...]  # bodies with a joint, the piece first
     surfaces: tuple[str, ...]  # landing surfaces that collide, in the order of their contact sensors
-    watched: int = 0  # pairs watched (see .simulator): a distance and a relative-velocity sensor each
+    watched: tuple[bool, ...] = ()  # per watched pair (see .simulator), whether it is elastic; each has a distance
+    # and a relative-velocity sensor, after the landing contact sensors
 
     def xml(self) -> str:
         """The whole MJCF, poses included."""
@@ -169,7 +170,9 @@ def scene(task: Task, placed: dict[str, Placed], known: dict | None = None) -> S
     substep = step / substeps(step)
     root = ET.Element("mujoco", model=spec.name)
     ET.SubElement(root, "compiler", angle="radian")
-    ET.SubElement(root, "option", timestep=repr(substep), gravity=_num(0, 0, -spec.physics.gravity))
+    # elliptic friction cones: the pyramidal default turns the friction of a fast slide into a normal push when a
+    # sliding piece lands back on a table (a puck hopping after the strike left Bridge's table at 1.4 m/s upward)
+    ET.SubElement(root, "option", timestep=repr(substep), gravity=_num(0, 0, -spec.physics.gravity), cone="elliptic")
     assets, world = ET.SubElement(root, "asset"), ET.SubElement(root, "worldbody")
     for b in built.values():
         world.append(b.body)
@@ -179,12 +182,12 @@ def scene(task: Task, placed: dict[str, Placed], known: dict | None = None) -> S
     contact = ET.SubElement(root, "contact")
     names = list(built)
     surfaces = tuple(s for s in spec.scoring.landing_surfaces if s in built and s != spec.piece)
-    watched = []  # elastic pairs, and the piece with its landing surfaces (a landing is timed to the substep)
+    watched = []  # elastic pairs, and every pair of the piece (a landing is timed to the substep)
     for i, a in enumerate(names):
         for b in names[i + 1 :]:
             if not (built[a].moves or built[b].moves) or frozenset((a, b)) in ignored:
                 continue
-            if elastic(placed[a].spec, placed[b].spec) or {a, b} in ({spec.piece, s} for s in surfaces):
+            if elastic(placed[a].spec, placed[b].spec) or spec.piece in (a, b):
                 watched.append((a, b))
             attributes = pair_attributes(placed[a].spec, placed[b].spec, substep, step, spec.physics.gravity)
             for ga in built[a].body.iter("geom"):
@@ -200,9 +203,10 @@ def scene(task: Task, placed: dict[str, Placed], known: dict | None = None) -> S
         ET.SubElement(sensors, "framelinvel", name=f"speed/{a}/{b}", objtype="body", objname=a, reftype="body",
                       refname=b)  # fmt: skip
     movers = (spec.piece, *(n for n in names if built[n].moves and n != spec.piece))
+    bouncy = tuple(elastic(placed[a].spec, placed[b].spec) for a, b in watched)
     template = ET.tostring(root, encoding="unicode")
     if known is not None:
         if len(known) >= 64:
             known.pop(next(iter(known)))
-        known[key] = (task, template, movers, surfaces, len(watched))
-    return Scene(template, poses, movers, surfaces, len(watched))
+        known[key] = (task, template, movers, surfaces, bouncy)
+    return Scene(template, poses, movers, surfaces, bouncy)

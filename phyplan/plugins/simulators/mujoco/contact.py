@@ -26,6 +26,12 @@ MAX_SUBSTEP = 1 / 1200
 #: how far (m) the rollout looks for a watched pair's distance (its sensors' cutoff): farther than a body at 10 m/s
 #: goes in three task steps; a pair found inside its surface after a task step makes that step be redone
 LOOKAHEAD = 0.15
+#: how fast (m per task step) an inelastic contact may close and stay at the task step (see :func:`gentle`)
+SINK = 1e-3
+#: b·dt of the most damped contact: more damping per step turns the damping term itself unstable
+DAMPING = 0.9
+#: the damping ratio of an inelastic contact (ω·dt = DAMPING / (2 ζ) = 0.3)
+INELASTIC_ZETA = 1.5
 #: ω·dt of the contact spring: stiffer is unstable at this step, softer lets a ball sink further into what it hits
 STIFFNESS = 0.45
 #: damping ratio ζ -> the restitution a dropped ball measures with it (ω·dt = 0.45 at 1/1200 s, default solimp), from
@@ -86,10 +92,19 @@ def spring(restitution: float, step: float, gravity: float) -> tuple[float, floa
     return k, b, (1 - _IMPEDANCE) / _IMPEDANCE * gravity / -k, k, -0.5 / step
 
 
+def gentle(step: float) -> float:
+    """The fastest (m/s) an inelastic contact may close and stay at the task ``step``: :data:`SINK` per step."""
+    return SINK / step
+
+
 def resting(step: float, gravity: float) -> tuple[float, float, float, float, float]:
-    """Every pair's spring while the rollout takes task steps: critically damped (it is only taken while no watched
-    pair is near and moving, so no contact bounces)."""
-    return spring(0.0, step, gravity)
+    """An inelastic contact's spring (every pair's, while the rollout takes task steps): as much damping as the step
+    allows (b·dt = :data:`DAMPING`), overdamped (ζ = :data:`INELASTIC_ZETA`), so that it neither bounces nor sinks
+    (``python benchmarks/mujoco_contact.py --inelastic``: e ≤ 0.02, sink ≤ 0.3 mm at 1 m/s), in the same
+    ``spring`` form (solref, margin, solreffriction)."""
+    omega = DAMPING / (2 * INELASTIC_ZETA * step)
+    k = -omega * omega
+    return k, -DAMPING / step, (1 - _IMPEDANCE) / _IMPEDANCE * gravity / -k, k, -0.5 / step
 
 
 def pair_attributes(

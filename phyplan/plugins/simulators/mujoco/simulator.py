@@ -6,8 +6,8 @@ depends on (task, context, action) alone and the same inputs give bitwise identi
 order.
 
 The rollout runs in MuJoCo's C rollout loop, in chunks, at one of two steps. It takes the task's step (as pybullet
-does) while no *watched* pair needs more: watched are the elastic pairs and the piece with its landing surfaces,
-each with a distance and a relative-velocity sensor. When such a pair is in contact and moving, or closing fast
+does) while no *watched* pair needs more: watched are the elastic pairs and every pair of the piece, each with a
+distance and a relative-velocity sensor. When such a pair is in contact and moving, or closing fast
 enough to touch within :data:`REACH` task steps, the rollout splits task steps into substeps
 (:func:`~.contact.substeps`) and the elastic pairs get their stiff springs, so that a bounce is as clean as at
 1/1200 s throughout; every other contact, and every contact at the task step, is the critically damped spring of
@@ -29,7 +29,7 @@ from phyplan.core.task import Task
 from phyplan.core.types import Context, LandingEvent, Outcome, Track
 
 from .builders import Scene, scene
-from .contact import resting, substeps
+from .contact import gentle, resting, substeps
 
 _HINGE = mujoco.mjtJoint.mjJNT_HINGE
 _FULL = mujoco.mjtState.mjSTATE_FULLPHYSICS
@@ -75,21 +75,23 @@ class Engine:
         m.pair_solref[:], m.pair_margin[:], m.pair_solreffriction[:] = params[:, :2], params[:, 2], params[:, 3:]
 
     @staticmethod
-    def _busy(
-        sensed: np.ndarray, n_land: int, watched: int, slow: float, step: float, h: float
-    ) -> tuple[np.ndarray, np.ndarray]:
+    def _busy(sensed: np.ndarray, n_land: int, bouncy: np.ndarray, slow: float, step: float, h: float) -> tuple:
         """Per sensed row (one every ``h`` s): whether a watched pair needs the substep, and whether such a pair
         is inside its surface.
 
-        A pair needs it when its bodies move relative to each other faster than ``slow`` and it is in contact, or
-        closing so fast that it would touch within :data:`REACH` task steps (``step``). The closing speed is the
-        distance's change since the row before (the first row: the relative speed). Rows hold the landing contact
-        sensors, then a distance and a relative velocity per watched pair."""
+        A pair needs it when its bodies move relative to each other faster than ``slow`` and it is closing so fast
+        that it would touch (or sink deeper) within :data:`REACH` task steps (``step``), an elastic (``bouncy``) pair
+        faster than ``slow``, an inelastic one faster than :func:`~.contact.gentle`; or, for an elastic pair, when
+        it is in contact: its bounce takes the stiff spring from start to end. The closing speed is the distance's
+        change since the row before (the first row: the relative speed). Rows hold the landing contact sensors,
+        then a distance and a relative velocity per watched pair."""
+        watched = len(bouncy)
         dist = sensed[:, n_land : n_land + watched]
         v = sensed[:, n_land + watched :].reshape(len(sensed), watched, 3)
         speed = np.sqrt(np.einsum("ijk,ijk->ij", v, v))
         closing = np.vstack([speed[:1], (dist[:-1] - dist[1:]) / h])
-        moving = (speed > slow) & ((dist < 0) | (dist < REACH * step * closing))
+        fast = closing > np.where(bouncy, slow, gentle(step))
+        moving = (speed > slow) & ((bouncy & (dist < 0)) | (fast & (dist < REACH * step * closing)))
         return moving.any(axis=1), (moving & (dist < 0)).any(axis=1)
 
     def rollout(self, task: Task, placed: dict[str, Placed]) -> Outcome:
@@ -117,12 +119,12 @@ class Engine:
         n_max = round(phys.max_time / step)
         need_rest = max(1, int(np.ceil(scoring.rest_time / step - 1e-9)))
         v_piece = 1 + m.nq + m.jnt_dofadr[joints[0]]  # in a state: time, qpos, qvel, ...
-        n_land, watched, slow = len(sc.surfaces), sc.watched, scoring.rest_speed
+        n_land, watched, slow = len(sc.surfaces), np.array(sc.watched, dtype=bool), scoring.rest_speed
         rows = [state]  # the state at every task step
         last_fast = -1  # the last task step at which the piece moved faster than the rest speed
         event, landing, surface = LandingEvent.TIMEOUT, None, None
         fine = False
-        if watched:  # does the initial state need the substep?
+        if len(watched):  # does the initial state need the substep?
             mujoco.mj_forward(m, d)
             fine = bool(self._busy(d.sensordata[None], n_land, watched, slow, step, step)[0][0])
         while len(rows) <= n_max:
@@ -136,7 +138,7 @@ class Engine:
                                state=out, sensordata=sensed)  # fmt: skip
             out, sensed = out[0], sensed[0]  # sensed[i]: the sensors at the state before step i
             was = fine
-            if watched:
+            if len(watched):
                 busy, inside = self._busy(sensed, n_land, watched, slow, step, m.opt.timestep)
                 if fine:  # back to task steps at the first task step after which no watched pair needs substeps
                     free = np.flatnonzero(~busy[n_sub::n_sub])
