@@ -7,6 +7,7 @@ to test the friction rule.
     python benchmarks/mujoco_contact.py              # alternatives, the chosen mapping, friction
     python benchmarks/mujoco_contact.py --calibrate  # the damping ratio -> restitution table (contact.BOUNCE)
     python benchmarks/mujoco_contact.py --engines    # the tasks' contacts in both engines, side by side
+    python benchmarks/mujoco_contact.py --inelastic  # an inelastic contact's spring at the task step
 
 ``--engines`` measures, in the tasks' own scenes and in both fine simulators, the three contacts the tasks turn on:
 the strike (the piece's speed three task steps after the bob hits it, over the bob's speed before, and the
@@ -60,9 +61,13 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--calibrate", action="store_true", help="measure the damping ratio -> restitution table")
     ap.add_argument("--engines", action="store_true", help="the tasks' contacts in pybullet and MuJoCo")
+    ap.add_argument("--inelastic", action="store_true", help="an inelastic contact's spring at the task step")
     args = ap.parse_args()
     if args.engines:
         engines()
+        return
+    if args.inelastic:
+        inelastic()
         return
     dt = (1 / 240) / substeps(1 / 240)
     omega = STIFFNESS / dt
@@ -120,12 +125,49 @@ def friction() -> None:
         print(f"{label:<44} {d.qpos[0] + 2:>10.3f} {expected:>14.3f} {(d.qpos[0] + 2) / expected:>7.3f}  (mu {mu})")
 
 
+def land(step: float, spring: tuple[float, ...], speed: float) -> tuple[float, float]:
+    """(rebound over impact speed, deepest sink in mm) of Slide's puck landing flat on a plane at ``speed``."""
+    k, b, margin = spring[:3]
+    xml = f"""<mujoco><option timestep="{step!r}" gravity="0 0 -{G}"/><worldbody>
+      <geom name="floor" type="plane" size="0 0 1" contype="0" conaffinity="0"/>
+      <body pos="0 0 0.0051"><freejoint/>
+        <geom name="puck" type="cylinder" size="0.02 0.005" mass="0.0025" contype="0" conaffinity="0"/></body>
+      </worldbody><contact><pair geom1="puck" geom2="floor" condim="1" solref="{k!r} {b!r}" margin="{margin!r}"/>
+      </contact></mujoco>"""
+    m = mujoco.MjModel.from_xml_string(xml)
+    d = mujoco.MjData(m)
+    d.qvel[2] = -speed
+    rebound, lowest = 0.0, 1.0
+    for i in range(int(1 / step)):
+        mujoco.mj_step(m, d)
+        lowest = min(lowest, d.qpos[2] - 0.005)
+        rebound = max(rebound, d.qvel[2]) if i > 2 else rebound
+    return rebound / speed, max(0.0, -lowest) * 1e3
+
+
+def inelastic() -> None:
+    """An inelastic contact at the task step: the critically damped spring of the elastic mapping against the chosen
+    overdamped one (contact.resting), a puck landing at four speeds."""
+    from phyplan.plugins.simulators.mujoco.contact import resting, solref
+
+    step, speeds = 1 / 240, (0.05, 0.1, 0.3, 1.0)
+    print(f"{'inelastic spring at 1/240 s':<40}" + "".join(f"{f'e, sink mm @ {v} m/s':>22}" for v in speeds))
+    omega = STIFFNESS / step
+    for label, spring in (
+        ("critically damped, omega*dt = 0.45", (*solref(0.0, step), (1 / 9) * G / omega**2)),
+        ("chosen: b*dt = 0.9, zeta = 1.5", resting(step, G)),
+    ):
+        cells = [land(step, spring, v) for v in speeds]
+        print(f"{label:<40}" + "".join(f"{f'{e:.3f}, {sink:.2f}':>22}" for e, sink in cells))
+
+
 def engines() -> None:
     """The strike, the slide and the bounce of the tasks, in pybullet and MuJoCo side by side."""
     import tempfile
     from pathlib import Path
 
     from phyplan.core import load_task, make_simulator
+    from tests.test_physics import SLIDE as SLIDE_TASK  # the puck of the slide-distance check
 
     sims = [make_simulator("pybullet"), make_simulator("mujoco")]
     print(f"{'strike (phi 0.8)':<22} {'theta':>6}  " + "  ".join(f"{s.id + ' out/in':>15} {'vz m/s':>7}" for s in sims))
@@ -167,26 +209,6 @@ def engines() -> None:
         print(f"{'bounce':<22} {height:>6.1f}  " + "  ".join(cells))
     for sim in sims:
         sim.close()
-
-
-SLIDE_TASK = """\
-name: slide_check
-objects:
-  - {{name: floor, type: plane}}
-  - {{name: table, type: box, size: [8, 8, 0.2], position: [0, 0, 0.1], fixed: true, friction: {mu}}}
-  - {{name: puck, type: cylinder, radius: 0.02, height: 0.01, mass: 0.0025, position: [-2, 0, 0.205],
-     friction: 1.0, inertia: [1, 1, 1], velocity: [{v0}, 0, 0]}}
-  - {{name: goal, type: goal, size: [0.1, 0.1], z: 0.2, collide: false}}
-piece: puck
-goal: goal
-actions:
-  - {{name: turn, object: puck, mode: yaw, low: 0, high: 1, unit: rad}}
-context:
-  goal:
-    polar: {{angle: [0, 1], distance: [1, 2]}}
-scoring:
-  landing_surfaces: [floor]
-"""
 
 
 if __name__ == "__main__":

@@ -87,6 +87,57 @@ def test_a_puck_slides_as_far_as_the_product_of_the_frictions_says(tmp_path, mj)
     assert outcome.landing[0] + 2.0 == pytest.approx(2.0**2 / (2 * 0.2 * G), rel=0.02)
 
 
+def test_a_puck_placed_on_a_table_stays_at_rest(tmp_path, mj):
+    # each pair's margin is where its spring holds a body at rest: the puck neither falls into the table for a
+    # step (which the rest detector would read as moving and stopping) nor sinks
+    task = load_task(write_task(tmp_path, SLIDE.replace("velocity: [2.0, 0, 0]", "velocity: [0, 0, 0]")))
+    outcome = mj.rollout(task, task.context(0, 0), [0.0])[0]
+    assert outcome.event is LandingEvent.TIMEOUT
+    assert np.abs(outcome.piece.positions - outcome.piece.positions[0]).max() < 2e-4
+    assert np.linalg.norm(outcome.piece.velocities, axis=1).max() < task.spec.scoring.rest_speed
+
+
+def _steps(monkeypatch) -> list[tuple[int, float]]:
+    """(MuJoCo steps, step length) of every chunk MuJoCo's rollout loop runs from now on."""
+    from mujoco import rollout
+
+    chunks: list[tuple[int, float]] = []
+    original = rollout.Rollout.rollout
+
+    def spy(self, model, data, *args, **kwargs):
+        chunks.append((kwargs["nstep"], float(model[0].opt.timestep)))
+        return original(self, model, data, *args, **kwargs)
+
+    monkeypatch.setattr(rollout.Rollout, "rollout", spy)
+    return chunks
+
+
+@pytest.mark.parametrize("name", ["launch", "slide", "bounce", "bridge"])
+def test_substeps_only_near_contacts_land_where_substeps_throughout_do(tasks, monkeypatch, name):
+    from phyplan.plugins.simulators.mujoco.simulator import Engine
+
+    task = tasks[name]
+    ctx = task.context(0, 0)
+    actions = task.action_space.sample(np.random.default_rng(2), 8)
+    chunks = _steps(monkeypatch)
+    with make_simulator("mujoco") as sim:
+        adaptive = sim.rollout(task, ctx, actions)
+    step = task.spec.physics.timestep
+    coarse = sum(n for n, dt in chunks if dt == step)
+    fine = sum(n for n, dt in chunks if dt < step)
+    assert fine > 0, "the strike or the bounce is taken in substeps"
+    assert coarse > 2 * fine / 5, "most task steps are taken whole"
+    monkeypatch.setattr(Engine, "_busy", staticmethod(lambda sensed, *_: (np.ones(len(sensed), bool),) * 2))
+    before = len(chunks)
+    with make_simulator("mujoco") as sim:
+        throughout = sim.rollout(task, ctx, actions)
+    assert all(dt < step for _, dt in chunks[before:]), "every pair always near: substeps throughout"
+    pairs = zip(adaptive, throughout, strict=True)
+    gaps = [np.linalg.norm(np.subtract(a.landing[:2], b.landing[:2])) for a, b in pairs]
+    assert [a.event for a in adaptive] == [b.event for b in throughout]
+    assert np.median(gaps) < 0.015, gaps
+
+
 MODES = """\
 name: modes_check
 physics: {max_time: 2.0}
@@ -264,4 +315,13 @@ def test_the_engine_benchmarks_run():
     assert len(timing) == 1 and float(timing[0][-1]) > 0  # pybullet's time over MuJoCo's
     rows = [line for line in run("benchmarks/cross_engine.py", "--contexts", "1", "--trials", "2", "--tasks", "launch")
             if line.startswith("launch |")]  # fmt: skip
-    assert len(rows) == 4 and "cross engine (mujoco)" in rows[1]
+    assert len(rows) == 5 and "cross engine (mujoco)" in rows[1]
+    shipped = "phyplan/plugins/skills/weights"  # stands in for MuJoCo-trained weights: the reverse rows run
+    rows = run("benchmarks/cross_engine.py", "--contexts", "1", "--trials", "2", "--tasks", "launch", "--directions",
+               "reverse", "--mujoco-skills", shipped, "--no-ablations")  # fmt: skip
+    labels = [r.split(" | ")[1] for r in rows if r.startswith("launch |")]
+    assert labels[:2] == ["mujoco skills, same engine (mujoco)", "mujoco skills, cross engine (pybullet)"]
+    assert len(labels) == 3 and int(labels[2]) <= 100, "the points table"
+    args = ["benchmarks/cross_engine.py", "--tasks", "launch", "--directions", "reverse", "--mujoco-skills", "nowhere"]
+    done = subprocess.run([sys.executable, *args], cwd=root, capture_output=True, text=True)
+    assert done.returncode != 0 and "no weights for" in done.stderr

@@ -100,7 +100,7 @@ def gentle(step: float) -> float:
 def resting(step: float, gravity: float) -> tuple[float, float, float, float, float]:
     """An inelastic contact's spring (every pair's, while the rollout takes task steps): as much damping as the step
     allows (b·dt = :data:`DAMPING`), overdamped (ζ = :data:`INELASTIC_ZETA`), so that it neither bounces nor sinks
-    (``python benchmarks/mujoco_contact.py --inelastic``: e ≤ 0.02, sink ≤ 0.3 mm at 1 m/s), in the same
+    (``python benchmarks/mujoco_contact.py --inelastic``: e ≤ 0.022, sink ≤ 0.25 mm at 1 m/s), in the same
     ``spring`` form (solref, margin, solreffriction)."""
     omega = DAMPING / (2 * INELASTIC_ZETA * step)
     k = -omega * omega
