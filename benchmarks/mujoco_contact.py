@@ -29,16 +29,20 @@ G, RADIUS = 9.8, 0.02
 HEIGHTS = np.linspace(0.05, 1.5, 12)
 
 
-def drop(dt: float, solref: str, height: float, solimp: str = "0.9 0.95 0.001") -> tuple[float, float]:
-    """(restitution, deepest sink in mm) of one drop."""
+def on_floor(dt: float, z: float, piece: str, pair: str) -> tuple[mujoco.MjModel, mujoco.MjData]:
+    """A free ``piece`` (its geom attributes) at height ``z`` over a plane, with their contact ``pair`` attributes."""
     xml = f"""<mujoco><option timestep="{dt!r}" gravity="0 0 -{G}"/><worldbody>
       <geom name="floor" type="plane" size="0 0 1" contype="0" conaffinity="0"/>
-      <body pos="0 0 {float(height + RADIUS)!r}"><freejoint/>
-        <geom name="ball" type="sphere" size="{RADIUS}" mass="0.0335" contype="0" conaffinity="0"/></body>
-      </worldbody><contact><pair geom1="ball" geom2="floor" condim="1" solref="{solref}" solimp="{solimp}"/>
-      </contact></mujoco>"""
+      <body pos="0 0 {z!r}"><freejoint/><geom name="piece" {piece} contype="0" conaffinity="0"/></body>
+      </worldbody><contact><pair geom1="piece" geom2="floor" condim="1" {pair}/></contact></mujoco>"""
     m = mujoco.MjModel.from_xml_string(xml)
-    d = mujoco.MjData(m)
+    return m, mujoco.MjData(m)
+
+
+def drop(dt: float, solref: str, height: float, solimp: str = "0.9 0.95 0.001") -> tuple[float, float]:
+    """(restitution, deepest sink in mm) of one drop."""
+    ball = f'type="sphere" size="{RADIUS}" mass="0.0335"'
+    m, d = on_floor(dt, float(height + RADIUS), ball, f'solref="{solref}" solimp="{solimp}"')
     v_in, lowest, before = None, 1.0, 0.0
     for _ in range(int(1.5 / dt)):
         mujoco.mj_step(m, d)
@@ -128,14 +132,8 @@ def friction() -> None:
 def land(step: float, spring: tuple[float, ...], speed: float) -> tuple[float, float]:
     """(rebound over impact speed, deepest sink in mm) of Slide's puck landing flat on a plane at ``speed``."""
     k, b, margin = spring[:3]
-    xml = f"""<mujoco><option timestep="{step!r}" gravity="0 0 -{G}"/><worldbody>
-      <geom name="floor" type="plane" size="0 0 1" contype="0" conaffinity="0"/>
-      <body pos="0 0 0.0051"><freejoint/>
-        <geom name="puck" type="cylinder" size="0.02 0.005" mass="0.0025" contype="0" conaffinity="0"/></body>
-      </worldbody><contact><pair geom1="puck" geom2="floor" condim="1" solref="{k!r} {b!r}" margin="{margin!r}"/>
-      </contact></mujoco>"""
-    m = mujoco.MjModel.from_xml_string(xml)
-    d = mujoco.MjData(m)
+    puck = 'type="cylinder" size="0.02 0.005" mass="0.0025"'
+    m, d = on_floor(step, 0.0051, puck, f'solref="{k!r} {b!r}" margin="{margin!r}"')
     d.qvel[2] = -speed
     rebound, lowest = 0.0, 1.0
     for i in range(int(1 / step)):
