@@ -25,12 +25,13 @@ from pathlib import Path
 
 import numpy as np
 import yaml
+from phyplan.taskfile.task import load_task
 
-from phyplan.core import load_task, make_planner, make_simulator
-from phyplan.core.runner import Trial, play, single_threaded
-from phyplan.core.stats import mean_ci
+from phyplan.core import make_planner, make_simulator
 from phyplan.core.task import Task
-from phyplan.core.types import TrialRecord
+from phyplan.run.results import TrialRecord
+from phyplan.run.runner import Trial, play, single_threaded
+from phyplan.run.stats import mean_ci
 
 #: direction -> its rows: (row, planner, fine simulator of the real trials); the first row is the same-engine one
 ROWS = {

@@ -13,8 +13,9 @@ import statistics
 import time
 
 import numpy as np
+from phyplan.taskfile.task import load_task
 
-from phyplan.core import load_task, make_simulator
+from phyplan.core import make_simulator
 
 TASKS = ("launch", "slide", "bounce", "bridge")
 

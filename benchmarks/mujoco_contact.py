@@ -164,7 +164,9 @@ def engines() -> None:
     import tempfile
     from pathlib import Path
 
-    from phyplan.core import load_task, make_simulator
+    from phyplan.taskfile.task import load_task
+
+    from phyplan.core import make_simulator
     from tests.test_physics import SLIDE as SLIDE_TASK  # the puck of the slide-distance check
 
     sims = [make_simulator("pybullet"), make_simulator("mujoco")]

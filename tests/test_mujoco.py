@@ -10,11 +10,12 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 import pytest
+from phyplan.taskfile.task import load_task
 
-from phyplan.core import LandingEvent, load_task, make_simulator
-from phyplan.core.taskspec import OBJECT_TYPES
+from phyplan.core import LandingEvent, make_simulator
 from phyplan.plugins.simulators.mujoco.builders import BUILDERS
 from phyplan.plugins.simulators.mujoco.contact import MIN_RESTITUTION, damping_ratio, pair_attributes
+from phyplan.taskfile.schema import OBJECT_TYPES
 
 from .conftest import write_task
 
@@ -202,7 +203,8 @@ def test_a_reused_model_gives_the_outcome_of_a_fresh_one_bitwise(tasks, mj):
 
 SCRIPT = """
 import numpy as np
-from phyplan.core import load_task, make_simulator
+from phyplan.core import make_simulator
+from phyplan.taskfile.task import load_task
 task = load_task("{task}")
 actions = task.action_space.sample(np.random.default_rng(7), 3)
 with make_simulator("mujoco") as sim:

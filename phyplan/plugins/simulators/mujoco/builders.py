@@ -14,8 +14,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-from phyplan.core.scene import Placed, goal_boxes, wedge_vertices
 from phyplan.core.task import Task
+from phyplan.taskfile.scene import Placed, goal_boxes, wedge_vertices
 
 from .contact import LOOKAHEAD, elastic, pair_attributes, substeps
 

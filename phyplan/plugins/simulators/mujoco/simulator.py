@@ -23,10 +23,10 @@ import mujoco
 import numpy as np
 from mujoco import rollout as mj_rollout
 
-from phyplan.core.scene import Placed, place
 from phyplan.core.simulator import Simulator, Studio
 from phyplan.core.task import Task
 from phyplan.core.types import Context, LandingEvent, Outcome, Track
+from phyplan.taskfile.scene import Placed, place
 
 from .builders import Scene, scene
 from .contact import gentle, resting, substeps
