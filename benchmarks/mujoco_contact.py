@@ -6,6 +6,14 @@ to test the friction rule.
 
     python benchmarks/mujoco_contact.py              # alternatives, the chosen mapping, friction
     python benchmarks/mujoco_contact.py --calibrate  # the damping ratio -> restitution table (contact.BOUNCE)
+    python benchmarks/mujoco_contact.py --engines    # the tasks' contacts in both engines, side by side
+    python benchmarks/mujoco_contact.py --inelastic  # an inelastic contact's spring at the task step
+
+``--engines`` measures, in the tasks' own scenes and in both fine simulators, the three contacts the tasks turn on:
+the strike (the piece's speed three task steps after the bob hits it, over the bob's speed before, and the
+vertical speed it gets; an ideal elastic strike of a light piece gives about 2 and 0), the slide (distance over
+v²/(2μg) for a puck sent over a table) and the bounce off Bounce's wedge (outgoing over incoming speed, and the
+outgoing vertical speed, which the reflection law puts at 0 on a 45° incline).
 """
 
 from __future__ import annotations
@@ -21,16 +29,20 @@ G, RADIUS = 9.8, 0.02
 HEIGHTS = np.linspace(0.05, 1.5, 12)
 
 
-def drop(dt: float, solref: str, height: float, solimp: str = "0.9 0.95 0.001") -> tuple[float, float]:
-    """(restitution, deepest sink in mm) of one drop."""
+def on_floor(dt: float, z: float, piece: str, pair: str) -> tuple[mujoco.MjModel, mujoco.MjData]:
+    """A free ``piece`` (its geom attributes) at height ``z`` over a plane, with their contact ``pair`` attributes."""
     xml = f"""<mujoco><option timestep="{dt!r}" gravity="0 0 -{G}"/><worldbody>
       <geom name="floor" type="plane" size="0 0 1" contype="0" conaffinity="0"/>
-      <body pos="0 0 {float(height + RADIUS)!r}"><freejoint/>
-        <geom name="ball" type="sphere" size="{RADIUS}" mass="0.0335" contype="0" conaffinity="0"/></body>
-      </worldbody><contact><pair geom1="ball" geom2="floor" condim="1" solref="{solref}" solimp="{solimp}"/>
-      </contact></mujoco>"""
+      <body pos="0 0 {z!r}"><freejoint/><geom name="piece" {piece} contype="0" conaffinity="0"/></body>
+      </worldbody><contact><pair geom1="piece" geom2="floor" condim="1" {pair}/></contact></mujoco>"""
     m = mujoco.MjModel.from_xml_string(xml)
-    d = mujoco.MjData(m)
+    return m, mujoco.MjData(m)
+
+
+def drop(dt: float, solref: str, height: float, solimp: str = "0.9 0.95 0.001") -> tuple[float, float]:
+    """(restitution, deepest sink in mm) of one drop."""
+    ball = f'type="sphere" size="{RADIUS}" mass="0.0335"'
+    m, d = on_floor(dt, float(height + RADIUS), ball, f'solref="{solref}" solimp="{solimp}"')
     v_in, lowest, before = None, 1.0, 0.0
     for _ in range(int(1.5 / dt)):
         mujoco.mj_step(m, d)
@@ -52,7 +64,15 @@ def row(label: str, dt: float, solref: str) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--calibrate", action="store_true", help="measure the damping ratio -> restitution table")
+    ap.add_argument("--engines", action="store_true", help="the tasks' contacts in pybullet and MuJoCo")
+    ap.add_argument("--inelastic", action="store_true", help="an inelastic contact's spring at the task step")
     args = ap.parse_args()
+    if args.engines:
+        engines()
+        return
+    if args.inelastic:
+        inelastic()
+        return
     dt = (1 / 240) / substeps(1 / 240)
     omega = STIFFNESS / dt
     print(f"{'setting':<44} {'dt ms':>7} {'solref':>22} {'restitution':>15} {'sink mm':>8}")
@@ -107,6 +127,87 @@ def friction() -> None:
         mujoco.mj_step(m, d, int(3.0 / dt))
         expected = 2.0**2 / (2 * 0.2 * G)
         print(f"{label:<44} {d.qpos[0] + 2:>10.3f} {expected:>14.3f} {(d.qpos[0] + 2) / expected:>7.3f}  (mu {mu})")
+
+
+def land(step: float, spring: tuple[float, ...], speed: float) -> tuple[float, float]:
+    """(rebound over impact speed, deepest sink in mm) of Slide's puck landing flat on a plane at ``speed``."""
+    k, b, margin = spring[:3]
+    puck = 'type="cylinder" size="0.02 0.005" mass="0.0025"'
+    m, d = on_floor(step, 0.0051, puck, f'solref="{k!r} {b!r}" margin="{margin!r}"')
+    d.qvel[2] = -speed
+    rebound, lowest = 0.0, 1.0
+    for i in range(int(1 / step)):
+        mujoco.mj_step(m, d)
+        lowest = min(lowest, d.qpos[2] - 0.005)
+        rebound = max(rebound, d.qvel[2]) if i > 2 else rebound
+    return rebound / speed, max(0.0, -lowest) * 1e3
+
+
+def inelastic() -> None:
+    """An inelastic contact at the task step: the critically damped spring of the elastic mapping against the chosen
+    overdamped one (contact.resting), a puck landing at four speeds."""
+    from phyplan.plugins.simulators.mujoco.contact import resting, solref
+
+    step, speeds = 1 / 240, (0.05, 0.1, 0.3, 1.0)
+    print(f"{'inelastic spring at 1/240 s':<40}" + "".join(f"{f'e, sink mm @ {v} m/s':>22}" for v in speeds))
+    omega = STIFFNESS / step
+    for label, spring in (
+        ("critically damped, omega*dt = 0.45", (*solref(0.0, step), (1 / 9) * G / omega**2)),
+        ("chosen: b*dt = 0.9, zeta = 1.5", resting(step, G)),
+    ):
+        cells = [land(step, spring, v) for v in speeds]
+        print(f"{label:<40}" + "".join(f"{f'{e:.3f}, {sink:.2f}':>22}" for e, sink in cells))
+
+
+def engines() -> None:
+    """The strike, the slide and the bounce of the tasks, in pybullet and MuJoCo side by side."""
+    import tempfile
+    from pathlib import Path
+
+    from phyplan.core import make_simulator
+    from phyplan.taskfile.task import load_task
+    from tests.test_physics import SLIDE as SLIDE_TASK  # the puck of the slide-distance check
+
+    sims = [make_simulator("pybullet"), make_simulator("mujoco")]
+    print(f"{'strike (phi 0.8)':<22} {'theta':>6}  " + "  ".join(f"{s.id + ' out/in':>15} {'vz m/s':>7}" for s in sims))
+    for name in ("launch", "slide", "bridge"):
+        task = load_task(name)
+        ctx = task.context(0, 0)
+        for theta in (0.3, 0.6, 1.0, 1.4):
+            cells = []
+            for sim in sims:
+                o = sim.rollout(task, ctx, [0.8, theta, 0.8][: task.action_space.dim])[0]
+                speed = np.linalg.norm(o.piece.velocities, axis=1)
+                k = int(np.flatnonzero(speed > 0.05)[0])  # the first task step after the strike
+                u = np.linalg.norm(o.tracks["pendulum"].velocities[k - 1])
+                cells.append(f"{speed[k + 2] / u:>15.3f} {o.piece.velocities[k + 2, 2]:>+7.3f}")
+            print(f"{name:<22} {theta:>6.1f}  " + "  ".join(cells))
+    print(f"\n{'slide (mu, v0)':<29}" + "  ".join(f"{s.id + ' d/(v^2/2mu g)':>24}" for s in sims))
+    with tempfile.TemporaryDirectory() as folder:
+        for mu, v0 in ((0.15, 1.0), (0.3, 2.0), (0.45, 3.0)):
+            path = Path(folder) / f"slide_{mu}_{v0}.yaml"
+            path.write_text(SLIDE_TASK.format(mu=mu, v0=v0))
+            task = load_task(path)
+            ideal = v0**2 / (2 * mu * G)
+            cells = [(s.rollout(task, task.context(0, 0), [0.0])[0].landing[0] + 2) / ideal for s in sims]
+            print(f"{f'{mu}, {v0} m/s':<29}" + "  ".join(f"{c:>24.3f}" for c in cells))
+    task = load_task("bounce")
+    ctx = task.context(0, 0)
+    columns = "  ".join(f"{s.id + ' out/in':>15} {'vz m/s':>7}" for s in sims)
+    print(f"\n{'bounce (psi 0.3)':<22} {'height':>6}  {columns}")
+    for height in (0.5, 1.0, 1.5):
+        cells = []
+        for sim in sims:
+            track = sim.rollout(task, ctx, [0.3, height])[0].piece
+            dt = np.diff(track.times)[:, None]
+            jump = np.linalg.norm(np.diff(track.velocities, axis=0) - np.array([0, 0, -G]) * dt, axis=1)
+            k = int(np.flatnonzero(jump > 0.05)[0])  # velocities[k]: the last before the impact
+            after = track.velocities[k + 6] + np.array([0, 0, G]) * (track.times[k + 6] - track.times[k + 1])
+            before = track.velocities[k] + np.array([0, 0, -G]) * (track.times[k + 1] - track.times[k])
+            cells.append(f"{np.linalg.norm(after) / np.linalg.norm(before):>15.3f} {after[2]:>+7.3f}")
+        print(f"{'bounce':<22} {height:>6.1f}  " + "  ".join(cells))
+    for sim in sims:
+        sim.close()
 
 
 if __name__ == "__main__":

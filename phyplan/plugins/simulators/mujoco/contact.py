@@ -8,6 +8,11 @@ declared as an explicit ``<pair>`` that carries the product values:
 * restitution: a contact is a spring-damper in MuJoCo (``solref``). The spring is as stiff as the integration step
   allows, ``ω·dt = STIFFNESS`` (ω² = k); its damping ratio ζ sets how much of the normal speed comes back. ζ(e) is read
   off :data:`BOUNCE`, measured by ``python benchmarks/mujoco_contact.py`` (docs/mujoco.md).
+
+Only a bouncing contact needs the short step: an *elastic* pair (restitution above what a critically damped contact
+gives anyway, :data:`MIN_RESTITUTION`) gets the spring of :data:`MAX_SUBSTEP`, and the rollout takes substeps
+while such a pair is near (see :mod:`.simulator`). An inelastic pair (a puck resting and sliding on a table) is
+critically damped with the spring the task step allows, so it is stable at either step.
 """
 
 from __future__ import annotations
@@ -18,6 +23,15 @@ import numpy as np
 
 #: the longest MuJoCo step: every task step is split into substeps no longer than this
 MAX_SUBSTEP = 1 / 1200
+#: how far (m) the rollout looks for a watched pair's distance (its sensors' cutoff): farther than a body at 10 m/s
+#: goes in three task steps; a pair found inside its surface after a task step makes that step be redone
+LOOKAHEAD = 0.15
+#: how fast (m per task step) an inelastic contact may close and stay at the task step (see :func:`gentle`)
+SINK = 1e-3
+#: b·dt of the most damped contact: more damping per step turns the damping term itself unstable
+DAMPING = 0.9
+#: the damping ratio of an inelastic contact (ω·dt = DAMPING / (2 ζ) = 0.3)
+INELASTIC_ZETA = 1.5
 #: ω·dt of the contact spring: stiffer is unstable at this step, softer lets a ball sink further into what it hits
 STIFFNESS = 0.45
 #: damping ratio ζ -> the restitution a dropped ball measures with it (ω·dt = 0.45 at 1/1200 s, default solimp), from
@@ -37,6 +51,7 @@ BOUNCE = (
 )
 #: the lowest restitution MuJoCo reaches at this stiffness: an inelastic contact (e = 0) bounces this much
 MIN_RESTITUTION = BOUNCE[-1][1]
+_IMPEDANCE = 0.9  # MuJoCo's default solimp dmin: the share of the spring's force a shallow contact gets
 _ZETA, _E = (np.array(column[::-1]) for column in zip(*BOUNCE, strict=True))  # e increasing, for interpolation
 
 
@@ -56,15 +71,56 @@ def solref(restitution: float, substep: float) -> tuple[float, float]:
     return -omega * omega, -2.0 * damping_ratio(restitution) * omega
 
 
-def pair_attributes(a: object, b: object, substep: float) -> dict[str, str]:
-    """The ``<pair>`` attributes for a contact between objects (specs) ``a`` and ``b``."""
+def restitution(a: object, b: object) -> float:
+    """The restitution of a contact between objects (specs) ``a`` and ``b``: the product, as in pybullet."""
+    return getattr(a, "restitution", 0.0) * getattr(b, "restitution", 0.0)
+
+
+def elastic(a: object, b: object) -> bool:
+    """Whether a contact between ``a`` and ``b`` bounces more than an inelastic one: it needs the substep."""
+    return restitution(a, b) > MIN_RESTITUTION
+
+
+def spring(restitution: float, step: float, gravity: float) -> tuple[float, float, float, float, float]:
+    """A contact's spring at ``step``: ``solref`` (-k, -b), ``margin``, ``solreffriction`` (-k, -b).
+
+    The margin is the depth at which the spring holds a body at rest against ``gravity`` (MuJoCo's impedance at its
+    lowest, 0.9): a body placed touching a surface starts at rest instead of falling into it for a step, and a body
+    resting on a surface rests at the same place whichever step its springs are for. Friction constrains velocity
+    alone (only its damping acts): it pulls the slip toward zero by half each step."""
+    k, b = solref(restitution, step)
+    return k, b, (1 - _IMPEDANCE) / _IMPEDANCE * gravity / -k, k, -0.5 / step
+
+
+def gentle(step: float) -> float:
+    """The fastest (m/s) an inelastic contact may close and stay at the task ``step``: :data:`SINK` per step."""
+    return SINK / step
+
+
+def resting(step: float, gravity: float) -> tuple[float, float, float, float, float]:
+    """An inelastic contact's spring (every pair's, while the rollout takes task steps): as much damping as the step
+    allows (b·dt = :data:`DAMPING`), overdamped (ζ = :data:`INELASTIC_ZETA`), so that it neither bounces nor sinks
+    (``python benchmarks/mujoco_contact.py --inelastic``: e ≤ 0.022, sink ≤ 0.25 mm at 1 m/s), in the same
+    ``spring`` form (solref, margin, solreffriction)."""
+    omega = DAMPING / (2 * INELASTIC_ZETA * step)
+    k = -omega * omega
+    return k, -DAMPING / step, (1 - _IMPEDANCE) / _IMPEDANCE * gravity / -k, k, -0.5 / step
+
+
+def pair_attributes(
+    a: object, b: object, substep: float, step: float | None = None, gravity: float = 9.8
+) -> dict[str, str]:
+    """The ``<pair>`` attributes for a contact between objects (specs) ``a`` and ``b``, for the substep.
+
+    An elastic pair's spring is tied to ``substep``; an inelastic one's to ``step`` (the task step, default
+    ``substep``), critically damped, so that it is stable at both steps (see :func:`spring`)."""
     mu = getattr(a, "friction", 0.0) * getattr(b, "friction", 0.0)
-    e = getattr(a, "restitution", 0.0) * getattr(b, "restitution", 0.0)
-    k, d = solref(e, substep)
+    e = restitution(a, b)
+    k, d, margin, kf, df = spring(e, substep, gravity) if elastic(a, b) or step is None else resting(step, gravity)
     return {
+        "margin": repr(margin),
         "condim": "3",
         "friction": f"{mu!r} {mu!r} 0 0 0",
         "solref": f"{k!r} {d!r}",
-        # friction constrains velocity alone (only the damping acts): pull the slip toward zero by half each step
-        "solreffriction": f"{k!r} {-0.5 / substep!r}",
+        "solreffriction": f"{kf!r} {df!r}",
     }

@@ -3,8 +3,16 @@
 A scene's model is compiled once for its template (everything but where the bodies stand, see
 :class:`~.builders.Scene`) and reused: each rollout sets the bodies' poses and a fresh initial state, so an outcome
 depends on (task, context, action) alone and the same inputs give bitwise identical outcomes in any process and any
-order. A task step is split into MuJoCo substeps (:func:`~.contact.substeps`), run in MuJoCo's C rollout loop in
-chunks; tracks are sampled at the task's step, and a landing contact is found at the substep where it happens.
+order.
+
+The rollout runs in MuJoCo's C rollout loop, in chunks, at one of two steps. It takes the task's step (as pybullet
+does) while no *watched* pair needs more: watched are the elastic pairs and every pair of the piece, each with a
+distance and a relative-velocity sensor. When such a pair is in contact and moving, or closing fast
+enough to touch within :data:`REACH` task steps, the rollout splits task steps into substeps
+(:func:`~.contact.substeps`) and the elastic pairs get their stiff springs, so that a bounce is as clean as at
+1/1200 s throughout; every other contact, and every contact at the task step, is the critically damped spring of
+:func:`~.contact.resting`. A task step that takes a watched pair inside its surface is redone in substeps. Tracks
+are sampled at the task's step; a landing contact is found at the substep where it happens.
 """
 
 from __future__ import annotations
@@ -21,12 +29,15 @@ from phyplan.core.types import Context, LandingEvent, Outcome, Track
 from phyplan.taskfile.scene import Placed, place
 
 from .builders import Scene, scene
-from .contact import substeps
+from .contact import gentle, resting, substeps
 
 _HINGE = mujoco.mjtJoint.mjJNT_HINGE
 _FULL = mujoco.mjtState.mjSTATE_FULLPHYSICS
-#: task steps in each chunk of a rollout (a landing ends it within the chunk: what is simulated past it is wasted)
-_CHUNK = 16
+#: task steps in each chunk of a rollout, taken in substeps and at the task step (a landing or a change of step ends a
+#: chunk early: what is simulated past it is wasted; a chunk is one C call, so a longer one costs less Python)
+_FINE, _COARSE = 4, 24
+#: how many task steps ahead (at the pair's present relative speed) a watched pair switches the rollout to substeps
+REACH = 3
 
 
 class Engine:
@@ -36,22 +47,52 @@ class Engine:
         self._models: OrderedDict[str, tuple[mujoco.MjModel, mujoco.MjData]] = OrderedDict()
         self._size = cache
         self.templates: dict = {}  # scene templates made so far (see builders.scene)
+        self._roll = mj_rollout.Rollout(nthread=0)  # MuJoCo's rollout loop, on this thread
 
-    def model(self, sc: Scene) -> tuple[mujoco.MjModel, mujoco.MjData]:
-        """The model of ``sc``'s template with ``sc``'s poses, and a data reset to its initial state."""
+    def model(self, sc: Scene, step: float) -> tuple[mujoco.MjModel, mujoco.MjData, tuple[np.ndarray, np.ndarray]]:
+        """The model of ``sc``'s template with ``sc``'s poses, a data reset to its initial state, and its pairs'
+        contact parameters at the substep and at the task ``step`` (see :meth:`_at`)."""
         hit = self._models.pop(sc.template, None)
         if hit is None:
             m = mujoco.MjModel.from_xml_string(sc.template)
-            hit = (m, mujoco.MjData(m))
+            fine = np.hstack([m.pair_solref, m.pair_margin[:, None], m.pair_solreffriction])
+            coarse = np.tile(resting(step, -float(m.opt.gravity[2])), (len(fine), 1))
+            hit = (m, mujoco.MjData(m), (fine, coarse))
         self._models[sc.template] = hit
         while len(self._models) > self._size:
             self._models.popitem(last=False)
-        m, d = hit
+        m, d, params = hit
         for name, (pos, quat) in sc.poses.items():
             body = m.body(name).id
             m.body_pos[body], m.body_quat[body] = pos, quat
         mujoco.mj_resetData(m, d)
-        return m, d
+        return m, d, params
+
+    @staticmethod
+    def _at(m: mujoco.MjModel, timestep: float, params: np.ndarray) -> None:
+        """Set the step and the pairs' contact parameters (solref, margin, solreffriction) for it."""
+        m.opt.timestep = timestep
+        m.pair_solref[:], m.pair_margin[:], m.pair_solreffriction[:] = params[:, :2], params[:, 2], params[:, 3:]
+
+    @staticmethod
+    def _busy(sensed: np.ndarray, n_land: int, bouncy: np.ndarray, slow: float, step: float, h: float) -> tuple:
+        """Per sensed row (one every ``h`` s): whether a watched pair needs the substep, and whether such a pair
+        is inside its surface.
+
+        A pair needs it when its bodies move relative to each other faster than ``slow`` and it is closing so fast
+        that it would touch (or sink deeper) within :data:`REACH` task steps (``step``), an elastic (``bouncy``) pair
+        faster than ``slow``, an inelastic one faster than :func:`~.contact.gentle`; or, for an elastic pair, when
+        it is in contact: its bounce takes the stiff spring from start to end. The closing speed is the distance's
+        change since the row before (the first row: the relative speed). Rows hold the landing contact sensors,
+        then a distance and a relative velocity per watched pair."""
+        watched = len(bouncy)
+        dist = sensed[:, n_land : n_land + watched]
+        v = sensed[:, n_land + watched :].reshape(len(sensed), watched, 3)
+        speed = np.sqrt(np.einsum("ijk,ijk->ij", v, v))
+        closing = np.vstack([speed[:1], (dist[:-1] - dist[1:]) / h])
+        fast = closing > np.where(bouncy, slow, gentle(step))
+        moving = (speed > slow) & ((bouncy & (dist < 0)) | (fast & (dist < REACH * step * closing)))
+        return moving.any(axis=1), (moving & (dist < 0)).any(axis=1)
 
     def rollout(self, task: Task, placed: dict[str, Placed]) -> Outcome:
         """Step the scene as ``placed`` puts it until the piece touches a landing surface, comes to rest, or the
@@ -59,7 +100,7 @@ class Engine:
         spec = task.spec
         phys, scoring = spec.physics, spec.scoring
         sc = scene(task, placed, self.templates)
-        m, d = self.model(sc)
+        m, d, (fine_at, coarse_at) = self.model(sc, spec.physics.timestep)
         joints = [int(m.body(name).jntadr[0]) for name in sc.movers]
         for name, j in zip(sc.movers, joints, strict=True):  # the initial state
             p, q, v = placed[name], m.jnt_qposadr[j], m.jnt_dofadr[j]
@@ -74,44 +115,68 @@ class Engine:
         state = np.empty(mujoco.mj_stateSize(m, _FULL))
         mujoco.mj_getState(m, d, state, _FULL)
 
-        n_sub = substeps(phys.timestep)
-        n_max = round(phys.max_time / phys.timestep)
-        need_rest = max(1, int(np.ceil(scoring.rest_time / phys.timestep - 1e-9)))
+        n_sub, step = substeps(phys.timestep), phys.timestep
+        n_max = round(phys.max_time / step)
+        need_rest = max(1, int(np.ceil(scoring.rest_time / step - 1e-9)))
         v_piece = 1 + m.nq + m.jnt_dofadr[joints[0]]  # in a state: time, qpos, qvel, ...
-        states = [state[None]]  # the state after every substep, chunk by chunk
-        done = 0
-        event, end, surface = LandingEvent.TIMEOUT, n_max * n_sub, None
-        while done < n_max * n_sub:
-            steps = min(_CHUNK * n_sub, n_max * n_sub - done)
-            out, sensed = np.empty((1, steps, len(state))), np.empty((1, steps, m.nsensordata))
-            mj_rollout.rollout([m], [d], np.ascontiguousarray(states[-1][-1:]), nstep=steps, skip_checks=True,
+        n_land, watched, slow = len(sc.surfaces), np.array(sc.watched, dtype=bool), scoring.rest_speed
+        rows = [state]  # the state at every task step
+        last_fast = -1  # the last task step at which the piece moved faster than the rest speed
+        event, landing, surface = LandingEvent.TIMEOUT, None, None
+        fine = False
+        if len(watched):  # does the initial state need the substep?
+            mujoco.mj_forward(m, d)
+            fine = bool(self._busy(d.sensordata[None], n_land, watched, slow, step, step)[0][0])
+        while len(rows) <= n_max:
+            done = len(rows) - 1
+            k = min(_FINE if fine else _COARSE, n_max - done)
+            n = k * n_sub if fine else k
+            # one step more than the chunk: its sensors say which step the chunk's last state needs
+            self._at(m, step / n_sub if fine else step, fine_at if fine else coarse_at)
+            out, sensed = np.empty((1, n + 1, len(state))), np.empty((1, n + 1, m.nsensordata))
+            self._roll.rollout([m], [d], np.ascontiguousarray(rows[-1][None]), nstep=n + 1, skip_checks=True,
                                state=out, sensordata=sensed)  # fmt: skip
-            states.append(out[0])
-            done += steps
-            touched = np.flatnonzero(sensed[0].any(axis=1)) if sensed.shape[-1] else np.empty(0, int)
-            # rest: the piece's speed at each task step so far, below the rest speed for rest_time after it moved
-            taken = np.concatenate(states)[::n_sub]
-            speed = np.linalg.norm(taken[1:, v_piece : v_piece + 3], axis=1)
-            rest = None
-            if (speed > scoring.rest_speed).any():
-                last_fast = np.maximum.accumulate(np.where(speed > scoring.rest_speed, np.arange(len(speed)), -1))
-                still = np.flatnonzero((last_fast >= 0) & (np.arange(len(speed)) - last_fast >= need_rest))
-                rest = int(still[0]) + 1 if len(still) else None  # a task step (1-based)
-            contact = done - steps + int(touched[0]) + 1 if len(touched) else None  # a substep (1-based)
-            if contact is not None and (rest is None or -(-contact // n_sub) <= rest):
-                event, end = LandingEvent.CONTACT, contact
-                surface = sc.surfaces[int(np.argmax(sensed[0, touched[0]] > 0))]
-                break
+            out, sensed = out[0], sensed[0]  # sensed[i]: the sensors at the state before step i
+            was = fine
+            if len(watched):
+                busy, inside = self._busy(sensed, n_land, watched, slow, step, m.opt.timestep)
+                if fine:  # back to task steps at the first task step after which no watched pair needs substeps
+                    free = np.flatnonzero(~busy[n_sub::n_sub])
+                    if len(free):
+                        n, fine = (int(free[0]) + 1) * n_sub, False
+                else:  # task steps until a watched pair needs substeps
+                    close = np.flatnonzero(busy[1:])
+                    if len(close):
+                        n, fine = int(close[0]) + 1, True
+                        if inside[n]:  # it came inside in one task step: redo that step in substeps
+                            n -= 1
+            touched = np.flatnonzero(sensed[:n, :n_land].any(axis=1))
+            taken = out[n_sub - 1 : n : n_sub] if was else out[:n]  # the new task steps
+            v = taken[:, v_piece : v_piece + 3]
+            index = np.arange(done + 1, done + 1 + len(taken))  # their task steps (1-based)
+            fast = np.maximum.accumulate(np.where(np.einsum("ij,ij->i", v, v) > slow * slow, index, last_fast))
+            still = np.flatnonzero((fast >= 0) & (index - fast >= need_rest))
+            rest = int(index[still[0]]) if len(still) else None
+            if len(touched):  # the landing: the state after the step at which the contact was found
+                at = int(touched[0])
+                contact = done + (at // n_sub + 1 if was else at + 1)  # its task step (1-based, rounded up)
+                if rest is None or contact <= rest:
+                    event, surface = LandingEvent.CONTACT, sc.surfaces[int(np.argmax(sensed[at, :n_land] > 0))]
+                    rows.extend(taken[: contact - done - 1])
+                    landing = (out[at], done + ((at + 1) / n_sub if was else at + 1))
+                    break
             if rest is not None:
-                event, end = LandingEvent.REST, rest * n_sub
+                event = LandingEvent.REST
+                rows.extend(taken[: rest - done])
                 break
+            rows.extend(taken)
+            last_fast = int(fast[-1]) if len(fast) else last_fast
 
-        every = np.concatenate(states)[: end + 1]
-        rows = np.unique(np.append(np.arange(0, end + 1, n_sub), end))  # task steps, and the landing's substep
-        sampled = every[rows]
-        times = np.arange(len(rows)) * phys.timestep
-        if end % n_sub:  # the landing, between two task steps
-            times[-1] = end * m.opt.timestep
+        sampled = np.array(rows)
+        times = np.arange(len(rows)) * step
+        if landing is not None:  # the landing's state, between two task steps or at one
+            sampled = np.concatenate([sampled, landing[0][None]])
+            times = np.append(times, landing[1] * step)
         tracks = {}
         for name, j in zip(sc.movers, joints, strict=True):
             if j in hinges:
