@@ -43,7 +43,7 @@ def phyplan_simulators() -> list[PluginSpec]:
         PluginSpec(
             "mujoco",
             "phyplan.plugins.simulators.mujoco:MujocoSimulator",
-            "fine simulator: MuJoCo, the task's scene as MJCF, 1200 Hz substeps",
+            "fine simulator: MuJoCo, the task's scene as MJCF, 1200 Hz substeps only near contacts",
         ),
         PluginSpec(
             "skills",
