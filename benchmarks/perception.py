@@ -30,8 +30,8 @@ from pathlib import Path
 import numpy as np
 
 from phyplan.core import Studio, make_simulator
-from phyplan.core.camera import Camera
 from phyplan.perception import Perceiver, default_camera
+from phyplan.perception.calibration import Camera
 from phyplan.perception.detection import Frame
 from phyplan.run.runner import RunConfig, run
 from phyplan.run.stats import mean_ci

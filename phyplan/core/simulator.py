@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from abc import ABC, abstractmethod
 from collections.abc import Mapping, Sequence
-from typing import TYPE_CHECKING, ClassVar, Literal
+from typing import ClassVar, Literal, Protocol
 
 import numpy as np
 
@@ -13,8 +13,35 @@ from phyplan.core.errors import SimulationError
 from phyplan.core.task import Task
 from phyplan.core.types import Context, LandingEvent, Outcome
 
-if TYPE_CHECKING:
-    from phyplan.core.camera import Camera
+
+class CameraLike(Protocol):
+    """What a :class:`Studio` films through: a calibrated pinhole camera (OpenGL's conventions), of which
+    :class:`phyplan.perception.calibration.Camera` is the one implementation (core does not import perception)."""
+
+    @property
+    def name(self) -> str: ...
+    @property
+    def width(self) -> int: ...
+    @property
+    def height(self) -> int: ...
+    @property
+    def fx(self) -> float: ...
+    @property
+    def fy(self) -> float: ...
+    @property
+    def near(self) -> float: ...
+    @property
+    def far(self) -> float: ...
+    @property
+    def rotation(self) -> np.ndarray: ...  # (3, 3) world -> camera
+    @property
+    def position(self) -> np.ndarray: ...  # (3,) the optical centre in the world
+    def view_matrix(self) -> list[float]: ...
+    def projection_matrix(self) -> list[float]: ...
+    def depth_from_buffer(self, buffer: np.ndarray) -> np.ndarray: ...
+    def add_noise(
+        self, rgb: np.ndarray, depth: np.ndarray, rng: np.random.Generator | None
+    ) -> tuple[np.ndarray, np.ndarray]: ...
 
 
 class Studio(ABC):
@@ -32,7 +59,7 @@ class Studio(ABC):
         Names the scene has no body for (a robot's links, say) are not drawn and are skipped."""
 
     @abstractmethod
-    def capture(self, camera: Camera, rng: np.random.Generator | None = None) -> tuple[np.ndarray, np.ndarray]:
+    def capture(self, camera: CameraLike, rng: np.random.Generator | None = None) -> tuple[np.ndarray, np.ndarray]:
         """The staged scene through ``camera``: RGB (H, W, 3) uint8 and depth (H, W) float32 metres along the
         optical axis, with the camera's noise drawn from ``rng``. Nothing else: no segmentation, no poses."""
 

@@ -2,7 +2,7 @@
 detector is the ``color`` plugin). The perception plugins' interface
 (:class:`~phyplan.perception.detection.Perception`) lives in :mod:`phyplan.perception.detection`."""
 
-from phyplan.core.camera import Camera
+from phyplan.perception.calibration import Camera
 from phyplan.perception.camera import default_camera, following_camera, framing_camera
 from phyplan.perception.detection import Appearance, Detection, Frame, Perception, appearances
 from phyplan.perception.perceiver import Perceiver, Seen

@@ -1,5 +1,5 @@
 """Where cameras go: a task's default camera, one framing a rollout, and a tracking camera's frame. The calibration
-itself is :class:`phyplan.core.camera.Camera`."""
+itself is :class:`phyplan.perception.calibration.Camera`."""
 
 from __future__ import annotations
 
@@ -8,8 +8,8 @@ from typing import Any
 
 import numpy as np
 
-from phyplan.core.camera import Camera
 from phyplan.core.task import Task
+from phyplan.perception.calibration import Camera
 from phyplan.taskfile.scene import extent
 from phyplan.taskfile.schema import CameraSpec
 

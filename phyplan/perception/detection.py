@@ -20,8 +20,8 @@ from phyplan.core.registry import Registry
 from phyplan.core.types import Track
 
 if TYPE_CHECKING:
-    from phyplan.core.camera import Camera
     from phyplan.core.task import Task
+    from phyplan.perception.calibration import Camera
 
 
 @dataclass(frozen=True, eq=False)

@@ -15,12 +15,12 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from phyplan.core.camera import Camera
 from phyplan.core.errors import PerceptionError
 from phyplan.core.factory import make_simulator
 from phyplan.core.simulator import Simulator, Studio
 from phyplan.core.task import Task
 from phyplan.core.types import Context, Outcome, Track
+from phyplan.perception.calibration import Camera
 from phyplan.perception.camera import default_camera, floor_and_top, following_camera
 from phyplan.perception.detection import Detection, Frame, Perception, appearances, differentiate, make_perception
 

@@ -8,21 +8,17 @@ import os
 import xml.etree.ElementTree as ET
 from collections.abc import Mapping
 from dataclasses import replace
-from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
 
 from phyplan.core.errors import SimulationError
-from phyplan.core.simulator import Studio
+from phyplan.core.simulator import CameraLike, Studio
 from phyplan.core.task import Task
 from phyplan.core.types import Context
 from phyplan.taskfile.scene import place
 
 from .builders import scene
-
-if TYPE_CHECKING:
-    from phyplan.core.camera import Camera
 
 _CAMERA = "phyplan/camera"
 
@@ -80,7 +76,7 @@ class MujocoStudio(Studio):
                 d.qpos[q : q + 3] = position
         mujoco.mj_kinematics(m, d)
 
-    def capture(self, camera: Camera, rng: np.random.Generator | None = None) -> tuple[np.ndarray, np.ndarray]:
+    def capture(self, camera: CameraLike, rng: np.random.Generator | None = None) -> tuple[np.ndarray, np.ndarray]:
         m, d = self._staged()
         if not math.isclose(camera.fx, camera.fy, rel_tol=1e-9):
             raise SimulationError(f"simulator 'mujoco' films square pixels only; camera {camera.name!r} has fx != fy")

@@ -5,20 +5,16 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from typing import TYPE_CHECKING
 
 import numpy as np
 import pybullet as pb
 
-from phyplan.core.simulator import Studio
+from phyplan.core.simulator import CameraLike, Studio
 from phyplan.core.task import Task
 from phyplan.core.types import Context
 from phyplan.taskfile.scene import Placed, extent, place
 
 from .engine import Engine, builder, goal_shape
-
-if TYPE_CHECKING:
-    from phyplan.core.camera import Camera
 
 
 def paint(client: int, placed: dict[str, Placed], bodies: dict[str, int | None]) -> dict[str, int]:
@@ -56,7 +52,7 @@ def render(
     return np.asarray(pixels, dtype=np.uint8).reshape(size, size, 4)[:, :, :3].copy()
 
 
-def capture(client: int, camera: Camera, rng: np.random.Generator | None = None) -> tuple[np.ndarray, np.ndarray]:
+def capture(client: int, camera: CameraLike, rng: np.random.Generator | None = None) -> tuple[np.ndarray, np.ndarray]:
     """The current world of ``client`` through ``camera``: RGB (H, W, 3) uint8 and depth (H, W) float32 metres, with
     the camera's noise drawn from ``rng``. No segmentation is rendered."""
     w, h = camera.width, camera.height
@@ -93,7 +89,7 @@ class PybulletStudio(Studio):
                 placed = self._placed[name]
                 builder(placed.spec).pose(self.engine.cid, self._bodies[name], placed, position)
 
-    def capture(self, camera: Camera, rng: np.random.Generator | None = None) -> tuple[np.ndarray, np.ndarray]:
+    def capture(self, camera: CameraLike, rng: np.random.Generator | None = None) -> tuple[np.ndarray, np.ndarray]:
         return capture(self.engine.cid, camera, rng)
 
     def close(self) -> None:
