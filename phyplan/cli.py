@@ -14,6 +14,8 @@ from phyplan.core.errors import PhyPlanError, TaskFileError, short_repr
 from phyplan.taskfile.safeyaml import parse_yaml
 
 if TYPE_CHECKING:
+    from phyplan.core.registry import Registry
+    from phyplan.core.trainable import Trainable
     from phyplan.pinn import NetworkSkill
 
 DEMO_CONTEXTS = 5
@@ -25,6 +27,39 @@ def _benchmark_tasks() -> list[str]:
     from phyplan.core.registry import get_registry
 
     return get_registry().builtin("task")
+
+
+def trainable(id: str, registry: Registry | None = None) -> Trainable:
+    """The class of planner ``id``, if it is :class:`Trainable`; else an error naming those that are."""
+    from phyplan.core.errors import PluginLoadError
+    from phyplan.core.registry import get_registry
+    from phyplan.core.trainable import Trainable
+
+    reg = registry or get_registry()
+    cls = reg.load("planner", id)
+    if isinstance(cls, type) and isinstance(cls, Trainable):
+        return cls
+    found = []
+    for other in reg.ids("planner"):
+        try:
+            target = reg.load("planner", other)
+        except PluginLoadError:  # a broken plugin is not the question here
+            continue
+        if isinstance(target, Trainable) and not reg.get("planner", other).options:
+            found.append(other)
+    raise PluginLoadError(f"planner {id!r} has nothing to train; trainable planners: {', '.join(found) or 'none'}")
+
+
+def variant(registry: Registry, kind: str, id: str, which: str) -> str:
+    """The id of plugin ``id``'s variant ``which`` (``id`` itself if it is one), e.g. pybullet's ``robot``."""
+    info = registry.get(kind, id)
+    if info.variant_of is not None and info.variant_of[1] == which:
+        return id
+    found = [i.id for i in registry.entries[kind].values() if i.variant_of == (id, which)]
+    if found:
+        return found[0]
+    having = [f"{v[0]} ({i.id})" for i in registry.entries[kind].values() if (v := i.variant_of) and v[1] == which]
+    raise PhyPlanError(f"{kind} {id!r} has no {which} variant; {kind}s with one: {', '.join(having) or 'none'}")
 
 
 def _is_float(text: str) -> bool:
@@ -77,8 +112,8 @@ def _print_table(rows: list[list[str]], indent: str = "  ") -> None:
 def _print_options(reg: Any) -> int:
     """``phyplan plugins --options``: each plugin class's options once; a preset as the defaults it changes."""
     from phyplan.core.factory import options_of
-    from phyplan.core.options import describe
     from phyplan.core.trainable import Trainable
+    from phyplan.docgen import describe
 
     first: dict[tuple[str, str], str] = {}  # (kind, target) -> the id whose table lists the class's options
     for info in sorted(reg.all(), key=lambda i: bool(i.options)):  # a class's plain id before its presets
@@ -159,7 +194,7 @@ def _run(task: str, planner: str, args: argparse.Namespace, out: Path) -> list:
     from phyplan.core.registry import get_registry
     from phyplan.run.runner import RunConfig, run
 
-    simulator = get_registry().variant("simulator", args.simulator, "robot") if args.robot else args.simulator
+    simulator = variant(get_registry(), "simulator", args.simulator, "robot") if args.robot else args.simulator
     config = RunConfig(
         task=task,
         planner=planner,
@@ -297,7 +332,7 @@ def _train(args: argparse.Namespace) -> int:
         raise PhyPlanError(f"--perception films pybullet rollouts; drop --simulator {args.simulator}")
     if own and not args.out:
         raise PhyPlanError(f"skills trained on {args.simulator!r} data need --out: the shipped weights are pybullet's")
-    fine = get_registry().variant("simulator", args.simulator, "perceived") if args.perception else args.simulator
+    fine = variant(get_registry(), "simulator", args.simulator, "perceived") if args.perception else args.simulator
     simulator = make_simulator(fine) if args.perception or own else None
     try:
         print(f"{'skill':<8} {'variant':<8} {'rollouts':>8} {'seconds':>8} {'val rel L2':>11}")
@@ -405,7 +440,6 @@ def cmd_skills_eval(args: argparse.Namespace) -> int:
 
 
 def cmd_baselines_train(args: argparse.Namespace) -> int:
-    from phyplan.core.factory import trainable
     from phyplan.core.options import option_problems
     from phyplan.taskfile.task import load_task
 
@@ -479,7 +513,7 @@ def cmd_schema(args: argparse.Namespace) -> int:
     import json
 
     if args.kind == "options":
-        from phyplan.core.factory import options_schemas
+        from phyplan.docgen import options_schemas
 
         print(json.dumps(options_schemas(), indent=2))
         return 0

@@ -8,10 +8,9 @@ import numpy as np
 import pytest
 from pydantic import BaseModel, ConfigDict, Field
 
-from phyplan.bench.experiment import load_experiment
+from phyplan.bench.experiment import check_options, load_experiment
 from phyplan.cli import main
 from phyplan.core import Planner, PluginLoadError, PluginSpec, Registry, TaskFileError, hookimpl, make_planner
-from phyplan.core.factory import check_options
 
 
 class DeclaredPlanner(Planner):

@@ -14,11 +14,12 @@ from pydantic import BaseModel, Field, ValidationError
 
 import phyplan.cli
 import phyplan.core.registry as registry_module
-from phyplan.cli import main
+from phyplan.cli import main, trainable, variant
 from phyplan.core import PhyPlanError, Planner, PluginLoadError, PluginSpec, Registry, hookimpl, make_planner
-from phyplan.core.factory import options_of, options_schemas, trainable
+from phyplan.core.factory import options_of
 from phyplan.core.options import PluginOptions
 from phyplan.core.trainable import Trainable
+from phyplan.docgen import options_schemas
 
 REG = Registry(autoload=False, blocked=())
 KINDS = ("planner", "simulator", "perception")
@@ -160,11 +161,11 @@ def test_the_shipped_baselines_are_trainable():
 
 # -- names from the registry ----------------------------------------------------------------------------
 def test_variants_and_benchmark_tasks_come_from_the_specs():
-    assert REG.variant("simulator", "pybullet", "robot") == "pybullet-robot"
-    assert REG.variant("simulator", "pybullet-robot", "robot") == "pybullet-robot"
-    assert REG.variant("simulator", "pybullet", "perceived") == "pybullet-perceived"
+    assert variant(REG, "simulator", "pybullet", "robot") == "pybullet-robot"
+    assert variant(REG, "simulator", "pybullet-robot", "robot") == "pybullet-robot"
+    assert variant(REG, "simulator", "pybullet", "perceived") == "pybullet-perceived"
     with pytest.raises(PhyPlanError, match=r"'mujoco' has no robot variant; simulators with one: pybullet"):
-        REG.variant("simulator", "mujoco", "robot")
+        variant(REG, "simulator", "mujoco", "robot")
     assert REG.builtin("task") == ["launch", "slide", "bounce", "bridge"]
 
 

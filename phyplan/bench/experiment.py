@@ -19,12 +19,15 @@ from __future__ import annotations
 import difflib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 from pydantic import BeforeValidator, Field, field_validator
 
 from phyplan.core.errors import TaskFileError, UnknownPluginError
 from phyplan.taskfile.schema import PluginId, _Strict, read_yaml, validate_model
+
+if TYPE_CHECKING:
+    from phyplan.core.registry import Registry
 
 KIND = "experiment file"
 PositiveInt = Annotated[int, Field(gt=0)]
@@ -149,10 +152,25 @@ def load_experiment(path: str | Path, registry: Any = None) -> Experiment:
     return experiment.model_copy(update={"tasks": tasks})
 
 
+def check_options(
+    kind: str, id: str, options: dict[str, Any], registry: Registry | None = None
+) -> list[tuple[str, str]]:
+    """(option, message) for each option of ``options`` that plugin ``id`` does not declare or that has a wrong value
+    (the plugin's preset defaults included); empty if all are fine. Imports the plugin's class."""
+    from phyplan.core.factory import options_model
+    from phyplan.core.options import option_problems
+    from phyplan.core.registry import get_registry
+
+    reg = registry or get_registry()
+    cls = reg.load(kind, id)
+    if not isinstance(cls, type):
+        return []
+    return option_problems(options_model(cls, kind), {**reg.get(kind, id).options, **options})[1]
+
+
 def _option_problems(experiment: Experiment, reg: Any) -> list[tuple[str, str]]:
     """Options that a planner or the simulator does not declare, or whose values are wrong: found before a sweep."""
     from phyplan.core.errors import PluginLoadError
-    from phyplan.core.factory import check_options
 
     wanted = [(f"planners[{i}].options", "planner", p.id, p.options) for i, p in enumerate(experiment.planners)]
     wanted.append(("simulator_options", "simulator", experiment.simulator, experiment.simulator_options))

@@ -12,14 +12,13 @@ from typing import Any
 from pydantic import BaseModel
 
 from phyplan.core.errors import PluginLoadError, short_repr
-from phyplan.core.options import PluginOptions, json_schema, option_problems
+from phyplan.core.options import PluginOptions, option_problems
 from phyplan.core.options import options_model as _declared
 from phyplan.core.planner import Planner
 from phyplan.core.registry import Registry, get_registry
 from phyplan.core.simulator import Simulator
 from phyplan.core.skill import Skill
 from phyplan.core.task import Task
-from phyplan.core.trainable import Trainable
 
 _BASES = {"planner": Planner, "simulator": Simulator, "skill": Skill}
 
@@ -29,55 +28,10 @@ def options_model(cls: type, kind: str) -> type[BaseModel]:
     return _declared(cls, kind, tuple(_BASES.values()))  # the interfaces take no options
 
 
-def trainable(id: str, registry: Registry | None = None) -> Trainable:
-    """The class of planner ``id``, if it is :class:`Trainable`; else an error naming those that are."""
-    reg = registry or get_registry()
-    cls = reg.load("planner", id)
-    if isinstance(cls, type) and isinstance(cls, Trainable):
-        return cls
-    found = []
-    for other in reg.ids("planner"):
-        try:
-            target = reg.load("planner", other)
-        except PluginLoadError:  # a broken plugin is not the question here
-            continue
-        if isinstance(target, Trainable) and not reg.get("planner", other).options:
-            found.append(other)
-    raise PluginLoadError(f"planner {id!r} has nothing to train; trainable planners: {', '.join(found) or 'none'}")
-
-
 def options_of(kind: str, id: str, registry: Registry | None = None) -> type[BaseModel]:
     """The options model of plugin ``id`` (its class's; a preset's defaults are in its :class:`PluginInfo`)."""
     cls = (registry or get_registry()).load(kind, id)
     return options_model(cls, kind) if isinstance(cls, type) else PluginOptions
-
-
-def options_schemas(registry: Registry | None = None) -> dict[str, dict[str, Any]]:
-    """JSON schema of every plugin's options, by kind and id, with each preset's defaults (tasks take none)."""
-    reg = registry or get_registry()
-    out: dict[str, dict[str, Any]] = {}
-    for info in reg.all():
-        if info.kind == "task":
-            continue
-        try:
-            model = options_of(info.kind, info.id, reg)
-        except PluginLoadError as exc:  # listed, not hidden: the schema says why it is missing
-            out.setdefault(info.kind, {})[info.id] = {"title": f"{info.kind} {info.id}", "description": str(exc)}
-            continue
-        out.setdefault(info.kind, {})[info.id] = json_schema(model, info.options, f"{info.kind} {info.id} options")
-    return out
-
-
-def check_options(
-    kind: str, id: str, options: dict[str, Any], registry: Registry | None = None
-) -> list[tuple[str, str]]:
-    """(option, message) for each option of ``options`` that plugin ``id`` does not declare or that has a wrong value
-    (the plugin's preset defaults included); empty if all are fine. Imports the plugin's class."""
-    reg = registry or get_registry()
-    cls = reg.load(kind, id)
-    if not isinstance(cls, type):
-        return []
-    return option_problems(options_model(cls, kind), {**reg.get(kind, id).options, **options})[1]
 
 
 def make_plugin(kind: str, base: type, id: str, registry: Registry | None, *args: Any, **options: Any) -> Any:

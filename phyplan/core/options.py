@@ -17,20 +17,18 @@ constructor's keyword parameters (following ``**kwargs`` up the class hierarchy)
 Whichever way it comes, the model refuses an unknown name (naming the closest declared one), a value of the wrong
 type (an int given 2.5; a float given nan or inf unless its field says ``allow_inf_nan=True``; a bool or a string
 where a number is declared) and a value outside its range. The same model lists the options
-(``phyplan plugins --options``) and exports them as JSON schema (``phyplan schema options``).
+(``phyplan plugins --options``) and exports them as JSON schema (``phyplan schema options``): see
+:mod:`phyplan.docgen`.
 """
 
 from __future__ import annotations
 
 import difflib
 import inspect
-import json
-import types
 import typing
 from collections.abc import Mapping
 from typing import Any
 
-import annotated_types as at
 from pydantic import BaseModel, ConfigDict, ValidationError, ValidatorFunctionWrapHandler, create_model, field_validator
 from pydantic_core import PydanticCustomError, PydanticUndefined
 
@@ -124,54 +122,3 @@ def defaults(model: type[BaseModel]) -> dict[str, Any]:
         elif f.default_factory is not None:
             out[name] = f.default_factory()  # type: ignore[call-arg]
     return out
-
-
-def _type_name(annotation: Any) -> str:
-    """``int``, ``'a' | 'b'``, ``str | None``: a type as a user writes it."""
-    args = typing.get_args(annotation)
-    if typing.get_origin(annotation) is typing.Literal:
-        return " | ".join(repr(a) for a in args)
-    if typing.get_origin(annotation) in (typing.Union, types.UnionType):
-        return " | ".join(_type_name(a) for a in args)
-    if annotation is type(None):
-        return "None"
-    if isinstance(annotation, type) and not args:
-        return annotation.__name__
-    return str(annotation).replace("typing.", "")
-
-
-_BOUNDS = ((at.Ge, "ge", ">="), (at.Gt, "gt", ">"), (at.Le, "le", "<="), (at.Lt, "lt", "<"))
-
-
-def _range(metadata: list[Any]) -> str:
-    parts = [f"{sign} {getattr(m, attr)}" for m in metadata for cls, attr, sign in _BOUNDS if isinstance(m, cls)]
-    return ", ".join(parts)
-
-
-def describe(model: type[BaseModel], preset: Mapping[str, Any] | None = None) -> list[dict[str, str]]:
-    """One row per option: name, type, default (a preset's, if it sets one), range and description."""
-    given = defaults(model) | dict(preset or {})
-    return [
-        {
-            "name": name,
-            "type": _type_name(f.annotation),
-            "default": repr(given[name]) if name in given else "(required)",
-            "range": _range(f.metadata),
-            "doc": f.description or "",
-        }
-        for name, f in model.model_fields.items()
-    ]
-
-
-def json_schema(model: type[BaseModel], preset: Mapping[str, Any] | None = None, title: str = "") -> dict[str, Any]:
-    """The options as JSON schema, with a preset's defaults in place of the class's."""
-    try:
-        schema = model.model_json_schema()
-    except Exception as exc:  # a derived model with a type JSON schema cannot express
-        return {"title": title, "type": "object", "description": f"not expressible as JSON schema: {exc}"}
-    schema["title"] = title or schema.get("title", "")
-    for name, value in (preset or {}).items():
-        prop = schema.get("properties", {}).get(name)
-        if prop is not None:
-            prop["default"] = json.loads(json.dumps(value, default=str))
-    return schema

@@ -23,7 +23,7 @@ from typing import Any
 import pluggy
 
 from phyplan.core import hookspecs
-from phyplan.core.errors import PhyPlanError, PluginLoadError, UnknownPluginError
+from phyplan.core.errors import PluginLoadError, UnknownPluginError
 from phyplan.core.hookspecs import PROJECT, PluginSpec
 
 KINDS = ("skill", "task", "simulator", "planner", "perception")
@@ -172,17 +172,6 @@ class Registry:
     def builtin(self, kind: str) -> list[str]:
         """The ids of PhyPlan's own plugins of ``kind``, in the order PhyPlan registers them (the benchmark tasks)."""
         return [i for i, info in self.entries[kind].items() if info.distribution == PROJECT]
-
-    def variant(self, kind: str, id: str, which: str) -> str:
-        """The id of plugin ``id``'s variant ``which`` (``id`` itself if it is one), e.g. pybullet's ``robot``."""
-        info = self.get(kind, id)
-        if info.variant_of is not None and info.variant_of[1] == which:
-            return id
-        found = [i.id for i in self.entries[kind].values() if i.variant_of == (id, which)]
-        if found:
-            return found[0]
-        having = [f"{v[0]} ({i.id})" for i in self.entries[kind].values() if (v := i.variant_of) and v[1] == which]
-        raise PhyPlanError(f"{kind} {id!r} has no {which} variant; {kind}s with one: {', '.join(having) or 'none'}")
 
     def get(self, kind: str, id: str) -> PluginInfo:
         """The plugin of ``kind`` called ``id``, or UnknownPluginError suggesting the closest id."""
