@@ -24,9 +24,10 @@ VERBOSE_HELP = "log what PhyPlan does to stderr (-v: info, -vv: debug)"
 
 def _benchmark_tasks() -> list[str]:
     """PhyPlan's own task plugins, in the order it registers them: the benchmark tasks."""
+    from phyplan.core.hookspecs import PROJECT
     from phyplan.core.registry import get_registry
 
-    return get_registry().builtin("task")
+    return [i for i, info in get_registry().entries["task"].items() if info.distribution == PROJECT]
 
 
 def trainable(id: str, registry: Registry | None = None) -> Trainable:

@@ -166,7 +166,7 @@ def test_variants_and_benchmark_tasks_come_from_the_specs():
     assert variant(REG, "simulator", "pybullet", "perceived") == "pybullet-perceived"
     with pytest.raises(PhyPlanError, match=r"'mujoco' has no robot variant; simulators with one: pybullet"):
         variant(REG, "simulator", "mujoco", "robot")
-    assert REG.builtin("task") == ["launch", "slide", "bounce", "bridge"]
+    assert phyplan.cli._benchmark_tasks() == ["launch", "slide", "bounce", "bridge"]
 
 
 def test_robot_on_a_simulator_without_a_robot_variant_is_one_clear_error(tmp_path, capsys):

@@ -56,23 +56,6 @@ class PluginError(PhyPlanError):
     """A plugin's call failed: it raised (anything, SystemExit included) or returned something it must not."""
 
 
-def plugin_call(who: str, what: str, function: Any, *args: Any, **kwargs: Any) -> Any:
-    """``function(*args, **kwargs)``, with any failure of it turned into one PluginError naming ``who`` and ``what``.
-
-    A plugin's sys.exit(), RecursionError or MemoryError is its failure, not the program's. What passes through
-    unchanged: KeyboardInterrupt, and the errors a plugin raises about the user's input (TaskFileError: a task the
-    plugin cannot run; ResultsError), which already say what to fix."""
-    try:
-        return function(*args, **kwargs)
-    except (PluginError, TaskFileError, ResultsError):
-        raise
-    except (Exception, SystemExit) as exc:
-        detail = str(exc) if isinstance(exc, PhyPlanError) else f"{type(exc).__name__}: {exc}"
-        if len(detail) > 2000:
-            detail = detail[:1997] + "..."
-        raise PluginError(f"{who} failed in {what}(): {detail}") from exc
-
-
 class ActionError(PhyPlanError, ValueError):
     """An action has the wrong shape, a non-finite value, or a value outside its bounds."""
 

@@ -169,10 +169,6 @@ class Registry:
     def all(self) -> list[PluginInfo]:
         return [info for kind in KINDS for _, info in sorted(self.entries[kind].items())]
 
-    def builtin(self, kind: str) -> list[str]:
-        """The ids of PhyPlan's own plugins of ``kind``, in the order PhyPlan registers them (the benchmark tasks)."""
-        return [i for i, info in self.entries[kind].items() if info.distribution == PROJECT]
-
     def get(self, kind: str, id: str) -> PluginInfo:
         """The plugin of ``kind`` called ``id``, or UnknownPluginError suggesting the closest id."""
         try:

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from phyplan.core.errors import ActionError
+from phyplan.core.errors import ActionError, short_repr
 
 
 @dataclass(frozen=True, slots=True)
@@ -64,9 +64,9 @@ class ActionSpace:
         try:
             a = np.asarray(actions, dtype=np.float64)
         except (TypeError, ValueError, OverflowError):  # text, objects, ragged lists, an int beyond any float
-            shown = repr(actions)
-            shown = shown if len(shown) <= 80 else shown[:77] + "..."
-            raise ActionError(f"{who}: expected numbers for parameters {list(self.names)}, got {shown}") from None
+            raise ActionError(
+                f"{who}: expected numbers for parameters {list(self.names)}, got {short_repr(actions)}"
+            ) from None
         if a.ndim == 1:
             a = a[None, :]
         if a.ndim != 2 or a.shape[1] != self.dim:

@@ -73,7 +73,7 @@ class Task:
         rng = np.random.default_rng([_CONTEXT_STREAM, seed, index])
         start = self.piece_start
         for _ in range(_GOAL_DRAWS):  # a goal on the piece's start is drawn again (its reward is undefined)
-            goal_xy = self._sample_goal(rng)
+            goal_xy = self.spec.context.goal.sample(rng)
             init_distance = float(math.hypot(goal_xy[0] - start[0], goal_xy[1] - start[1]))
             if init_distance >= MIN_INIT_DISTANCE:
                 break
@@ -95,18 +95,6 @@ class Task:
 
     def contexts(self, seed: int, n: int) -> list[Context]:
         return [self.context(seed, i) for i in range(n)]
-
-    def _sample_goal(self, rng: np.random.Generator) -> np.ndarray:
-        sampler = self.spec.context.goal
-        if sampler.polar is not None:
-            p = sampler.polar
-            a = rng.uniform(p.angle.low, p.angle.high)
-            d = rng.uniform(p.distance.low, p.distance.high)
-            return np.array(p.origin) + d * np.array([math.cos(a), math.sin(a)])
-        regions = sampler.regions or []
-        areas = np.array([(r.x.high - r.x.low) * (r.y.high - r.y.low) for r in regions])
-        r = regions[int(rng.choice(len(regions), p=areas / areas.sum()))]
-        return np.array([rng.uniform(r.x.low, r.x.high), rng.uniform(r.y.low, r.y.high)])
 
     def score(self, context: Context, outcome: Outcome) -> Score:
         """Reward r = 1 - d_final / d_init at the landing point; success if it lies in the goal's footprint."""

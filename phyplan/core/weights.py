@@ -81,12 +81,3 @@ def load_weights(
     for hook in on_read:
         hook(path)
     return meta, state
-
-
-def restore(module: torch.nn.Module, state: Mapping[str, torch.Tensor], path: str | Path, what: str) -> Any:
-    """``module`` with ``state`` loaded, in eval mode; a state that does not fit names the file and ``what``."""
-    try:
-        module.load_state_dict(state)
-    except RuntimeError as exc:
-        raise WeightsError(f"{path}: weights do not match {what} ({exc})") from None
-    return module.eval()

@@ -14,13 +14,14 @@ from typing import Any
 import numpy as np
 
 from phyplan.compose.chain import model_context, predict
-from phyplan.core.errors import ActionError, PhyPlanError, ResultsError, plugin_call
+from phyplan.core.errors import ActionError, PhyPlanError, ResultsError
 from phyplan.core.factory import make_planner, make_simulator
 from phyplan.core.planner import Planner
 from phyplan.core.registry import Registry
 from phyplan.core.simulator import Simulator
 from phyplan.core.task import Task
 from phyplan.core.types import Context, Observation, Outcome, PlanReport, Score
+from phyplan.guard import plugin_call
 from phyplan.run.provenance import collect_weights
 from phyplan.run.recording import TrialRecorder, recording_ok, recording_path
 from phyplan.run.results import OutputLock, ResultsStore, TrialRecord, check_out_dir, check_replay

@@ -497,6 +497,18 @@ class GoalSampler(_Strict):
             raise ValueError("expected at least one region")
         return self
 
+    def sample(self, rng: np.random.Generator) -> np.ndarray:
+        """A goal position (x, y) drawn from ``rng``."""
+        if self.polar is not None:
+            p = self.polar
+            a = rng.uniform(p.angle.low, p.angle.high)
+            d = rng.uniform(p.distance.low, p.distance.high)
+            return np.array(p.origin) + d * np.array([math.cos(a), math.sin(a)])
+        regions = self.regions or []
+        areas = np.array([(r.x.high - r.x.low) * (r.y.high - r.y.low) for r in regions])
+        r = regions[int(rng.choice(len(regions), p=areas / areas.sum()))]
+        return np.array([rng.uniform(r.x.low, r.x.high), rng.uniform(r.y.low, r.y.high)])
+
 
 class ContextSpec(_Strict):
     goal: GoalSampler

@@ -33,9 +33,9 @@ from phyplan.core.options import PluginOptions
 from phyplan.core.planner import Planner
 from phyplan.core.task import Task
 from phyplan.core.types import Context, Observation, PlanReport
-from phyplan.core.weights import load_weights, restore, save_weights
+from phyplan.core.weights import load_weights, save_weights
 from phyplan.gp import DiscrepancyGP
-from phyplan.plugins.planners.feedback import BaselineOptions, LandingGP
+from phyplan.plugins.planners.feedback import BaselineOptions, LandingGP, restore
 
 IMAGE = 64
 TRAIN_SEED = 7919  # contexts for training data; evaluations use other seeds

@@ -10,14 +10,21 @@ planner's own prior reward by precision: near a trial the landing model decides,
 
 from __future__ import annotations
 
-from typing import Literal
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 from pydantic import Field
 
+from phyplan.core.errors import WeightsError
 from phyplan.core.options import PluginOptions
 from phyplan.core.types import Context, Observation
 from phyplan.gp import DiscrepancyGP
+
+if TYPE_CHECKING:
+    from collections.abc import Mapping
+
+    import torch
 
 
 class BaselineOptions(PluginOptions):
@@ -68,3 +75,12 @@ class LandingGP:
         var = spread**2 + 1e-12
         weight = prior_var / (prior_var + var)
         return prior + weight * (reward - prior), np.sqrt(prior_var * var / (prior_var + var))
+
+
+def restore(module: torch.nn.Module, state: Mapping[str, torch.Tensor], path: str | Path, what: str) -> Any:
+    """``module`` with ``state`` loaded, in eval mode; a state that does not fit names the file and ``what``."""
+    try:
+        module.load_state_dict(state)
+    except RuntimeError as exc:
+        raise WeightsError(f"{path}: weights do not match {what} ({exc})") from None
+    return module.eval()

@@ -27,9 +27,9 @@ from phyplan.core.options import PluginOptions
 from phyplan.core.planner import Planner
 from phyplan.core.task import Task
 from phyplan.core.types import Context, Observation, PlanReport
-from phyplan.core.weights import load_weights, restore, save_weights
+from phyplan.core.weights import load_weights, save_weights
 from phyplan.gp import DiscrepancyGP
-from phyplan.plugins.planners.feedback import BaselineOptions, LandingGP
+from phyplan.plugins.planners.feedback import BaselineOptions, LandingGP, restore
 
 TRAIN_SEED = 7919  # contexts for training; evaluations use other seeds
 NET_ARCH = [64, 64]

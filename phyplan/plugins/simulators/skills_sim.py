@@ -15,7 +15,7 @@ import numpy as np
 from pydantic import Field
 
 from phyplan.compose.world import PieceBatch, World
-from phyplan.core.errors import SimulationError, plugin_call
+from phyplan.core.errors import SimulationError
 from phyplan.core.factory import make_skill
 from phyplan.core.options import PluginOptions
 from phyplan.core.registry import get_registry
@@ -23,6 +23,7 @@ from phyplan.core.simulator import Simulator
 from phyplan.core.skill import Skill
 from phyplan.core.task import Task
 from phyplan.core.types import Context, LandingEvent, Outcome, Track
+from phyplan.guard import plugin_call
 from phyplan.taskfile.task import task_weights
 
 
