@@ -10,6 +10,7 @@ import math
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
@@ -207,6 +208,13 @@ def check_skill(skill: Skill, seed: int = 0, task: Task | None = None) -> None:
         _chain_with(skill, task, seed)
 
 
+@runtime_checkable
+class _TakesSkills(Protocol):
+    """A coarse simulator that can be handed a skill instance to chain (the ``skills`` simulator)."""
+
+    def use(self, skill: Skill) -> None: ...
+
+
 def _chain_with(skill: Skill, task: Task, seed: int) -> None:
     """Run ``task``'s chain in the coarse simulator with ``skill`` standing in for its id."""
     from phyplan.core.factory import make_simulator
@@ -215,6 +223,8 @@ def _chain_with(skill: Skill, task: Task, seed: int) -> None:
     _require(skill.id in task.spec.skill_ids, who, "is not in the chain")
     _require(type(skill).compose is not Skill.compose, who, "cannot be chained: it does not implement compose()")
     sim = make_simulator("skills")
+    if not isinstance(sim, _TakesSkills):
+        raise ConformanceError("simulator 'skills' cannot be handed a skill to chain: it has no use(skill)")
     sim.use(skill)  # the instance under test, not a fresh one from the registry
     actions = task.action_space.sample(np.random.default_rng(seed), 16)
     landings = sim.landings(task, task.context(seed, 0), actions)

@@ -209,7 +209,7 @@ class TrialRecorder:
         import rerun as rr
 
         rec = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id)
-        stream = rec.binary_stream()
+        stream = rr.binary_stream(rec)
         execution.log_assets(rec)
         publish_recording(finish_recording(rec, stream, path), path)
 
@@ -235,7 +235,7 @@ class TrialRecorder:
             raise ResultsError(f"{path.parent}: cannot write the recording ({exc.strerror or exc})") from None
         recording_id = f"{self.run_id}-context{context.index}"
         rec = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id)
-        stream = rec.binary_stream()  # the layout is the run's blueprint file
+        stream = rr.binary_stream(rec)  # the layout is the run's blueprint file
         rec.send_recording_name(f"{self.task.id} · context {context.index} · trial {trial}")
         rec.log(WORLD, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         # with robot execution, the scene is where the arms left it and its rollout starts at their release

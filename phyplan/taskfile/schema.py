@@ -14,17 +14,31 @@ import operator
 import reprlib
 import typing
 from pathlib import Path
-from typing import Annotated, Any, ClassVar, Literal, TypeVar
+from typing import Annotated, Any, ClassVar, Literal, TypedDict, TypeVar
 
 import numpy as np
 from pydantic import AfterValidator, BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, model_validator
 from pydantic.fields import FieldInfo
+from pydantic_core import ErrorDetails
 
 from phyplan.core.errors import TaskFileError
 from phyplan.taskfile.safeyaml import load_yaml
 
+
+class _Limits(TypedDict):
+    magnitude: float
+    expression: int
+    mass: tuple[float, float]
+    size: tuple[float, float]
+    timestep: tuple[float, float]
+    max_time: tuple[float, float]
+    steps: tuple[int, int]
+    gravity: tuple[float, float]
+
+
+_Ranged = Literal["mass", "size", "timestep", "max_time", "gravity"]
 #: Sanity limits on physical quantities (SI units): a value outside is a typo, not an experiment.
-LIMITS = {
+LIMITS: _Limits = {
     "magnitude": 1e6,  # any number
     "expression": 200,  # characters of an expression like 'pi/2'
     "mass": (1e-6, 1e6),  # kg
@@ -82,7 +96,7 @@ def parse_number(value: Any) -> float:
 _UNITS = {"mass": "kg", "size": "m", "timestep": "s", "max_time": "s", "gravity": "m/s²"}
 
 
-def _within(name: str) -> Any:
+def _within(name: _Ranged) -> Any:
     """A check that a quantity lies in its sanity range, with a message saying which range and unit."""
     low, high = LIMITS[name]
 
@@ -787,7 +801,7 @@ def _shown(value: Any) -> str:
     return _REPR.repr(value)
 
 
-def _message(err: dict[str, Any], holder: type[BaseModel] | None) -> str:
+def _message(err: ErrorDetails, holder: type[BaseModel] | None) -> str:
     kind, found = err["type"], err.get("input")
     if kind == "extra_forbidden":
         allowed = f"; allowed keys: {sorted(holder.model_fields)}" if holder is not None else ""
@@ -795,7 +809,8 @@ def _message(err: dict[str, Any], holder: type[BaseModel] | None) -> str:
     if kind == "missing":
         return "required key is missing"
     if kind == "union_tag_invalid":
-        return f"unknown object type {_shown(found.get('type'))}; expected one of {list(OBJECT_TYPES)}"
+        tag = found.get("type") if isinstance(found, dict) else None
+        return f"unknown object type {_shown(tag)}; expected one of {list(OBJECT_TYPES)}"
     if kind == "union_tag_not_found":
         return f"missing `type`; expected one of {list(OBJECT_TYPES)}"
     msg = err["msg"].removeprefix("Value error, ")

@@ -74,14 +74,14 @@ class ColorDetector(Perception):
         # objects that share a colour cannot be told apart: each colour is matched once
         colors: dict[tuple[int, int, int], int] = {}
         for a in scene:
-            colors.setdefault(tuple(a.color), len(colors))
+            colors.setdefault(_rgb(a.color), len(colors))
         palette = [Appearance(str(i), c) for c, i in colors.items()]
         labels = self.labels(frame.rgb, palette)
         cam, found = frame.camera, {}
         valid = np.isfinite(frame.depth) & (frame.depth > cam.near) & (frame.depth < cam.far * 0.999)
         for name in names:
             look = scene[index[name]]
-            mask = (labels == colors[tuple(look.color)]) & valid
+            mask = (labels == colors[_rgb(look.color)]) & valid
             rows, cols = np.nonzero(mask)
             if len(rows) < self.min_pixels:
                 continue
@@ -96,3 +96,9 @@ class ColorDetector(Perception):
             box = (int(cols.min()), int(rows.min()), int(cols.max()) + 1, int(rows.max()) + 1)
             found[name] = Detection(name, position, len(rows), box, mask)
         return found
+
+
+def _rgb(color: Sequence[int]) -> tuple[int, int, int]:
+    """A colour as a hashable (r, g, b) key, whatever sequence it came as."""
+    r, g, b = color
+    return (r, g, b)

@@ -123,10 +123,10 @@ class SkillsSimulator(Simulator):
             order = np.argsort(t_all, kind="stable")
             t_all = t_all[order]
             unique = np.concatenate([[True], np.diff(t_all) > 1e-9])
-            landing = tuple(float(c) for c in batch.position[i])
+            x, y, z = (float(c) for c in batch.position[i])
             track = Track(t_all[unique], np.concatenate(pos)[order][unique], np.concatenate(vel)[order][unique])
             outcomes.append(
-                Outcome(track, landing, LandingEvent(batch.event[i]), float(batch.time[i]), batch.surface[i] or None)
+                Outcome(track, (x, y, z), LandingEvent(batch.event[i]), float(batch.time[i]), batch.surface[i] or None)
             )
         return outcomes
 

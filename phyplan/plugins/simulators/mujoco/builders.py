@@ -39,9 +39,8 @@ def _body(name: str, position: tuple[float, float, float], yaw: float) -> ET.Ele
 
 def _geom(body: ET.Element, kind: str, **attributes: str) -> ET.Element:
     index = sum(1 for _ in body.iter("geom"))
-    return ET.SubElement(
-        body, "geom", name=f"{body.get('name')}/{index}", type=kind, contype="0", conaffinity="0", **attributes
-    )
+    names = {"name": f"{body.get('name')}/{index}", "type": kind, "contype": "0", "conaffinity": "0"}
+    return ET.SubElement(body, "geom", {**names, **attributes})
 
 
 def _loose(body: ET.Element, spec: Any) -> bool:
@@ -134,7 +133,7 @@ class Scene:
         """The whole MJCF, poses included."""
         root = ET.fromstring(self.template)
         for body in root.find("worldbody") or ():
-            pos, quat = self.poses[body.get("name")]
+            pos, quat = self.poses[body.attrib["name"]]
             body.set("pos", _num(*pos))
             body.set("quat", _num(*quat))
         return ET.tostring(root, encoding="unicode")
@@ -177,13 +176,14 @@ def scene(task: Task, placed: dict[str, Placed], known: dict | None = None) -> S
     contact = ET.SubElement(root, "contact")
     names = list(built)
     for i, a in enumerate(names):
-        for b in names[i + 1 :]:
-            if not (built[a].moves or built[b].moves) or frozenset((a, b)) in ignored:
+        for other in names[i + 1 :]:
+            if not (built[a].moves or built[other].moves) or frozenset((a, other)) in ignored:
                 continue
-            attributes = pair_attributes(placed[a].spec, placed[b].spec, substep)
+            attributes = pair_attributes(placed[a].spec, placed[other].spec, substep)
             for ga in built[a].body.iter("geom"):
-                for gb in built[b].body.iter("geom"):
-                    ET.SubElement(contact, "pair", geom1=ga.get("name"), geom2=gb.get("name"), **attributes)
+                for gb in built[other].body.iter("geom"):
+                    pair = {"geom1": ga.attrib["name"], "geom2": gb.attrib["name"]}
+                    ET.SubElement(contact, "pair", {**pair, **attributes})
 
     surfaces = tuple(s for s in spec.scoring.landing_surfaces if s in built and s != spec.piece)
     sensors = ET.SubElement(root, "sensor")

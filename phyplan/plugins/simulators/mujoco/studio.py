@@ -41,7 +41,9 @@ class MujocoStudio(Studio):
             for n, p in placed.items()
         }
         root = ET.fromstring(scene(self.task, placed).xml())
-        ET.SubElement(root.find("worldbody"), "camera", name=_CAMERA, pos="0 0 1")
+        world = root.find("worldbody")
+        assert world is not None, "scene() writes a worldbody"
+        ET.SubElement(world, "camera", name=_CAMERA, pos="0 0 1")
         # the camera's own light only, matte: a face toward the camera shows about its declared colour
         visual = ET.SubElement(root, "visual")
         ET.SubElement(visual, "headlight", ambient="0.35 0.35 0.35", diffuse="0.6 0.6 0.6", specular="0 0 0")
