@@ -10,8 +10,6 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1] / "phyplan"
 CORE_LINES = 1500
-# phyplan.plugins imports outside phyplan/plugins that issue 16 item 1 removes (other branches); nothing may join them
-PLUGIN_IMPORTS_ALLOWED = ("cli.py",)
 CYCLES_ALLOWED: list[set[str]] = []
 
 
@@ -90,8 +88,7 @@ def test_only_plugins_import_plugins():
         if bad:
             offenders[rel] = bad
     print("outside phyplan/plugins, importing phyplan.plugins:", offenders)
-    unexpected = {k: v for k, v in offenders.items() if not k.startswith(PLUGIN_IMPORTS_ALLOWED)}
-    assert not unexpected, f"only plugins may import phyplan.plugins: {unexpected}"
+    assert not offenders, f"only plugins may import phyplan.plugins: {offenders}"
 
 
 def test_the_core_is_small():
