@@ -15,7 +15,7 @@ import numpy as np
 from pydantic import Field
 
 from phyplan.compose.world import PieceBatch, World
-from phyplan.core.errors import SimulationError, plugin_call
+from phyplan.core.errors import SimulationError
 from phyplan.core.factory import make_skill
 from phyplan.core.options import PluginOptions
 from phyplan.core.registry import get_registry
@@ -23,6 +23,7 @@ from phyplan.core.simulator import Simulator
 from phyplan.core.skill import Skill
 from phyplan.core.task import Task
 from phyplan.core.types import Context, LandingEvent, Outcome, Track
+from phyplan.guard import plugin_call
 from phyplan.taskfile.task import task_weights
 
 
@@ -122,10 +123,10 @@ class SkillsSimulator(Simulator):
             order = np.argsort(t_all, kind="stable")
             t_all = t_all[order]
             unique = np.concatenate([[True], np.diff(t_all) > 1e-9])
-            landing = tuple(float(c) for c in batch.position[i])
+            x, y, z = (float(c) for c in batch.position[i])
             track = Track(t_all[unique], np.concatenate(pos)[order][unique], np.concatenate(vel)[order][unique])
             outcomes.append(
-                Outcome(track, landing, LandingEvent(batch.event[i]), float(batch.time[i]), batch.surface[i] or None)
+                Outcome(track, (x, y, z), LandingEvent(batch.event[i]), float(batch.time[i]), batch.surface[i] or None)
             )
         return outcomes
 

@@ -8,21 +8,17 @@ import os
 import xml.etree.ElementTree as ET
 from collections.abc import Mapping
 from dataclasses import replace
-from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
 
 from phyplan.core.errors import SimulationError
-from phyplan.core.simulator import Studio
+from phyplan.core.simulator import CameraLike, Studio
 from phyplan.core.task import Task
 from phyplan.core.types import Context
 from phyplan.taskfile.scene import place
 
 from .builders import scene
-
-if TYPE_CHECKING:
-    from phyplan.core.camera import Camera
 
 _CAMERA = "phyplan/camera"
 
@@ -45,7 +41,9 @@ class MujocoStudio(Studio):
             for n, p in placed.items()
         }
         root = ET.fromstring(scene(self.task, placed).xml())
-        ET.SubElement(root.find("worldbody"), "camera", name=_CAMERA, pos="0 0 1")
+        world = root.find("worldbody")
+        assert world is not None, "scene() writes a worldbody"
+        ET.SubElement(world, "camera", name=_CAMERA, pos="0 0 1")
         # the camera's own light only, matte: a face toward the camera shows about its declared colour
         visual = ET.SubElement(root, "visual")
         ET.SubElement(visual, "headlight", ambient="0.35 0.35 0.35", diffuse="0.6 0.6 0.6", specular="0 0 0")
@@ -80,7 +78,7 @@ class MujocoStudio(Studio):
                 d.qpos[q : q + 3] = position
         mujoco.mj_kinematics(m, d)
 
-    def capture(self, camera: Camera, rng: np.random.Generator | None = None) -> tuple[np.ndarray, np.ndarray]:
+    def capture(self, camera: CameraLike, rng: np.random.Generator | None = None) -> tuple[np.ndarray, np.ndarray]:
         m, d = self._staged()
         if not math.isclose(camera.fx, camera.fy, rel_tol=1e-9):
             raise SimulationError(f"simulator 'mujoco' films square pixels only; camera {camera.name!r} has fx != fy")
