@@ -173,9 +173,9 @@ def scene(task: Task, placed: dict[str, Placed], known: dict | None = None) -> S
     # sliding piece lands back on a table (a puck hopping after the strike left Bridge's table at 1.4 m/s upward)
     ET.SubElement(root, "option", timestep=repr(substep), gravity=_num(0, 0, -spec.physics.gravity), cone="elliptic")
     assets, world = ET.SubElement(root, "asset"), ET.SubElement(root, "worldbody")
-    for b in built.values():
-        world.append(b.body)
-        assets.extend(b.assets)
+    for made in built.values():
+        world.append(made.body)
+        assets.extend(made.assets)
 
     ignored = {frozenset(pair) for pair in spec.ignore_collisions}
     contact = ET.SubElement(root, "contact")

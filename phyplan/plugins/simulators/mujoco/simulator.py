@@ -44,7 +44,9 @@ class Engine:
     """Compiled models by scene template (the latest few), and the rollout loop."""
 
     def __init__(self, cache: int = 16):
-        self._models: OrderedDict[str, tuple[mujoco.MjModel, mujoco.MjData]] = OrderedDict()
+        self._models: OrderedDict[str, tuple[mujoco.MjModel, mujoco.MjData, tuple[np.ndarray, np.ndarray]]] = (
+            OrderedDict()
+        )
         self._size = cache
         self.templates: dict = {}  # scene templates made so far (see builders.scene)
         self._roll = mj_rollout.Rollout(nthread=0)  # MuJoCo's rollout loop, on this thread
