@@ -152,14 +152,14 @@ def scene(task: Task, placed: dict[str, Placed], known: dict | None = None) -> S
         builder = BUILDERS.get(p.spec.type)
         if builder is None:
             raise ValueError(f"no MuJoCo builder for object type {p.spec.type!r}; known: {sorted(BUILDERS)}")
-        b = builder(p, name)
-        if b is not None:
-            built[name] = b
+        made = builder(p, name)
+        if made is not None:
+            built[name] = made
     poses = {}
-    for name, b in built.items():  # the poses come out of the template, which then serves every placement
+    for name, made in built.items():  # the poses come out of the template, which then serves every placement
         poses[name] = (
-            tuple(float(v) for v in b.body.attrib.pop("pos").split()),
-            tuple(float(v) for v in b.body.attrib.pop("quat").split()),
+            tuple(float(v) for v in made.body.attrib.pop("pos").split()),
+            tuple(float(v) for v in made.body.attrib.pop("quat").split()),
         )
     key = (id(task), tuple(p.spec for p in placed.values()))
     if known is not None and key in known and known[key][0] is task:
