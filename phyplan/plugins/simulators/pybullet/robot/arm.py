@@ -72,15 +72,16 @@ def link_meshes() -> list[LinkMesh]:
         pb.disconnect(physicsClientId=cid)
     out = []
     for link in root.iter("link"):
+        name = link.get("name", "")
         node = link.find("collision")
         mesh = node.find("geometry/mesh") if node is not None else None
-        if mesh is None or names.get(link.get("name")) not in LINKS:
+        if node is None or mesh is None or names.get(name) not in LINKS:
             continue
         origin = node.find("origin")
         xyz = tuple(float(v) for v in (origin.get("xyz", "0 0 0") if origin is not None else "0 0 0").split())
         rpy = tuple(float(v) for v in (origin.get("rpy", "0 0 0") if origin is not None else "0 0 0").split())
-        path = urdf_path().parent / mesh.get("filename").removeprefix("package://")
-        out.append(LinkMesh(names[link.get("name")], link.get("name"), path, xyz, rpy))  # type: ignore[arg-type]
+        path = urdf_path().parent / mesh.get("filename", "").removeprefix("package://")
+        out.append(LinkMesh(names[name], name, path, xyz, rpy))  # type: ignore[arg-type]
     return out
 
 

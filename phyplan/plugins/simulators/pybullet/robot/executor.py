@@ -850,6 +850,7 @@ class Executor:
     # -- stepping, recording, measuring ----------------------------------------------------------------
     def _finger_width(self, job: Job) -> float:
         half = handling(job.spec).grip
+        assert half is not None  # every job's object declares a grip (checked in _jobs)
         return min(FINGER_OPEN, half + (GRIP_GAP if job.releases else 0.0))
 
     def _step(self) -> None:
