@@ -19,7 +19,7 @@ from phyplan.core import PluginSpec, Registry, TaskFileError, hookimpl
 from phyplan.core.planner import Planner
 from phyplan.plugins.simulators.pybullet.robot.arm import HOME, LINKS, Arm
 from phyplan.plugins.simulators.pybullet.robot.collision import FAR, NoPathError
-from phyplan.plugins.simulators.pybullet.robot.executor import CLEARANCE, TUCK, Executor, handling
+from phyplan.plugins.simulators.pybullet.robot.executor import TUCK, Executor
 from phyplan.plugins.simulators.pybullet.robot.simulator import RobotSimulator
 from phyplan.run.recording import recording_path
 from phyplan.run.results import read_results
@@ -124,6 +124,21 @@ def test_an_unreachable_placement_is_rejected_with_a_clear_error(tmp_path):
     with pytest.raises(TaskFileError):
         run(RunConfig(str(path), "random", out, contexts=1, trials=1, simulator="pybullet-robot"))
     assert not (out / "run.json").exists()
+
+
+def test_a_base_in_the_pieces_path_is_rejected_with_a_clear_error(tmp_path):
+    # bounce's wedge arm on the floor where it stood before: the ball, bounced off the wedge at some yaw, flies
+    # straight into its base
+    data = yaml.safe_load(Path(load_task("bounce").source).read_text())
+    data["robots"][0].update(position=[-0.5, 0.5, 0.1], yaw="-pi/4", mount="floor")
+    path = tmp_path / "floor.yaml"
+    path.write_text(yaml.safe_dump(data))
+    with pytest.raises(TaskFileError) as err:
+        RobotSimulator().prepare(load_task(path))
+    text = str(err.value)
+    for part in (str(path), "robots[0].position", "'wedge_arm'", "'ball' flies", "psi=", "mount: ceiling"):
+        assert part in text
+    assert "robots[1]" not in text  # the ball's arm stands above its path
 
 
 def test_robot_specs_are_validated(tmp_path):
@@ -248,15 +263,25 @@ def _task_with(tmp_path, task_id, *objects, name="scene.yaml"):
 @pytest.mark.slow
 def test_an_obstacle_on_the_straight_path_makes_the_arm_go_round_it(tmp_path, sim):
     base, action = load_task("bounce"), np.array([0.4, 1.0])
-    wedge = base.spec.object("wedge")
-    above = np.array(wedge.position) + handling(wedge).grasp + [0.0, 0.0, CLEARANCE]
-    cid, plan_cid = pb.connect(pb.DIRECT), pb.connect(pb.DIRECT)
-    try:  # on the straight line from the folded wedge arm's hand to above the wedge
-        start = Arm(base.spec.robots[0], cid, plan_cid).pose(np.array(TUCK))[0]
+    hands: list[np.ndarray] = []  # where the wedge arm's hand goes on its first motion, with nothing in the way
+    executor = Executor(base)
+    move, step = executor._move, executor._step
+
+    def traced(arm, path, job=None, **kw):
+        if kw["why"] == "reaching above it":
+            executor._step = lambda: (step(), hands.append(arm.hand()[0]))  # type: ignore[method-assign]
+        try:
+            return move(arm, path, job, **kw)
+        finally:
+            executor._step = step  # type: ignore[method-assign]
+
+    executor._move = traced  # type: ignore[method-assign]
+    try:
+        executor.trial(base.context(0, 0), action)
     finally:
-        pb.disconnect(cid)
-        pb.disconnect(plan_cid)
-    crate = start + 0.4 * (above - start)
+        executor.close()
+    assert len(hands) > 10
+    crate = hands[int(0.6 * len(hands))]  # three fifths of the way there (clear of the folded pose)
     task = _task_with(tmp_path, "bounce", ("crate", (0.06, 0.06, 0.06), crate))
     executor = Executor(task)
     try:

@@ -28,9 +28,11 @@ context:
 skills: [throw, bounce, throw]
 scoring:
   landing_surfaces: [floor, goal]
-# One arm turns the wedge; a second one on a 0.8 m stand holds the ball above it and lets go.
+# One arm, hung from the ceiling, turns the wedge; a second one on a 0.8 m stand holds the ball above it and lets
+# go. The ball leaves the wedge in every direction (psi spans a full turn), low over the floor: no arm's base may
+# stand there (the robot simulator checks it over the action space), so both stand above its flight.
 robots:
-  - {name: wedge_arm, position: [-0.5, 0.5, 0.1], yaw: -pi/4}
+  - {name: wedge_arm, position: [-0.3, -0.3, 1.1], yaw: pi/4, mount: ceiling}
   - {name: ball_arm, position: [0.35, 0.35, 0.9], yaw: -3*pi/4}
 # The RGB-D camera that perception (`phyplan-perception`) sees the scene through: straight above, every goal in view.
 cameras:

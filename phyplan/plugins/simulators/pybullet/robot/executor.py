@@ -70,6 +70,7 @@ from phyplan.plugins.simulators.pybullet.robot.collision import (
     rrt_connect,
 )
 from phyplan.plugins.simulators.pybullet.robot.execution import ArmTrack, Execution
+from phyplan.plugins.simulators.pybullet.robot.sweep import check_bases
 from phyplan.taskfile.scene import Placed, place, yaw_quaternion
 from phyplan.taskfile.schema import OBJECT_SPECS, ObjectBase
 
@@ -99,6 +100,7 @@ PENETRATION_TOLERANCE = 0.002  # m: a carried tool may read this far into what i
 RESTING = 5e-4  # m: a free body this close to its place when the piece is released was not disturbed
 REST_SPEED = 1e-3  # m/s: and it is at rest below this speed
 GRASP_MARGIN = 0.02  # m: where a pendulum is held must keep this clear at the sampled actions (paths go between)
+JUMP = 0.3  # rad: a joint that moves more between two waypoints of a hand path cannot follow it
 PARK = (1000.0, 0.0, 1000.0)  # where a body waits out of the way: far from everything, and above every plane
 TUCK = (0.0, -1.2, 0.0, -3.0, 0.0, 1.8, math.pi / 4)  # an idle arm, folded back over its base
 
@@ -341,6 +343,7 @@ class Executor:
             else:
                 job.grasp_offset = np.array(handling(job.spec).grasp)
         self.arms = [Arm(r, self.cid, self.plan_cid) for r in spec.robots]
+        check_bases(task, self.arms)
         self.clearance = Clearance(self.cid, {a.name: a.body for a in self.arms}, obstacles)
         self.plan_clearance = Clearance(self.plan_cid, {a.name: a.twin for a in self.arms}, plan_obstacles)
         self.plan_clearance.held_slack = MARGIN + PENETRATION_TOLERANCE
@@ -1020,12 +1023,15 @@ class Executor:
         n_way = max(2, math.ceil(duration * (WAYPOINT_RATE if free else FOLLOW_RATE)))
         qs, seed, res, worst_residual = [arm.q], arm.q, 0.0, 0.0
         blocked: Nearest | None = None
+        jumped = False
         for k in range(1, n_way + 1):
             s = _min_jerk(k / n_way)
             pos, yaw = path(s)
+            before = seed
             seed, res = arm.solve(pos, yaw, seed)
             worst_residual = max(worst_residual, res)
             qs.append(seed)
+            jumped = jumped or float(np.abs(seed - before).max()) > JUMP
             if blocked is None:
                 near = self._check(arm, seed, follow, partial(stage, s) if stage is not None else None, job)
                 if near.distance < MARGIN:
@@ -1040,6 +1046,10 @@ class Executor:
                 f"{PATH_TOLERANCE * 1000:.0f} mm and {PATH_TOLERANCE / 4 * 1000:.0f} mm). Move the robot "
                 "(robots[k].position) closer"
             )
+        if free and jumped:
+            # the hand's path needs a joint to turn over faster than position control follows (a wrist turning
+            # over from a folded pose): the simulated arm would leave the checked path, so go in joint space
+            return self._joint_move(arm, qs[-1], why, job)
         if blocked is not None and self._busy():  # perhaps by an arm still folding away: plan again once it is
             self._wait()
             return self._move(arm, path, job, why=why, free=free, follow=follow, stage=stage, residual=residual)
