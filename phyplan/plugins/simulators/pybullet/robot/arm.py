@@ -23,6 +23,7 @@ from phyplan.taskfile.schema import RobotSpec
 PANDA_URDF = "franka_panda/panda.urdf"
 ARM_JOINTS = (0, 1, 2, 3, 4, 5, 6)
 FINGER_JOINTS = (9, 10)
+TWIN_JOINTS = [*ARM_JOINTS, *FINGER_JOINTS]
 GRASP_LINK = 11  # panda_grasptarget, between the fingertips
 LINKS = tuple(range(-1, 11))  # the links that carry a mesh: the base and links 0..10
 HOME = (0.0, -0.3, 0.0, -2.2, 0.0, 2.0, math.pi / 4)
@@ -125,17 +126,15 @@ class Arm:
 
     # -- kinematics (planning client) -----------------------------------------------------------------
     def _set_twin(self, q: np.ndarray) -> None:
-        for j, v in zip(ARM_JOINTS, q, strict=True):
-            pb.resetJointState(self.twin, j, float(v), 0.0, physicsClientId=self.plan_cid)
-        for j in FINGER_JOINTS:  # inverse kinematics reads them too: the same answer whatever was checked before
-            pb.resetJointState(self.twin, j, FINGER_OPEN, 0.0, physicsClientId=self.plan_cid)
+        # the fingers open: inverse kinematics reads them too, the same answer whatever was checked before
+        self.pose_twin(q, FINGER_OPEN)
 
     def pose_twin(self, q: np.ndarray, fingers: float) -> None:
         """Put the planning twin at ``q`` with its fingers at ``fingers``, to check it against the scene there."""
-        for j, v in zip(ARM_JOINTS, q, strict=True):
-            pb.resetJointState(self.twin, j, float(v), 0.0, physicsClientId=self.plan_cid)
-        for j in FINGER_JOINTS:
-            pb.resetJointState(self.twin, j, fingers, 0.0, physicsClientId=self.plan_cid)
+        values = [[float(v)] for v in q] + [[fingers]] * len(FINGER_JOINTS)
+        pb.resetJointStatesMultiDof(
+            self.twin, TWIN_JOINTS, values, [[0.0]] * len(TWIN_JOINTS), physicsClientId=self.plan_cid
+        )
 
     def _twin_hand(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
         state = pb.getLinkState(self.twin, GRASP_LINK, computeForwardKinematics=1, physicsClientId=self.plan_cid)
@@ -153,8 +152,8 @@ class Arm:
         orn = top_down(yaw) if np.isscalar(yaw) else list(yaw)  # type: ignore[arg-type]
         q = np.asarray(seed, dtype=np.float64)
         residual = math.inf
+        self._set_twin(q)
         for _ in range(rounds):
-            self._set_twin(q)
             sol = pb.calculateInverseKinematics(
                 self.twin,
                 GRASP_LINK,
