@@ -30,7 +30,8 @@ NEAR = 0.6  # m: a piece farther than this from a base cannot touch its base or 
 
 def _halton(n: int, dim: int) -> np.ndarray:
     """The first ``n`` points (from the second) of the Halton sequence in ``[0, 1]^dim``."""
-    primes = [2, 3, 5, 7, 11, 13, 17, 19, 23, 29][:dim]
+    primes = [p for p in range(2, 200) if all(p % d for d in range(2, p))][:dim]
+    assert len(primes) == dim, f"a Halton sequence here has at most {len(primes)} dimensions"
     out = np.empty((n, dim))
     for j, p in enumerate(primes):
         for i in range(n):
