@@ -3,8 +3,10 @@
 A skill sets ``source = Rollouts("my_data.yaml", measure={"s": "distance", "v": "speed"})``. Each rollout draws
 the skill's inputs uniformly in their ranges: the time input is where the piece's track is read (``samples``
 times per rollout), every other input is an action or a latent parameter of the scene with the same name. The
-outputs are measured on the track at those times, relative to where the piece started (:data:`MEASURES`); past
-the end of a rollout the piece is at rest where it stopped.
+outputs are measured on the track at those times, relative to where the scene placed the piece
+(:data:`MEASURES`); past the end of a rollout the piece is at rest where it stopped. ``at="steps"`` reads the
+track at ``samples`` of its own steps (or a camera's frames) drawn at random instead, those within the time
+input's range kept.
 
 The scene is a mapping (or a YAML file beside the skill's module) with a task file's ``objects``, ``piece``,
 ``actions``, ``latents`` and optional ``landing`` surfaces, ``ignore_collisions`` and ``physics``.
@@ -17,7 +19,7 @@ import sys
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 
@@ -26,6 +28,7 @@ from phyplan.core.types import Track
 from phyplan.pinn.data import data_task as scene
 from phyplan.pinn.data import observed, rollouts
 from phyplan.taskfile.safeyaml import load_yaml
+from phyplan.taskfile.scene import place
 
 if TYPE_CHECKING:
     from phyplan.core.task import Task
@@ -51,11 +54,13 @@ class Rollouts:
     """Training data from fine-simulator rollouts of ``scene``, measured at ``samples`` random times each.
 
     ``measure`` maps each output of the skill to a :data:`MEASURES` name, or to a function of (displacement,
-    velocity) arrays that returns one value per row."""
+    velocity) arrays that returns one value per row. ``at`` is ``"times"`` (uniform random times in the time
+    input's range, read at the nearest step or frame) or ``"steps"`` (random steps of the track)."""
 
     scene: str | Path | Mapping[str, Any]
     measure: Mapping[str, str | Callable[[np.ndarray, np.ndarray], np.ndarray]]
     samples: int = 20
+    at: Literal["times", "steps"] = "times"
     _tasks: dict[str, Task] = field(default_factory=dict, init=False, compare=False, repr=False)
 
     def task(self, skill: type[NetworkSkill]) -> Task:
@@ -74,12 +79,15 @@ class Rollouts:
                 path = Path(getattr(module, "__file__", "") or ".").parent / path
             spec, where = load_yaml(path, "data scene"), str(path)
             if not isinstance(spec, Mapping):
-                raise TaskFileError(f"{where}: expected a mapping with {sorted(SCENE_KEYS)}")
+                raise TaskFileError(where, [("", f"expected a mapping with {sorted(SCENE_KEYS)}")], "data scene")
         extra = set(spec) - SCENE_KEYS
         if extra:
-            raise TaskFileError(f"{where}: unknown keys {sorted(extra)}; a data scene has {sorted(SCENE_KEYS)}")
+            problem = f"unknown keys {sorted(extra)}; a data scene has {sorted(SCENE_KEYS)}"
+            raise TaskFileError(where, [("", problem)], "data scene")
         if skill.time_input is None:
             raise PhyPlanError(f"{who}: Rollouts measures tracks over time, so the skill needs a time_input")
+        if self.at not in ("times", "steps"):
+            raise PhyPlanError(f"{who}: Rollouts.at is 'times' or 'steps', not {self.at!r}")
         bad = [o for o in skill.outputs if o not in self.measure]
         bad += [o for o, m in self.measure.items() if isinstance(m, str) and m not in MEASURES]
         if bad or set(self.measure) - set(skill.outputs):
@@ -127,12 +135,19 @@ class Rollouts:
         latent_names = [lat.name for lat in task.spec.latents if lat.name in draws]
         settings = [{k: float(draws[k][i]) for k in latent_names} for i in range(n)] if latent_names else None
         outcomes = rollouts(task, actions, settings, simulator=simulator)
+        base = task.context(0, 0)
         xs, ys, ids = [], [], []
         for i, o in enumerate(outcomes):
             if o is None:  # a camera that lost the piece
                 continue
-            t = rng.uniform(*ranges[time], self.samples)
-            t, d, v = _read(o.piece, t, observed(simulator))
+            start = np.asarray(place(task, base, actions[i], need_latents=False)[task.spec.piece].position)
+            tr = o.piece
+            if self.at == "steps":
+                k = rng.integers(0, len(tr.times), self.samples)
+                k = k[tr.times[k] <= ranges[time][1]]
+                t, d, v = tr.times[k], tr.positions[k] - start, tr.velocities[k]
+            else:
+                t, d, v = _read(tr, start, rng.uniform(*ranges[time], self.samples), observed(simulator))
             x = np.stack([t if k == time else np.full(len(t), draws[k][i]) for k in skill.inputs], axis=1)
             m = {o_: MEASURES[f] if isinstance(f, str) else f for o_, f in self.measure.items()}
             xs.append(x)
@@ -141,9 +156,9 @@ class Rollouts:
         return Dataset.of(xs, ys, ids, n, seed)
 
 
-def _read(track: Track, t: np.ndarray, seen: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The times actually read (a simulated step, or a camera's nearest frame), and the piece's displacement and
-    velocity there; past the track's end the piece rests where it stopped."""
+def _read(track: Track, start: np.ndarray, t: np.ndarray, seen: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The times actually read (a simulated step, or a camera's nearest frame), and the piece's displacement from
+    ``start`` and velocity there; past the track's end the piece rests where it stopped."""
     if seen:
         k = np.abs(track.times[None, :] - t[:, None]).argmin(axis=1)
         t = np.where(t <= track.times[-1], track.times[k], t)
@@ -152,6 +167,6 @@ def _read(track: Track, t: np.ndarray, seen: bool) -> tuple[np.ndarray, np.ndarr
         t = np.round(t / dt) * dt
         k = np.minimum(np.round(t / dt).astype(int), len(track.times) - 1)
     after = (t > track.times[-1])[:, None]
-    d = track.positions[k] - track.positions[0]
+    d = track.positions[k] - start
     v = np.where(after, 0.0, track.velocities[k])
     return t, d, v

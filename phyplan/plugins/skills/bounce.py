@@ -22,6 +22,8 @@ from typing import Any, ClassVar
 import numpy as np
 import torch
 
+from phyplan.compose.motion import groups, on_contact
+from phyplan.compose.world import PieceBatch, World
 from phyplan.core.types import Track
 from phyplan.pinn import Dataset, NetworkSkill
 from phyplan.pinn.data import data_task, first_impact, observed, rollouts
@@ -137,13 +139,10 @@ class Bounce(NetworkSkill):
         # the measured inputs can stray past the range's edge: keep only rows inside it
         return Dataset.of([np.array(rows)], [np.array(outs)], [np.arange(len(rows))], rollouts_, seed, r, cls.inputs)
 
-    def compose(self, world: Any, batch: Any, rows: np.ndarray) -> None:
+    def compose(self, world: World, batch: PieceBatch, rows: np.ndarray) -> None:
         """A piece that struck a wedge (the previous flight ended on its incline) leaves it with a new velocity."""
-        rows = rows[[c != "" and world.bodies[c].spec.type == "wedge" for c in batch.contact[rows]]]
-        if batch.target:  # the chain entry names the wedge: a piece that met another one is left for the chain's end
-            rows = rows[batch.contact[rows] == batch.target]
-        for name in set(batch.contact[rows]):
-            on = rows[batch.contact[rows] == name]
+        rows = on_contact(world, batch, rows, "wedge")
+        for name, on in groups(batch.contact[rows], rows):
             x, downhill, lateral = self._inputs(world, name, world.bodies[name].yaw[on], batch.velocity[on])
             y = batch.query(self, on, x)
             batch.velocity[on] = np.concatenate([y[:, :1] * downhill + lateral, y[:, 1:2]], axis=1)

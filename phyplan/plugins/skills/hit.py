@@ -21,6 +21,8 @@ from typing import Any, ClassVar
 import numpy as np
 import torch
 
+from phyplan.compose.motion import strikes
+from phyplan.compose.world import PieceBatch, World
 from phyplan.core.types import Track
 from phyplan.pinn import Dataset, NetworkSkill
 from phyplan.pinn.data import data_task, observed, rollouts
@@ -171,24 +173,13 @@ class Hit(NetworkSkill):
         # the measured inputs can stray past the range's edge: keep only rows inside it
         return Dataset.of([np.array(rows)], [np.array(outs)], [np.arange(len(rows))], rollouts_, seed, r, cls.inputs)
 
-    def compose(self, world: Any, batch: Any, rows: np.ndarray) -> None:
+    def compose(self, world: World, batch: PieceBatch, rows: np.ndarray) -> None:
         """The striking tool (from the previous skill, per row) sets the piece moving along its own velocity."""
-        from phyplan.core.errors import SimulationError
-
-        if not (batch.striker_body[rows] != "").all():
-            raise SimulationError("skill 'hit' needs a striking tool before it in the chain (e.g. swing)")
         piece = world.piece.spec
-        for name in dict.fromkeys(batch.striker_body[rows]):
-            on = rows[batch.striker_body[rows] == name]
-            bob = world.bodies[name].spec
-            strike = batch.striker[on]
-            u = np.linalg.norm(strike, axis=1)
-            moving = u > 1e-9
-            direction = np.where(moving[:, None], strike / np.maximum(u, 1e-9)[:, None], 0.0)
-            n = len(on)
-            e = piece.restitution * bob.restitution
-            x = np.stack([u, np.full(n, bob.bob_mass), np.full(n, piece.mass), np.full(n, e)], 1)
-            v_piece = np.zeros(n)
+        for bob, on, u, direction in strikes(self, world, batch, rows):
+            e = np.full(len(on), piece.restitution * bob.restitution)
+            x = np.stack([u, np.full(len(on), bob.bob_mass), np.full(len(on), piece.mass), e], 1)
+            moving, v_piece = u > 1e-9, np.zeros(len(on))
             if moving.any():
                 v_piece[moving] = batch.query(self, on[moving], x[moving])[:, 0]
             batch.velocity[on] = v_piece[:, None] * direction

@@ -10,18 +10,17 @@ is read at 20 random times per rollout (after it stops, at its resting place).
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, ClassVar
 
 import numpy as np
 import torch
 
-from phyplan.compose.world import glide, on_surface
-from phyplan.pinn import Dataset, NetworkSkill
-from phyplan.pinn.data import data_task, observed, rollouts, uniform
+from phyplan.compose.motion import glide, on_surface
+from phyplan.compose.world import PieceBatch, World
+from phyplan.pinn import NetworkSkill
+from phyplan.pinn.source import Rollouts
 
-SAMPLES = 20
 START_X = -15.0
 TAU_MAX = 1.25  # past the ideal stop (τ = 1) by more than the fine simulator's one-step lag
 
@@ -37,6 +36,30 @@ class Slide(NetworkSkill):
     input_ranges: ClassVar[dict[str, tuple[float, float]]] = {"t": (0.0, 4.0), "v0": (0.2, 5.5), "mu": (0.1, 0.5)}
     extrapolation_ranges: ClassVar[dict[str, tuple[float, float]]] = {"v0": (5.5, 6.5), "mu": (0.5, 0.6)}
     weights_dir = Path(__file__).parent / "weights"
+    source = Rollouts(
+        {
+            "objects": [
+                {"name": "floor", "type": "plane"},
+                {"name": "table", "type": "box", "size": [60, 4, 0.2], "position": [0, 0, 0.1], "fixed": True},
+                {
+                    "name": "puck",
+                    "type": "cylinder",
+                    "radius": 0.02,
+                    "height": 0.01,
+                    "mass": 0.0025,
+                    "position": [START_X, 0, 0.205],
+                    "friction": 1.0,
+                    "restitution": 0.0,
+                    "inertia": [1, 1, 1],
+                },
+            ],
+            "piece": "puck",
+            "actions": [{"name": "v0", "object": "puck", "mode": "vx", "low": 0, "high": 10, "unit": "m/s"}],
+            "latents": [{"name": "mu", "object": "table", "property": "friction", "low": 0.0, "high": 1.0}],
+            "landing": ["floor"],
+        },
+        measure={"s": "x", "v": "vx"},
+    )
 
     def _tau(self, x: torch.Tensor) -> torch.Tensor:
         return torch.clamp(x[:, 0] * x[:, 2] * self.gravity / x[:, 1], max=TAU_MAX)
@@ -57,55 +80,7 @@ class Slide(NetworkSkill):
         moving = (y[:, 1] > 0).to(y.dtype)
         return torch.stack([(dy[:, 0] - y[:, 1]) / v0, dy[:, 1] / mug + moving], dim=1)
 
-    @classmethod
-    def _generate(
-        cls, rollouts_: int, rng: np.random.Generator, r: Mapping[str, tuple[float, float]], seed: int, simulator: Any
-    ) -> Dataset:
-        draws = uniform(rng, r, ("v0", "mu"), rollouts_)
-        task = data_task(
-            "slide_data",
-            [
-                {"name": "floor", "type": "plane"},
-                {"name": "table", "type": "box", "size": [60, 4, 0.2], "position": [0, 0, 0.1], "fixed": True},
-                {
-                    "name": "puck",
-                    "type": "cylinder",
-                    "radius": 0.02,
-                    "height": 0.01,
-                    "mass": 0.0025,
-                    "position": [START_X, 0, 0.205],
-                    "friction": 1.0,
-                    "restitution": 0.0,
-                    "inertia": [1, 1, 1],
-                },
-            ],
-            "puck",
-            [{"name": "v0", "object": "puck", "mode": "vx", "low": 0, "high": 10, "unit": "m/s"}],
-            latents=[{"name": "mu", "object": "table", "property": "friction", "low": 0.0, "high": 1.0}],
-            landing=["floor"],
-            max_time=r["t"][1] + 0.01,
-        )
-        outcomes = rollouts(task, draws["v0"][:, None], [{"mu": float(m)} for m in draws["mu"]], simulator=simulator)
-        xs, ys, ids = [], [], []
-        for i, o in enumerate(outcomes):
-            if o is None:  # a camera that lost the piece
-                continue
-            tr = o.piece
-            t = rng.uniform(0.0, r["t"][1], SAMPLES)
-            if observed(simulator):  # at the nearest frame; past the last the puck is at rest
-                k = np.abs(tr.times[None, :] - t[:, None]).argmin(axis=1)
-                t = np.where(t <= tr.times[-1], tr.times[k], t)
-            else:
-                dt = tr.times[1] - tr.times[0]
-                t = np.round(t / dt) * dt  # at simulated steps
-                k = np.minimum(np.round(t / dt).astype(int), len(tr.times) - 1)  # past the end the puck is at rest
-            v = np.where(t <= tr.times[-1], tr.velocities[k, 0], 0.0)
-            xs.append(np.stack([t, np.full(SAMPLES, draws["v0"][i]), np.full(SAMPLES, draws["mu"][i])], axis=1))
-            ys.append(np.stack([tr.positions[k, 0] - START_X, v], axis=1))
-            ids.append(np.full(SAMPLES, i))
-        return Dataset.of(xs, ys, ids, rollouts_, seed)
-
-    def compose(self, world: Any, batch: Any, rows: np.ndarray) -> None:
+    def compose(self, world: World, batch: PieceBatch, rows: np.ndarray) -> None:
         """The piece slides on its support, and on to any support of the same height it crosses onto, until it
         stops (a landing at rest) or leaves the last one's edge (in flight, for the next skill)."""
         glide(self, world, batch, on_surface(batch, rows), lambda v0, on: {"v0": v0, "mu": world.friction(on)})

@@ -18,6 +18,8 @@ from typing import Any, ClassVar
 import numpy as np
 import torch
 
+from phyplan.compose.motion import swing_to_bottom
+from phyplan.compose.world import PieceBatch, World
 from phyplan.pinn import Dataset, NetworkSkill
 from phyplan.pinn.data import data_task, rollouts, uniform
 
@@ -131,55 +133,11 @@ class Swing(NetworkSkill):
             ids.append(np.full(len(k), i))
         return Dataset.of(xs, ys, ids, rollouts_, seed)
 
-    def compose(self, world: Any, batch: Any, rows: np.ndarray) -> None:
-        """A pendulum swings from its release to the bottom, where it strikes the piece.
+    def compose(self, world: World, batch: PieceBatch, rows: np.ndarray) -> None:
+        """A pendulum swings from its release to the bottom, where it strikes the piece (see :func:`swing_to_bottom`:
+        the pendulum the chain entry names, else per action the one nearest the piece)."""
 
-        The pendulum is the one the chain entry names (``{skill: swing, object: ...}``), else, per action, the one
-        whose bob at the bottom of its swing is nearest the piece. A swing longer than the skill's time range is
-        chained piecewise from the state at its end (the pendulum's equation does not depend on time).
-        """
-        from phyplan.core.errors import SimulationError
+        def inputs(theta: np.ndarray, omega: np.ndarray, spec: Any) -> dict[str, np.ndarray]:
+            return {"theta0": theta, "omega0": omega, "length": np.full(len(theta), spec.length)}
 
-        names = world.of_type("pendulum")
-        if not names:
-            raise SimulationError("skill 'swing' needs a pendulum in the scene")
-        which = np.full(len(rows), batch.target, dtype=object) if batch.target else world.nearest_pendulum(rows)
-        for name in dict.fromkeys(which):
-            self._swing(world, batch, rows[which == name], name)
-
-    def _swing(self, world: Any, batch: Any, rows: np.ndarray, name: str) -> None:
-        body = world.bodies[name]
-        length = body.spec.length
-        # any gravity by rescaling time: under g' = s²·g the swing is the trained one at time s·t, with ω / s
-        s = math.sqrt(world.gravity / self.gravity)
-        t = np.linspace(*self.input_ranges["t"], 41)
-        theta, omega = body.angle[rows].astype(np.float64), body.spin[rows].astype(np.float64) / s
-        side = np.where(theta > 0, 1.0, np.where(theta < 0, -1.0, 0.0))
-        hit_omega = np.where(side == 0, omega, np.nan)  # released at the bottom: it strikes at once
-        elapsed = np.zeros(len(rows))
-        for _ in range(int(np.ceil(world.max_time * s / t[-1]))):
-            go = np.nonzero(np.isnan(hit_omega))[0]
-            if len(go) == 0:
-                break
-            n, m = len(go), len(t)
-            x = np.stack([np.tile(t, n), np.repeat(theta[go], m), np.repeat(omega[go], m), np.full(n * m, length)], 1)
-            y = batch.query(self, np.repeat(rows[go], m), x).reshape(n, m, 2)
-            gap = y[..., 0] * side[go, None]
-            below = gap <= 0
-            below[:, 0] = False
-            k = np.where(below.any(axis=1), below.argmax(axis=1), -1)
-            r = np.arange(n)
-            kk = np.maximum(k, 1)
-            frac = np.clip(gap[r, kk - 1] / np.maximum(gap[r, kk - 1] - gap[r, kk], 1e-12), 0.0, 1.0)
-            reached = k > 0
-            w = y[r, kk - 1, 1] + frac * (y[r, kk, 1] - y[r, kk - 1, 1])
-            hit_omega[go[reached]] = w[reached]
-            elapsed[go] += np.where(reached, t[kk - 1] + frac * (t[1] - t[0]), t[-1]) / s
-            theta[go], omega[go] = y[:, -1, 0], y[:, -1, 1]  # rows that go on start from here
-        reached = ~np.isnan(hit_omega)
-        n = len(rows)
-        heading = np.stack([np.cos(body.yaw[rows]), np.sin(body.yaw[rows]), np.zeros(n)], axis=1)
-        speed = length * np.nan_to_num(hit_omega) * s
-        batch.striker[rows] = np.where(reached[:, None], speed[:, None] * heading, 0.0)
-        batch.striker_body[rows] = name
-        batch.time[rows] += elapsed
+        swing_to_bottom(self, world, batch, rows, inputs)
