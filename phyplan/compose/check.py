@@ -208,11 +208,11 @@ def _sampled(task: Task, report: ChainReport, samples: int, contexts: int, seed:
             f"in {handed_on} of {total} sampled actions the chain ends with the piece in flight (e.g. it slides off "
             "an edge): free flight carries it on to a surface; end the chain with `throw` to say so",
         )
-    for name, n in met_wedge.items():
+    for name, count in met_wedge.items():
         report.add(
             "warning",
             "skills",
-            f"in {n} of {total} sampled actions the piece meets the wedge {name!r} and no `bounce` of the chain "
+            f"in {count} of {total} sampled actions the piece meets the wedge {name!r} and no `bounce` of the chain "
             "handles it: it is taken to land there",
         )
     if left:

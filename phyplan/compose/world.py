@@ -252,7 +252,8 @@ class PieceBatch:
                 self.span[key] = (np.full(n, np.nan), np.full(n, np.nan))
                 trained = getattr(skill, "trained_ranges", skill.input_ranges)
                 if name in trained:
-                    self.ranges[key] = tuple(float(v) for v in trained[name])
+                    a, b = trained[name]
+                    self.ranges[key] = (float(a), float(b))
             lo, hi = self.span[key]
             np.fmin.at(lo, owner, x[:, j])
             np.fmax.at(hi, owner, x[:, j])

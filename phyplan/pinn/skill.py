@@ -262,7 +262,7 @@ class NetworkSkill(Skill):
             return self.physics(x, self._forward(x), None)
         tangent = torch.zeros_like(x)
         tangent[:, self._t] = 1.0
-        y, dy = torch.func.jvp(self._forward, (x,), (tangent,))
+        y, dy = torch.func.jvp(self._forward, (x,), (tangent,))[:2]
         return self.physics(x, y, dy)
 
     def parameters(self) -> Any:
