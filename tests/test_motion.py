@@ -179,5 +179,5 @@ def test_rollouts_refuse_an_unknown_reading_mode():
         time_input = "t"
         source = Rollouts(Throw.source.scene, measure={"dh": "x"}, at="frames")  # type: ignore[arg-type]
 
-    with pytest.raises(PhyPlanError, match="Rollouts.at is 'times' or 'steps'"):
+    with pytest.raises(PhyPlanError, match=r"Rollouts\.at is 'times' or 'steps'"):
         Odd.generate(1, 0)
