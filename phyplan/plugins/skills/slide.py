@@ -4,8 +4,9 @@ The network works in dimensionless time τ = t·μg/v0 (1 at the ideal stop), he
 stays at rest after it stops. Hard initial conditions: s = τ + τ²·N0 and u = 1 + τ·N1, with S = s·v0²/(μg)
 and v = v0·max(u, 0). The residual: dS/dt = v, and dv/dt = -μg while v > 0.
 
-Training data: a puck launched at v0 on a large table of friction μ in the pybullet fine simulator; its track
-is read at 20 random times per rollout (after it stops, at its resting place).
+Training data (declared, :class:`~phyplan.pinn.source.Rollouts`): a puck launched at v0 on a large table of
+friction μ in the pybullet fine simulator; its track is read at 20 random times per rollout (after it stops, at its
+resting place).
 """
 
 from __future__ import annotations

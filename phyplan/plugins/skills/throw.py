@@ -3,8 +3,8 @@
 Hard initial conditions: Δh = t·vh0 + t²·N0, Δz = t·vz0 + t²·N1, vh = vh0 + t·N2, vz = vz0 + t·N3. Translation
 invariance keeps the start position out of the inputs: the outputs are displacements.
 
-Training data: a ball launched at (vh0, vz0) high above the floor in the pybullet fine simulator; its track is
-read at 20 random times per rollout.
+Training data (declared, :class:`~phyplan.pinn.source.Rollouts`): a ball launched at (vh0, vz0) high above the
+floor in the pybullet fine simulator; its track is read at 20 random steps per rollout.
 """
 
 from __future__ import annotations
