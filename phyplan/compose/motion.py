@@ -3,7 +3,9 @@
 A time skill (an ODE in its ``time_input``) is queried over a grid of times across that input's range
 (:func:`sweep`) until an event (:func:`first_crossing`: a surface, an edge, the bottom of a swing); its state there
 (:func:`at_event`, :func:`event_time`) starts the next stretch when the grid ends first, since these motions do not
-depend on the time origin. The motions built from them:
+depend on the time origin. These primitives, :func:`glide` and :func:`on_surface` are defined beside
+:class:`~phyplan.compose.world.World` (skills written against ``phyplan.compose.world`` find them there) and are
+re-exported here, so that every motion imports from this module. The motions built from them:
 
 * :func:`glide`: along a surface (slide, roll) until the piece rests, leaves the last support's edge or runs out of
   time; :func:`on_surface` picks the pieces on a support.
@@ -22,79 +24,47 @@ divided by scale.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Iterator
 from typing import Any
 
 import numpy as np
 
-from phyplan.compose.world import STOPPED, PieceBatch, World
+from phyplan.compose.world import (
+    Inputs,
+    PieceBatch,
+    World,
+    at_event,
+    event_time,
+    first_crossing,
+    glide,
+    on_surface,
+    sweep,
+    time_grid,
+)
 from phyplan.core.errors import SimulationError
 from phyplan.core.types import LandingEvent
 
-Inputs = Mapping[str, np.ndarray]
-
-
-def sweep(skill: Any, batch: PieceBatch, rows: np.ndarray, given: Inputs, t: np.ndarray) -> np.ndarray:
-    """The skill's outputs (R, T, n_out) for each of ``rows`` at every time of ``t``: its time input runs over
-    ``t``, every other input is the row's value in ``given`` (by input name, (R,) each). Queries are logged."""
-    n, m = len(rows), len(t)
-    x = np.stack([np.tile(t, n) if k == skill.time_input else np.repeat(given[k], m) for k in skill.inputs], axis=1)
-    return batch.query(skill, np.repeat(rows, m), x).reshape(n, m, len(skill.outputs))
-
-
-def time_grid(skill: Any, grid: int) -> np.ndarray:
-    """``grid`` times across the skill's time input's range."""
-    lo, hi = skill.input_ranges[skill.time_input]
-    return np.linspace(lo, hi, grid)
-
-
-def first_crossing(height: np.ndarray, floor: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Index k >= 1 where ``height`` first drops to ``floor`` (both (R, T)) and the fraction between k-1 and k.
-
-    Rows that never cross get k = -1. NaN floors (no surface there) never cross.
-    """
-    gap = height - floor
-    below = (gap <= 0) & ~np.isnan(gap)
-    below[:, 0] = False
-    k = np.where(below.any(axis=1), below.argmax(axis=1), -1)
-    r = np.arange(len(k))
-    prev = np.nan_to_num(gap[r, np.maximum(k - 1, 0)], nan=1.0)
-    cur = gap[r, np.maximum(k, 0)]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        frac = np.where(k > 0, np.clip(prev / (prev - cur), 0.0, 1.0), 0.0)
-    frac = np.nan_to_num(frac, nan=1.0)
-    return k, frac
-
-
-def at_event(values: np.ndarray, k: np.ndarray, frac: np.ndarray) -> np.ndarray:
-    """Per row, ``values`` (R, T, ...) at its event, ``frac`` of the way from sample k-1 to k (rows with k > 0),
-    else its last sample."""
-    r, kk = np.arange(len(k)), np.maximum(k, 1)
-    shape = (-1,) + (1,) * (values.ndim - 2)
-    f, met = frac.reshape(shape), (k > 0).reshape(shape)
-    return np.where(met, values[r, kk - 1] + f * (values[r, kk] - values[r, kk - 1]), values[r, -1])
-
-
-def event_time(t: np.ndarray, k: np.ndarray, frac: np.ndarray, otherwise: np.ndarray | float) -> np.ndarray:
-    """Per row, the time on the evenly spaced grid ``t`` of its event (k > 0, as :func:`at_event`), else
-    ``otherwise``."""
-    kk = np.maximum(k, 1)
-    return np.where(k > 0, t[kk - 1] + frac * (t[1] - t[0]), otherwise)
+__all__ = [
+    "at_event",
+    "event_time",
+    "first_crossing",
+    "fly",
+    "glide",
+    "groups",
+    "meet",
+    "on_contact",
+    "on_surface",
+    "strikes",
+    "sweep",
+    "swing_to_bottom",
+    "time_grid",
+]
 
 
 def groups(keys: np.ndarray, rows: np.ndarray) -> Iterator[tuple[str, np.ndarray]]:
     """(name, the rows whose key it is) for each distinct key (an object's name), in order of first appearance."""
     for name in dict.fromkeys(keys):
         yield name, rows[keys == name]
-
-
-def on_surface(batch: PieceBatch, rows: np.ndarray) -> np.ndarray:
-    """The rows whose piece rests or moves on a support, on the one the chain entry names if it names one (pieces
-    on another are left for the chain's end)."""
-    active = rows[batch.support[rows] != ""]
-    if batch.target:
-        active = active[batch.support[active] == batch.target]
-    return active
 
 
 def on_contact(world: World, batch: PieceBatch, rows: np.ndarray, kind: str) -> np.ndarray:
@@ -104,97 +74,6 @@ def on_contact(world: World, batch: PieceBatch, rows: np.ndarray, kind: str) -> 
     if batch.target:
         rows = rows[batch.contact[rows] == batch.target]
     return rows
-
-
-def glide(
-    skill: Any,
-    world: World,
-    batch: PieceBatch,
-    active: np.ndarray,
-    inputs: Callable[[np.ndarray, np.ndarray], Inputs],
-    *,
-    grid: int = 65,
-    distance: str = "s",
-    speed: str = "v",
-) -> None:
-    """Move the pieces ``active`` along their heading through a surface skill (slide, roll, ...) until they rest,
-    leave the last support's edge (in flight, for the next skill), or run out of time.
-
-    The skill maps its time input and the per-row values ``inputs(v0, supports)`` returns (by input name; ``v0``
-    is each piece's horizontal speed, ``supports`` the names of the objects under it) to the ``distance`` it
-    covered and its ``speed``, over ``grid`` times across its time input's range. A piece that crosses onto
-    another support of the same height goes on there (its next stretch asks ``inputs`` again), each stretch is
-    recorded as a segment, and the batch's time advances. Under gravity g' = scale·g (scale = the world's over the
-    skill's), a motion is the trained one at time scale·t with its distances / scale, so real times are t / scale.
-    """
-    t = time_grid(skill, grid)
-    scale = world.gravity / skill.gravity
-    col_s, col_v = skill.outputs.index(distance), skill.outputs.index(speed)
-    radius = world.piece_radius()
-    reach = world.piece_reach()
-    m = len(t)
-    for _ in range(8 + int(np.ceil(world.max_time * scale / t[-1]))):  # hand-overs between supports
-        if len(active) == 0:
-            break
-        v = batch.velocity[active]
-        v0 = np.linalg.norm(v[:, :2], axis=1)
-        slow = v0 < STOPPED
-        if slow.any():  # at rest where it is
-            batch.land(active[slow], batch.position[active[slow]], LandingEvent.REST)
-            active, v, v0 = active[~slow], v[~slow], v0[~slow]
-        if len(active) == 0:
-            break
-        heading = v[:, :2] / v0[:, None]
-        p = batch.position[active]
-        edge = np.empty(len(active))
-        for support in set(batch.support[active]):  # one vectorised query per support
-            on = batch.support[active] == support
-            edge[on] = world.exit_distance(support, p[on, :2], heading[on], active[on])
-        n = len(active)
-        y = sweep(skill, batch, active, inputs(v0, batch.support[active]), t)
-        s, v_t = y[..., col_s] / scale, y[..., col_v]
-        crosses = (s >= edge[:, None]) & (np.arange(m)[None, :] > 0)
-        k = np.where(crosses.any(axis=1), crosses.argmax(axis=1), -1)
-        r = np.arange(n)
-        kk = np.maximum(k, 1)
-        frac = np.where(k > 0, (edge - s[r, kk - 1]) / np.maximum(s[r, kk] - s[r, kk - 1], 1e-12), 1.0)
-        dist = np.where(k > 0, edge, s[:, -1])
-        v_end = np.where(k > 0, at_event(v_t, k, frac), 0.0)
-        rest = v_t <= STOPPED
-        t_end = event_time(t, k, frac, np.where(rest.any(axis=1), t[rest.argmax(axis=1)], t[-1])) / scale
-        along = np.minimum(s, dist[:, None])
-        seg = np.concatenate(
-            [p[:, None, :2] + along[..., None] * heading[:, None, :], np.broadcast_to(p[:, None, 2:], (n, m, 1))],
-            axis=2,
-        )
-        seg_v = np.concatenate([v_t[..., None] * heading[:, None, :], np.zeros((n, m, 1))], axis=2)
-        batch.add_segment(active, batch.time[active, None] + t / scale, seg, seg_v, last=np.where(k > 0, kk, m - 1))
-        end = p.copy()
-        end[:, :2] += dist[:, None] * heading
-        batch.time[active] += t_end
-        stopped = (k < 0) & (v_t[:, -1] < STOPPED)
-        still = (k < 0) & ~stopped  # slid past the skill's time range: the next piece starts here, same support
-        batch.land(active[stopped], end[stopped], LandingEvent.REST)
-        batch.position[active[still]] = end[still]
-        batch.velocity[active[still]] = np.concatenate(
-            [v_t[still, -1:] * heading[still], np.zeros((int(still.sum()), 1))], axis=1
-        )
-        stopped |= still
-        moving = active[~stopped]
-        batch.position[moving] = end[~stopped]
-        batch.velocity[moving] = np.concatenate(
-            [v_end[~stopped, None] * heading[~stopped], np.zeros((len(moving), 1))], axis=1
-        )
-        # onto another support of the same height just past the edge, or off into the air
-        current = batch.support[moving].copy()
-        nxt = np.full(len(moving), "", dtype=object)
-        for gap in (0.05, 0.25, 0.5, 0.75, 1.0):  # a piece bridges a gap narrower than itself
-            look = end[~stopped].copy()
-            look[:, :2] += gap * reach * heading[~stopped]
-            found = world.support(look[:, :2], look[:, 2], moving, radius)
-            nxt = np.where((nxt == "") & (found != current), found, nxt)
-        batch.support[moving] = nxt
-        active = np.concatenate([active[still], moving[nxt != ""]])
 
 
 def fly(
