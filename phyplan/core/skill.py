@@ -81,8 +81,8 @@ class Skill(ABC):
 
         Read the scene from ``world`` (a :class:`phyplan.compose.world.World`), move the pieces in ``batch`` (a
         :class:`phyplan.compose.world.PieceBatch`; both belong to the composition package, which core does not import:
-        a composing skill annotates its override with them) and mark those that land. A skill without this
-        method can be trained and queried but not chained.
+        a composing skill annotates its override with them) and mark those that land; :mod:`phyplan.compose.motion`
+        has the common motions. A skill without this method can be trained and queried but not chained.
         """
         raise NotImplementedError(f"skill {self.id!r} cannot be chained: it does not implement compose()")
 
