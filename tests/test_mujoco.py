@@ -331,3 +331,26 @@ def test_the_engine_benchmarks_run():
     args = ["benchmarks/cross_engine.py", "--tasks", "launch", "--directions", "reverse", "--mujoco-skills", "nowhere"]
     done = subprocess.run([sys.executable, *args], cwd=root, capture_output=True, text=True)
     assert done.returncode != 0 and "no weights for" in done.stderr
+
+
+def test_rolling_friction_slows_a_rolling_ball_as_much_as_in_pybullet():
+    # a 2 cm ball launched along a 40 m table slips, then rolls; the table's rolling resistance takes speed off in
+    # both engines alike (MuJoCo solves it in condim-6 pairs, pybullet with its rollingFriction)
+    from phyplan.pinn.data import data_task, rollouts
+
+    objects = [
+        {"name": "floor", "type": "plane"},
+        {"name": "table", "type": "box", "size": [40, 4, 0.2], "position": [0, 0, 0.1], "fixed": True},
+        {"name": "ball", "type": "sphere", "radius": 0.02, "mass": 0.01, "position": [-19, 0, 0.22], "friction": 1.0},
+    ]
+    actions = [{"name": "v0", "object": "ball", "mode": "vx", "low": 0, "high": 10, "unit": "m/s"}]
+
+    def speed(engine: str, rolling: float) -> float:
+        table = {**objects[1], "rolling_friction": rolling}
+        task = data_task("roll", [objects[0], table, objects[2]], "ball", actions, max_time=1.5,
+                         physics={"max_angular_speed": 1000.0})  # fmt: skip
+        return float(rollouts(task, np.array([[4.0]]), simulator=make_simulator(engine))[0].piece.velocities[-1, 0])
+
+    lost = {engine: speed(engine, 0.0) - speed(engine, 0.002) for engine in ("pybullet", "mujoco")}
+    assert lost["mujoco"] > 0.5
+    assert lost["mujoco"] == pytest.approx(lost["pybullet"], rel=0.2)

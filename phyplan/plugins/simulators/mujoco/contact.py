@@ -114,13 +114,18 @@ def pair_attributes(
 
     An elastic pair's spring is tied to ``substep``; an inelastic one's to ``step`` (the task step, default
     ``substep``), critically damped, so that it is stable at both steps (see :func:`spring`)."""
-    mu = getattr(a, "friction", 0.0) * getattr(b, "friction", 0.0)
+    fa, fb = getattr(a, "friction", 0.0), getattr(b, "friction", 0.0)
+    mu = fa * fb
+    # rolling and spinning resistance (m) combine as in pybullet: one body's value times the other's friction,
+    # summed both ways; MuJoCo only solves them with the larger contact dimensions, which a pair takes if it has any
+    roll = getattr(a, "rolling_friction", 0.0) * fb + getattr(b, "rolling_friction", 0.0) * fa
+    spin = getattr(a, "spinning_friction", 0.0) * fb + getattr(b, "spinning_friction", 0.0) * fa
     e = restitution(a, b)
     k, d, margin, kf, df = spring(e, substep, gravity) if elastic(a, b) or step is None else resting(step, gravity)
     return {
         "margin": repr(margin),
-        "condim": "3",
-        "friction": f"{mu!r} {mu!r} 0 0 0",
+        "condim": "6" if roll else ("4" if spin else "3"),
+        "friction": f"{mu!r} {mu!r} {spin!r} {roll!r} {roll!r}" if roll or spin else f"{mu!r} {mu!r} 0 0 0",
         "solref": f"{k!r} {d!r}",
         "solreffriction": f"{kf!r} {df!r}",
     }
