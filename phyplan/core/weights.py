@@ -75,7 +75,7 @@ def load_weights(
     try:
         state = torch.load(path, weights_only=True, map_location="cpu")
     except Exception as exc:
-        raise WeightsError(f"{path}: corrupt weights file ({type(exc).__name__}: {exc})") from None
+        raise WeightsError(f"{path}: corrupt weights file ({type(exc).__name__}; {hint or 'regenerate it'})") from None
     if not isinstance(state, dict):
         raise WeightsError(f"{path}: corrupt weights file (expected a state_dict, found {type(state).__name__})")
     for hook in on_read:
