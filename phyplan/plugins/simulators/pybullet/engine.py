@@ -26,9 +26,12 @@ from phyplan.taskfile.scene import WEDGE_TRIANGLES, Placed, goal_boxes, place, w
 Vec = tuple[float, float, float]
 
 
+PYBULLET_ANGULAR_CAP = 100.0  # rad/s: pybullet's own default; a task that keeps it is built untouched
+
+
 # -- the pieces every builder uses ------------------------------------------------------------------------------
 def set_dynamics(client: int, body: int, link: int, spec: Any) -> None:
-    """The spec's friction and restitution on one link; no rolling or spinning friction, no damping."""
+    """The spec's sliding, rolling and spinning friction and its restitution on one link; no damping."""
     pb.changeDynamics(
         body,
         link,
@@ -238,9 +241,10 @@ def build_scene(
     if placed is None:
         placed = place(task, context, action, need_latents=action is not None)
     bodies = {name: build(client, p, drawn=drawn) for name, p in placed.items()}
-    for body in bodies.values():  # the angular-speed cap (pybullet's default is 100 rad/s)
-        if body is not None and spec.physics.max_angular_speed != 100.0:
-            pb.changeDynamics(body, -1, maxJointVelocity=spec.physics.max_angular_speed, physicsClientId=client)
+    if spec.physics.max_angular_speed != PYBULLET_ANGULAR_CAP:  # every link's cap, a pendulum's joint included
+        for body in (b for b in bodies.values() if b is not None):
+            for link in range(-1, pb.getNumJoints(body, physicsClientId=client)):
+                pb.changeDynamics(body, link, maxJointVelocity=spec.physics.max_angular_speed, physicsClientId=client)
     for a, b in spec.ignore_collisions:
         if bodies[a] is not None and bodies[b] is not None:
             for link_a in range(-1, pb.getNumJoints(bodies[a], physicsClientId=client)):
