@@ -149,17 +149,32 @@ def cmd_check(args: argparse.Namespace) -> int:
     from phyplan.compose.check import analyse
     from phyplan.taskfile.task import load_task
 
+    for flag, value, low in (("--reach", args.reach, 0), ("--reach-actions", args.reach_actions, 8),
+                             ("--confirm", args.confirm, 0), ("--samples", args.samples, 1)):  # fmt: skip
+        if value < low:
+            raise PhyPlanError(f"{flag} must be an integer >= {low}, got {value}")
+    if not 0 < args.refuse_share <= 1:
+        raise PhyPlanError(f"--refuse-share must be a share in (0, 1], got {args.refuse_share}")
     failed = 0
     for name in args.files:
         try:
             task = load_task(name)
-            report = analyse(task, name, samples=args.samples, fidelity_n=args.fidelity)
+            report = analyse(
+                task,
+                name,
+                samples=args.samples,
+                fidelity_n=args.fidelity,
+                reach_contexts=args.reach,
+                reach_actions=args.reach_actions,
+                confirm=args.confirm,
+                refuse_share=args.refuse_share,
+            )
         except PhyPlanError as exc:
             print(exc, file=sys.stderr)
             failed += 1
             continue
         spec = task.spec
-        verdict = f"{len(report.errors)} error(s) in the skill chain" if report.errors else "ok"
+        verdict = f"refused: {len(report.errors)} error(s)" if report.errors else "ok"
         print(
             f"{name}: {verdict} — task {task.id!r}: {len(spec.objects)} objects, actions "
             f"{list(task.action_space.names)}, latents {[lat.name for lat in spec.latents]}, "
@@ -584,6 +599,18 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--samples", type=int, default=512, help="actions sampled through the skill chain (default 512)")
     p.add_argument(
         "--fidelity", type=int, default=0, metavar="N", help="also compare N random actions in the coarse and fine sims"
+    )
+    p.add_argument(
+        "--reach", type=int, default=12, metavar="K", help="contexts the goal's reachability is searched in (0: off)"
+    )
+    p.add_argument("--reach-actions", type=int, default=192, metavar="N", help="coarse actions searched per context")
+    p.add_argument("--confirm", type=int, default=3, metavar="M", help="fine rollouts of the best actions per context")
+    p.add_argument(
+        "--refuse-share",
+        type=float,
+        default=0.9,
+        metavar="S",
+        help="refuse the task where the goal is out of reach in at least this share of the contexts",
     )
     p.set_defaults(func=cmd_check)
 

@@ -48,6 +48,7 @@ class ChainReport:
     ranges: list[QueryRange] = field(default_factory=list)
     samples: int = 0
     fidelity: dict[str, Any] | None = None  # median, p90, worst (action dict, error), n
+    reach: Any = None  # phyplan.compose.reach.Reachability, where it ran
 
     @property
     def errors(self) -> list[Finding]:
@@ -73,6 +74,8 @@ class ChainReport:
                     if r.skill == skill
                 ]
                 out.append(f"    {skill}: " + ", ".join(parts))
+        if self.reach is not None:
+            out.append(self.reach.line())
         if self.fidelity is not None:
             f = self.fidelity
             worst = ", ".join(f"{k}={v:.4g}" for k, v in f["worst_action"].items())
@@ -248,6 +251,18 @@ def _sampled(task: Task, report: ChainReport, samples: int, contexts: int, seed:
             )
 
 
+def _reach(
+    task: Task, report: ChainReport, contexts: int, actions: int, confirm: int, seed: int, refuse: float | None
+) -> None:
+    """Is the goal within the actions' reach? Errors where it is not in (nearly) every sampled context."""
+    from phyplan.compose.reach import REFUSE_SHARE, findings, reachability
+
+    report.reach = reachability(task, contexts=contexts, actions=actions, confirm=confirm, seed=seed)
+    hint = COVER_HINT.format(file=report.file) if any(r.outside > 0 for r in report.ranges) else None
+    for level, path, message in findings(task, report.reach, hint, REFUSE_SHARE if refuse is None else refuse):
+        report.add(level, path, message)
+
+
 def fidelity(task: Task, n: int, seed: int = 0, fine: str = "pybullet") -> dict[str, Any]:
     """Coarse-vs-fine landing error (xy, m) of ``n`` random actions, each in its own context (true latents)."""
     from phyplan.compose.chain import coarse_simulator
@@ -279,9 +294,20 @@ def fidelity(task: Task, n: int, seed: int = 0, fine: str = "pybullet") -> dict[
 
 
 def analyse(
-    task: Task, file: str | None = None, *, samples: int = 512, contexts: int = 8, seed: int = 0, fidelity_n: int = 0
+    task: Task,
+    file: str | None = None,
+    *,
+    samples: int = 512,
+    contexts: int = 8,
+    seed: int = 0,
+    fidelity_n: int = 0,
+    reach_contexts: int = 12,
+    reach_actions: int = 192,
+    confirm: int = 3,
+    refuse_share: float | None = None,
 ) -> ChainReport:
-    """Everything ``phyplan check`` says about ``task``'s skill chain (see the module's docstring)."""
+    """Everything ``phyplan check`` says about ``task``'s skill chain (see the module's docstring); the reachability
+    search (:mod:`phyplan.compose.reach`) runs on ``reach_contexts`` contexts (0: not at all)."""
     report = ChainReport(file or task.source)
     if not task.spec.skills:
         report.add(
@@ -293,6 +319,8 @@ def analyse(
         return report
     _latents(task, classes, report)
     _sampled(task, report, samples, contexts, seed)
+    if reach_contexts > 0 and not report.errors:
+        _reach(task, report, reach_contexts, reach_actions, confirm, seed, refuse_share)
     if fidelity_n > 0 and not report.errors:
         report.fidelity = fidelity(task, fidelity_n, seed)
     return report

@@ -1,0 +1,108 @@
+"""`phyplan check` searches whether the task's actions can land the piece in its goal, and refuses a task whose goal
+is out of reach in (nearly) every sampled context, naming the YAML path that limits it."""
+
+from __future__ import annotations
+
+import pytest
+import yaml
+
+from phyplan.cli import main
+from phyplan.compose.check import analyse
+from phyplan.compose.reach import findings, reachability
+from phyplan.taskfile.task import load_task
+
+
+def throw_task(tmp_path, goal_x: tuple[float, float], goal_y: tuple[float, float] = (-0.001, 0.001)) -> str:
+    """A ball on a 0.5 m ledge, thrown along x by its initial speed vx in [0.3, 2.5] m/s: it lands 0.1..0.8 m out."""
+    data = {
+        "name": "reach_throw",
+        "objects": [
+            {"name": "floor", "type": "plane", "height": 0.0},
+            {"name": "ball", "type": "sphere", "radius": 0.02, "mass": 0.03, "position": [0, 0, 0.5]},
+            {"name": "goal", "type": "goal", "size": [0.1, 0.1], "z": 0.0, "wall_height": 0.02},
+        ],
+        "piece": "ball",
+        "goal": "goal",
+        "actions": [{"name": "vx", "object": "ball", "mode": "vx", "low": 0.3, "high": 2.5, "unit": "m/s"}],
+        "context": {"goal": {"regions": [{"x": list(goal_x), "y": list(goal_y)}]}},
+        "skills": ["throw"],
+        "scoring": {"landing_surfaces": ["floor", "goal"]},
+    }
+    path = tmp_path / "throw.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return str(path)
+
+
+def test_a_goal_beyond_the_actions_reach_is_refused_naming_the_bound_that_limits_it(tmp_path, capsys):
+    path = throw_task(tmp_path, (2.0, 3.0))
+    assert main(["check", path]) == 1
+    captured = capsys.readouterr()
+    err = [line for line in captured.err.splitlines() if "out of reach" in line]
+    assert len(err) == 1, captured.err
+    line = err[0]
+    assert line.startswith(f"  error: {path}: actions[0].high: the goal is out of reach in 12 of 12 sampled contexts")
+    assert "'vx' at its upper bound 2.5 m/s" in line
+    # the figures: the closest landings lie >= 1.1 m short of goals 2..3 m out (the ball lands at most ~0.8 m out)
+    closest = float(line.split("the closest landing is ")[1].split(" m")[0])
+    assert 1.0 < closest < 2.3
+    assert "best reward" in line and "reachability over 12 contexts" in captured.out
+
+
+def test_a_goal_off_the_actions_plane_is_refused_naming_the_goal_sampler(tmp_path, capsys):
+    path = throw_task(tmp_path, (0.4, 0.6), (0.5, 0.6))  # the ball flies in the plane y = 0
+    assert main(["check", path]) == 1
+    err = capsys.readouterr().err
+    assert f"error: {path}: context.goal.regions: the goal is out of reach in 12 of 12" in err
+    assert "unreachable by region: regions[0] 12 of 12" in err
+
+
+def test_a_partly_reachable_goal_is_a_warning_naming_the_share(tmp_path, capsys):
+    path = throw_task(tmp_path, (0.3, 1.2))
+    assert main(["check", path]) == 0
+    out = capsys.readouterr().out
+    warning = next(line for line in out.splitlines() if "out of reach" in line)
+    assert warning.startswith(f"  warning: {path}: actions[0].high: the goal is out of reach in ")
+    lost = int(warning.split("out of reach in ")[1].split(" of 12")[0])
+    assert 2 <= lost <= 8  # goals beyond ~0.83 m (about 40% of the region) are out of reach
+
+
+def test_a_reachable_goal_says_nothing_and_both_simulators_reach_it(tmp_path):
+    task = load_task(throw_task(tmp_path, (0.3, 0.7)))
+    reach = reachability(task, contexts=4)
+    assert all(c.coarse_hit and c.fine_hit for c in reach.contexts)
+    assert findings(task, reach) == []
+    assert len(reach.errors) == 4 * 3 and max(reach.errors) < 0.03  # a free flight is modelled to the cm
+
+
+def test_a_modelling_error_is_not_taken_for_unreachability(tmp_path):
+    """Where the chain misses the goal, the fine simulator's tries still count: a context is unreachable only when
+    both miss."""
+    task = load_task(throw_task(tmp_path, (0.3, 0.7)))
+    reach = reachability(task, contexts=3, actions=16, confirm=0)  # no fine confirmation: the chain alone decides
+    assert all(c.reached == c.coarse_hit for c in reach.contexts)
+    confirmed = reachability(task, contexts=3, actions=16, confirm=2)
+    assert all(c.reached == (c.coarse_hit or c.fine_hit) for c in confirmed.contexts)
+
+
+def test_the_refusal_share_is_an_option(tmp_path, capsys):
+    path = throw_task(tmp_path, (0.3, 1.2))
+    assert main(["check", path, "--refuse-share", "0.1"]) == 1
+    assert "refused from 10%" in capsys.readouterr().err
+    assert main(["check", path, "--reach", "0"]) == 0
+    assert "out of reach" not in capsys.readouterr().out
+
+
+def test_the_search_is_deterministic(tmp_path):
+    task = load_task(throw_task(tmp_path, (0.3, 1.2)))
+    a, b = analyse(task, reach_contexts=4), analyse(task, reach_contexts=4)
+    assert a.lines() == b.lines()
+
+
+@pytest.mark.slow
+def test_the_builtin_tasks_goals_are_reachable():
+    for name in ("launch", "slide", "bridge"):
+        report = analyse(load_task(name), samples=64)
+        assert not report.errors, report.lines()
+        assert report.reach.share <= 0.1, report.reach.line()
+    report = analyse(load_task("bounce"), samples=64)  # its goal regions' far corners lie beyond the wedge's reach
+    assert not report.errors and report.reach.share <= 0.25, report.reach.line()
