@@ -3,11 +3,15 @@
 Generates a family of task-file variants from the built-in tasks (lengths, heights, masses, inclines, frictions, goal
 regions, gravity, restitution and mass latents) and new compositions (direct throws, throws onto ledges, pucks pushed
 across tables, two pendulums, two wedges), writes them under ``--dir``, and for each prints:
-accepted / refused by ``phyplan check``'s chain analysis (with the reason), fidelity (coarse-vs-fine landing error,
-median and p90 over random actions), and the regret of PhyPlan and random after 1 and 5 trials, with the share of
-contexts solved within 5 trials. The last lines check the issue's targets.
+accepted / refused by ``phyplan check`` (chain analysis and reachability of the goal, with the YAML path and reason),
+the share of check's contexts whose goal is out of reach (``unreach``), fidelity (coarse-vs-fine landing error, median
+and p90 over random actions), the reach floor (mean regret of the closest fine landing check's search found), and the
+regret of PhyPlan and random after 1 and 5 trials (PhyPlan's also over the contexts check found reachable), with the
+share of contexts solved within 5 trials. The last lines check the issue's targets; ``--table`` and ``--png`` write
+them as markdown and a plot.
 
     python benchmarks/generalization.py --dir /tmp/variants [--contexts 5] [--fidelity 20] [--only NAME]
+        [--check-only] [--table benchmarks/generalization.md] [--png benchmarks/generalization.png]
 """
 
 from __future__ import annotations
@@ -239,31 +243,158 @@ def variants() -> list[Variant]:
     return [(d["name"], d) for d in out]
 
 
-def reachable(task, contexts: int, seed: int, n: int = 256) -> float:
-    """Mean over contexts of the regret of the best of ``n`` random actions in the fine simulator: how close to the
-    goal the task lets the piece come at all (goal regions a variant cannot reach leave regret no planner removes)."""
-    from phyplan.core.factory import make_simulator
-
-    sim = make_simulator("pybullet")
-    rng = np.random.default_rng([seed, 0x5EAC])
-    try:
-        out = []
-        for c in range(contexts):
-            context = task.context(seed, c)
-            landing = sim.landings(task, context, task.action_space.sample(rng, n))
-            d = np.hypot(landing[:, 0] - context.goal[0], landing[:, 1] - context.goal[1])
-            out.append(float(d.min() / context.init_distance))
-        return float(np.mean(out))
-    finally:
-        sim.close()
-
-
 def regret_at(records: list, k: int) -> float:
     return float(np.mean([r.regret for r in records if r.trial == k - 1]))
 
 
 def solved_within(records: list, k: int) -> float:
     return float(np.mean([r.solved for r in records if r.trial == k - 1]))
+
+
+def reach_regret(report, contexts: int) -> tuple[float, list[bool]]:
+    """From check's reachability search (same seed, so its first contexts are the run's): the mean regret of the
+    closest fine-simulator landing it found (a floor no planner is sure to beat), and which contexts it reached."""
+    cs = report.reach.contexts[:contexts]
+    floor = [min(c.fine_distance, c.coarse_distance if c.coarse_hit else np.inf) / c.init_distance for c in cs]
+    return float(np.mean(floor)), [c.reached for c in cs]
+
+
+def check_variant(path: Path, args: argparse.Namespace) -> tuple[object, dict]:
+    """Load and check one variant file: the task (None if refused) and its row."""
+    name = path.stem
+    try:
+        task = load_task(path)
+        report = analyse(task, str(path), samples=256, seed=args.seed, fidelity_n=args.fidelity,
+                         reach_contexts=max(12, args.contexts))  # fmt: skip
+    except PhyPlanError as exc:
+        return None, {"name": name, "accepted": False, "path": "schema", "reason": str(exc).splitlines()[-1].strip()}
+    if report.errors:
+        e = report.errors[0]
+        return None, {"name": name, "accepted": False, "path": e.path, "reason": e.message}
+    f = report.fidelity or {"median": float("nan"), "p90": float("nan")}
+    floor, reached = reach_regret(report, args.contexts)
+    row = {"name": name, "accepted": True, "median": f["median"], "p90": f["p90"], "unreach": report.reach.share,
+           "reach": floor, "reached": reached, "warnings": len(report.warnings)}  # fmt: skip
+    return task, row
+
+
+def plan_variant(path: Path, row: dict, args: argparse.Namespace) -> None:
+    """PhyPlan's and random's regret after 1 and ``--trials`` trials, and the share solved, into ``row``."""
+    res: dict[str, list] = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for planner in ("phyplan", "random"):
+            cfg = RunConfig(str(path), planner, Path(tmp) / planner, contexts=args.contexts, trials=args.trials,
+                            seed=args.seed, log=False, simulator="pybullet")  # fmt: skip
+            res[planner] = run(cfg)
+    last = [r for r in res["phyplan"] if r.trial == args.trials - 1]
+    ok = [r.regret for r in last if row["reached"][r.context]]
+    row.update(
+        pp1=regret_at(res["phyplan"], 1), pp5=regret_at(res["phyplan"], args.trials), r1=regret_at(res["random"], 1),
+        r5=regret_at(res["random"], args.trials), pps=solved_within(res["phyplan"], args.trials),
+        rs=solved_within(res["random"], args.trials), pp5_reached=float(np.mean(ok)) if ok else float("nan"),
+    )  # fmt: skip
+
+
+def meets(row: dict) -> bool:
+    return row["pp5"] <= 0.05 and row["median"] <= 0.03 and row["p90"] <= 0.08
+
+
+def summary(rows: list[dict], trials: int) -> list[str]:
+    """The last lines: accepted / refused (with reasons) and the issue's targets over the accepted variants."""
+    acc = [r for r in rows if r["accepted"]]
+    out = [f"accepted {len(acc)} of {len(rows)}; refused {len(rows) - len(acc)}"]
+    out += [f"  refused {r['name']}: {r['path']}: {r['reason']}" for r in rows if not r["accepted"]]
+    planned = [r for r in acc if "pp5" in r]
+    if not planned:
+        return out
+    worse = [r["name"] for r in planned if r["pp5"] > r["r5"] + 1e-9]
+    good = [r for r in planned if meets(r)]
+    out.append(f"PhyPlan worse than random after {trials} trials: {len(worse)} {worse}")
+    out.append(
+        f"regret@{trials} <= 0.05 and median <= 3 cm and p90 <= 8 cm: {len(good)} of {len(planned)} "
+        f"({len(good) / len(planned):.0%}; target >= 90%)"
+    )
+    for label, test in (
+        (f"regret@{trials} <= 0.05", lambda r: r["pp5"] <= 0.05),
+        (f"regret@{trials} <= 0.05 over the contexts check found reachable",
+         lambda r: not r["pp5_reached"] > 0.05),  # a variant with none reachable is refused or counts as met
+        (f"regret@{trials} <= 0.05 above the reach floor (closest fine landing check found)",
+         lambda r: r["pp5"] <= r["reach"] + 0.05),
+        ("median <= 3 cm", lambda r: r["median"] <= 0.03),
+        ("p90 <= 8 cm", lambda r: r["p90"] <= 0.08),
+        ("goal out of reach in some of check's contexts (a warning)", lambda r: r["unreach"] > 0),
+    ):  # fmt: skip
+        out.append(f"  {label}: {sum(map(test, planned))} of {len(planned)}")
+    return out
+
+
+COLUMNS = ("variant", "check", "unreach", "fid med", "p90", "floor", "pp r@1", "pp r@5", "pp r@5 reach", "rnd r@5",
+           "pp solv", "rnd solv", "meets")  # fmt: skip
+
+
+def cells(row: dict) -> list[str]:
+    """One variant's row of the table, as text cells (refused rows: the YAML path and the reason)."""
+    if not row["accepted"]:
+        reason = row["reason"].split(": ")[0] if "out of reach" in row["reason"] else row["reason"]
+        return [row["name"], "refused", f"{row['path']}: {reason[:110]}"]
+    out = [row["name"], "accepted", f"{row['unreach']:.0%}", f"{100 * row['median']:.1f} cm",
+           f"{100 * row['p90']:.1f} cm", f"{row['reach']:.3f}"]  # fmt: skip
+    if "pp5" not in row:
+        return out
+    return [*out, f"{row['pp1']:.3f}", f"{row['pp5']:.3f}", f"{row['pp5_reached']:.3f}", f"{row['r5']:.3f}",
+            f"{row['pps']:.0%}", f"{row['rs']:.0%}", "yes" if meets(row) else "no"]  # fmt: skip
+
+
+def write_table(rows: list[dict], path: Path, command: str, trials: int) -> None:
+    """The per-variant results and the summary as markdown."""
+    lines = [f"Generated by `{command}`.", "", "| " + " | ".join(COLUMNS) + " |", "|" + "---|" * len(COLUMNS)]
+    for row in rows:
+        c = cells(row)
+        lines.append("| " + " | ".join(c + [""] * (len(COLUMNS) - len(c))) + " |")
+    lines += ["", "```", *summary(rows, trials), "```", ""]
+    path.write_text("\n".join(lines))
+
+
+def write_plot(rows: list[dict], path: Path, trials: int) -> bool:
+    """Per accepted variant: regret after ``trials`` trials (PhyPlan, random, the reach floor) and the coarse-vs-fine
+    landing error (median, p90), with the targets; False where matplotlib is missing."""
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        return False
+    acc = [r for r in rows if r["accepted"] and "pp5" in r]
+    y = np.arange(len(acc))
+
+    def floor(v: float) -> float:
+        return max(v, 1e-3)  # a log axis: regret 0 is drawn at 0.001
+
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 0.26 * len(acc) + 1.8), sharey=True)
+    ax1.barh(y, [floor(r["reach"]) for r in acc], color="0.85", label="reach floor (closest landing check found)")
+    ax1.scatter([floor(r["r5"]) for r in acc], y, marker="x", color="tab:gray", label="random", zorder=3)
+    ax1.scatter([floor(r["pp5"]) for r in acc], y, color=["tab:green" if meets(r) else "tab:red" for r in acc],
+                label="PhyPlan (green: meets all three targets)", zorder=4)  # fmt: skip
+    ax1.axvline(0.05, color="k", lw=0.8, ls="--")
+    ax1.set_xscale("log")
+    ax1.set_xlim(1e-3, 3)
+    ax1.set_xlabel(f"regret after {trials} trials (target <= 0.05)")
+    ax1.set_yticks(y, [r["name"] + (" *" if r["unreach"] > 0 else "") for r in acc], fontsize=7)
+    ax1.invert_yaxis()
+    ax1.legend(fontsize=7, loc="lower center", bbox_to_anchor=(0.5, 1.0), ncol=2)
+    ax2.scatter([100 * r["median"] for r in acc], y, color="tab:blue", label="median (target <= 3 cm)", zorder=3)
+    ax2.scatter([100 * r["p90"] for r in acc], y, marker="|", s=80, color="tab:purple", label="p90 (target <= 8 cm)",
+                zorder=3)  # fmt: skip
+    ax2.axvline(3, color="tab:blue", lw=0.8, ls="--")
+    ax2.axvline(8, color="tab:purple", lw=0.8, ls="--")
+    ax2.set_xlabel("coarse vs fine landing error (cm)")
+    ax2.legend(fontsize=7, loc="lower center", bbox_to_anchor=(0.5, 1.0), ncol=2)
+    fig.suptitle("Generated task variants (* goal out of reach in some contexts)", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=150, bbox_inches="tight")
+    plt.close(fig)
+    return True
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -274,83 +405,38 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--fidelity", type=int, default=20, help="random actions for the coarse-vs-fine error")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--only", action="append", help="only variants whose name contains this (repeatable)")
+    ap.add_argument("--check-only", action="store_true", help="only run check on each variant (no planning)")
+    ap.add_argument("--table", default=None, help="write the results as markdown here")
+    ap.add_argument("--png", default=None, help="write the plot (PNG) here")
     args = ap.parse_args(argv)
     folder = Path(args.dir or tempfile.mkdtemp(prefix="phyplan-variants-"))
     folder.mkdir(parents=True, exist_ok=True)
     chosen = [(n, d) for n, d in variants() if not args.only or any(s in n for s in args.only)]
     print(f"{len(chosen)} variants in {folder}; {args.contexts} contexts x {args.trials} trials, seed {args.seed}")
-    head = f"{'variant':<26} {'check':<9} {'fid med':>7} {'p90':>6} {'reach':>6} {'pp r@1':>7} {'pp r@5':>7} "
-    head += f"{'rnd r@1':>7} {'rnd r@5':>7} {'pp solv':>7} {'rnd solv':>8}  note"
-    print(head)
+    print(" ".join(f"{c:>9}" if i else f"{c:<26}" for i, c in enumerate(COLUMNS)))
     rows = []
     for name, data in chosen:
         path = folder / f"{name}.yaml"
         path.write_text(yaml.safe_dump(data, sort_keys=False))
         t0 = time.perf_counter()
-        try:
-            task = load_task(path)
-            report = analyse(task, str(path), samples=256, fidelity_n=args.fidelity)
-        except PhyPlanError as exc:
-            print(f"{name:<26} {'refused':<9} schema: {str(exc).splitlines()[-1].strip()}")
-            rows.append({"name": name, "accepted": False})
-            continue
-        if report.errors:
-            e = report.errors[0]
-            print(f"{name:<26} {'refused':<9} {e.path}: {e.message[:90]}")
-            rows.append({"name": name, "accepted": False})
-            continue
-        res: dict[str, list] = {}
-        with tempfile.TemporaryDirectory() as tmp:
-            for planner in ("phyplan", "random"):
-                cfg = RunConfig(str(path), planner, Path(tmp) / planner, contexts=args.contexts, trials=args.trials,
-                                seed=args.seed, log=False, simulator="pybullet")  # fmt: skip
-                res[planner] = run(cfg)
-        f = report.fidelity
-        row = {
-            "name": name,
-            "accepted": True,
-            "median": f["median"],
-            "p90": f["p90"],
-            "pp1": regret_at(res["phyplan"], 1),
-            "pp5": regret_at(res["phyplan"], args.trials),
-            "r1": regret_at(res["random"], 1),
-            "r5": regret_at(res["random"], args.trials),
-            "pps": solved_within(res["phyplan"], args.trials),
-            "reach": reachable(task, args.contexts, args.seed),
-            "rs": solved_within(res["random"], args.trials),
-            "warnings": len(report.warnings),
-        }
+        task, row = check_variant(path, args)
+        if task is not None and not args.check_only:
+            plan_variant(path, row, args)
         rows.append(row)
-        note = f"{row['warnings']} warning(s)" if row["warnings"] else ""
-        print(
-            f"{name:<26} {'accepted':<9} {100 * row['median']:>5.1f}cm {100 * row['p90']:>4.1f}cm {row['reach']:>6.3f} "
-            f"{row['pp1']:>7.3f} "
-            f"{row['pp5']:>7.3f} {row['r1']:>7.3f} {row['r5']:>7.3f} {row['pps']:>7.0%} {row['rs']:>8.0%}  {note} "
-            f"({time.perf_counter() - t0:.0f} s)",
-            flush=True,
-        )
-    acc = [r for r in rows if r["accepted"]]
-    if not acc:
-        return 1
-    worse = [r["name"] for r in acc if r["pp5"] > r["r5"] + 1e-9]
-    good = [r for r in acc if r["pp5"] <= 0.05 and r["median"] <= 0.03 and r["p90"] <= 0.08]
-    print(f"\naccepted {len(acc)} of {len(rows)}; refused {len(rows) - len(acc)}")
-    print(f"PhyPlan worse than random after {args.trials} trials: {len(worse)} {worse}")
-    print(
-        f"regret@{args.trials} <= 0.05 and median <= 3 cm and p90 <= 8 cm: {len(good)} of {len(acc)} "
-        f"({len(good) / len(acc):.0%}; target >= 90%)"
-    )
-    for label, test in (
-        ("regret@5 <= 0.05", lambda r: r["pp5"] <= 0.05),
-        (
-            "regret@5 <= 0.05 above the reachable regret (best of 256 random fine actions)",
-            lambda r: r["pp5"] <= r["reach"] + 0.05,
-        ),
-        ("median <= 3 cm", lambda r: r["median"] <= 0.03),
-        ("p90 <= 8 cm", lambda r: r["p90"] <= 0.08),
-    ):
-        print(f"  {label}: {sum(map(test, acc))} of {len(acc)}")
-    return 0
+        c = cells(row)
+        note = f"  {row['warnings']} warning(s)" if row.get("warnings") else ""
+        print(f"{c[0]:<26} " + " ".join(f"{v:>9}" for v in c[1:]) + f"{note} ({time.perf_counter() - t0:.0f} s)",
+              flush=True)  # fmt: skip
+    print()
+    for line in summary(rows, args.trials):
+        print(line)
+    command = "python benchmarks/generalization.py " + " ".join(argv if argv is not None else sys.argv[1:])
+    if args.table:
+        write_table(rows, Path(args.table), command.strip(), args.trials)
+        print(f"table: {args.table}")
+    if args.png and write_plot(rows, Path(args.png), args.trials):
+        print(f"plot: {args.png}")
+    return 0 if any(r["accepted"] for r in rows) else 1
 
 
 if __name__ == "__main__":

@@ -106,3 +106,37 @@ def test_the_builtin_tasks_goals_are_reachable():
         assert report.reach.share <= 0.1, report.reach.line()
     report = analyse(load_task("bounce"), samples=64)  # its goal regions' far corners lie beyond the wedge's reach
     assert not report.errors and report.reach.share <= 0.25, report.reach.line()
+
+
+def test_a_small_share_is_not_printed_as_zero():
+    from phyplan.compose.check import share
+
+    assert share(0.001) == "<1%" and share(0.0) == "0%" and share(0.25) == "25%"
+
+
+def test_the_benchmark_writes_a_table_with_refusals_and_targets(tmp_path):
+    import importlib.util
+    from pathlib import Path
+
+    spec = importlib.util.spec_from_file_location(
+        "generalization", Path(__file__).parent.parent / "benchmarks/generalization.py"
+    )
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    assert len(bench.variants()) >= 40
+    good = {"name": "a", "accepted": True, "median": 0.01, "p90": 0.02, "unreach": 0.0, "reach": 0.0, "pp1": 0.1,
+            "pp5": 0.02, "pp5_reached": 0.02, "r1": 0.5, "r5": 0.3, "pps": 1.0, "rs": 0.0, "warnings": 0}  # fmt: skip
+    bad = {**good, "name": "b", "median": 0.05, "pp5": 0.4, "r5": 0.3, "unreach": 0.5}
+    refused = {
+        "name": "c",
+        "accepted": False,
+        "path": "actions[0].high",
+        "reason": "the goal is out of reach in 12 of 12",
+    }
+    path = tmp_path / "t.md"
+    bench.write_table([good, bad, refused], path, "python benchmarks/generalization.py", 5)
+    text = path.read_text()
+    assert "| a | accepted | 0% | 1.0 cm | 2.0 cm | 0.000 | 0.100 | 0.020 | 0.020 | 0.300 | 100% | 0% | yes |" in text
+    assert "| c | refused | actions[0].high: the goal is out of reach in 12 of 12 |" in text
+    assert "PhyPlan worse than random after 5 trials: 1 ['b']" in text
+    assert "regret@5 <= 0.05 and median <= 3 cm and p90 <= 8 cm: 1 of 2 (50%" in text

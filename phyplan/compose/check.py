@@ -22,6 +22,11 @@ from phyplan.core.task import Task
 COVER_HINT = "widen the skill's training range with `phyplan skills train --cover {file}`"
 
 
+def share(x: float) -> str:
+    """A share as a percentage; a small one that rounds to 0% as '<1%'."""
+    return "<1%" if 0 < x < 0.005 else f"{x:.0%}"
+
+
 @dataclass(frozen=True)
 class Finding:
     level: str  # "error" or "warning"
@@ -69,7 +74,7 @@ class ChainReport:
             for skill in dict.fromkeys(r.skill for r in self.ranges):
                 parts = [
                     f"{r.input} {r.low:.3g}..{r.high:.3g} [{r.trained[0]:.3g}..{r.trained[1]:.3g}]"
-                    + (f" {r.outside:.0%} OUTSIDE" if r.outside > 0 else "")
+                    + (f" {share(r.outside)} OUTSIDE" if r.outside > 0 else "")
                     for r in self.ranges
                     if r.skill == skill
                 ]
@@ -246,7 +251,7 @@ def _sampled(task: Task, report: ChainReport, samples: int, contexts: int, seed:
                 "warning",
                 "skills",
                 f"skill {q.skill!r} is queried at {q.input} = {q.low:.3g}..{q.high:.3g}, outside its training range "
-                f"{a:.3g}..{b:.3g} in {outside:.0%} of sampled actions: it extrapolates there; "
+                f"{a:.3g}..{b:.3g} in {share(outside)} of sampled actions: it extrapolates there; "
                 + COVER_HINT.format(file=report.file),
             )
 
