@@ -140,3 +140,32 @@ def test_skills_train_cover_writes_weights_that_a_run_of_the_task_uses(tmp_path,
     assert swing.trained_ranges["length"][1] > 1.3 and swing.input_ranges["length"] == (0.2, 1.0)
     report = analyse(task, samples=64)
     assert not any(r.skill == "swing" and r.input == "length" and r.outside for r in report.ranges)
+
+
+def twin_pendulums(tmp_path, second_high: float) -> str:
+    """Two pendulums either side of the launch task's ball, each released by its own action."""
+    data = builtin("launch")
+    pend = next(o for o in data["objects"] if o["type"] == "pendulum")
+    other = {**pend, "name": "pend_b", "pivot": [-pend["pivot"][0], 0, pend["pivot"][2]], "yaw": 3.141592653589793}
+    data["objects"].append(other)
+    data["actions"] = [
+        {"name": "theta_a", "object": pend["name"], "mode": "release_angle", "low": 0.2, "high": 1.4, "unit": "rad"},
+        {
+            "name": "theta_b",
+            "object": "pend_b",
+            "mode": "release_angle",
+            "low": 0.0,
+            "high": second_high,
+            "unit": "rad",
+        },
+    ]
+    return write(tmp_path, data, "twin.yaml")
+
+
+def test_pendulums_released_together_are_refused_where_most_actions_release_several(tmp_path, capsys):
+    path = twin_pendulums(tmp_path, 1.4)
+    assert main(["check", path, "--reach", "0"]) == 1
+    err = capsys.readouterr().err
+    assert f"error: {path}: skills[0]: in " in err and "more than one pendulum" in err and "actions[1]" in err
+    assert main(["check", twin_pendulums(tmp_path, 1e-4), "--reach", "0"]) == 0  # the second one barely moves
+    assert "more than one pendulum" not in capsys.readouterr().out

@@ -162,6 +162,40 @@ def _pendulum_reach(task: Task, world: Any, batch: Any, report: ChainReport) -> 
                 )
 
 
+STRIKE_SPEED = 0.1  # m/s: a released bob slower than this at the bottom of its swing is taken not to strike
+
+
+def _pendulums_together(task: Task, world: Any, report: ChainReport) -> None:
+    """A swing models one pendulum's strike per action: say where sampled actions release several whose bobs reach
+    the piece (an error where most do: the chain cannot model that task)."""
+    spec = task.spec
+    names = world.of_type("pendulum")
+    entry = next((i for i, step in enumerate(spec.skills) if step.skill == "swing"), None)
+    if entry is None or len(names) < 2:
+        return
+    rows = np.arange(world.size)
+    striking = []
+    for name in names:
+        b = world.bodies[name]
+        length = b.spec.length
+        speed = np.sqrt((b.spin * length) ** 2 + 2 * spec.physics.gravity * length * (1 - np.cos(b.angle)))
+        bottom = b.position - np.array([0.0, 0.0, length])
+        gap = np.linalg.norm(bottom - world.piece.position[rows], axis=1)
+        striking.append((speed >= STRIKE_SPEED) & (gap <= b.spec.bob_size / 2 + world.piece_reach() + 0.01))
+    many = np.stack(striking).sum(axis=0) >= 2
+    if not many.any():
+        return
+    both = [n for n, hits in zip(names, striking, strict=True) if (hits & many).any()]
+    acts = [f"actions[{i}]" for i, a in enumerate(spec.actions) if a.object in both]
+    report.add(
+        "error" if many.mean() >= 0.5 else "warning",
+        f"skills[{entry}]",
+        f"in {share(float(many.mean()))} of sampled actions more than one pendulum ({', '.join(map(repr, both))}) is "
+        f"released and swings through the piece: the chain models one strike per action, not several; release one "
+        f"per action (bound the others' {', '.join(acts)} to leave them hanging)",
+    )
+
+
 def _sampled(task: Task, report: ChainReport, samples: int, contexts: int, seed: int) -> None:
     """Run sampled actions in sampled contexts through the chain: query ranges and where the chain leaves pieces."""
     from phyplan.compose.chain import coarse_simulator
@@ -185,6 +219,7 @@ def _sampled(task: Task, report: ChainReport, samples: int, contexts: int, seed:
             return
         if c == 0:
             _pendulum_reach(task, world, batch, report)
+            _pendulums_together(task, world, report)
         for key, (lo, hi) in batch.span.items():
             spans.setdefault(key, []).append(np.stack([lo, hi], axis=1))
         ranges.update(batch.ranges)
