@@ -5,8 +5,9 @@ came to the scene, over many contexts.
 Each context gets one random action; the same action is run both ways. "arm s" is the simulated time the arms
 take before the release; "max pen mm" is the deepest penetration of an arm link or a carried tool into anything
 over all of the task's trials, "min clr mm" the smallest clearance (measured up to 50 mm); "re-planned" counts
-the trials in which a blocked motion went round an obstacle; "no path" counts trials that raised NoPathError (left
-out of the other columns); "max |realised - commanded|" is the largest gap between an action value as the arms
+the trials in which a blocked motion went round an obstacle; "failed" counts the trials the arms could not carry out
+(no collision-free path: the outcome says so, the piece stays where it started, and the trial is left out of the
+other columns); "max |realised - commanded|" is the largest gap between an action value as the arms
 realised it and as it was commanded, in the parameter's unit.
 
     python benchmarks/robot.py [--contexts 20] [--seed 0] [--tasks launch slide ...]
@@ -21,13 +22,12 @@ import time
 import numpy as np
 
 from phyplan.core import make_simulator
-from phyplan.plugins.simulators.pybullet.robot.collision import NoPathError
 from phyplan.taskfile.task import load_task
 
 TASKS = ("launch", "slide", "bounce", "bridge")
 HEAD = (
     "task", "robot ms", "direct ms", "ratio", "arm s", "median cm", "worst cm", "max pen mm", "min clr mm",
-    "re-planned", "no path", "max |realised - commanded|",
+    "re-planned", "failed", "max |realised - commanded|",
 )  # fmt: skip
 WIDTHS = (8, 9, 10, 6, 6, 10, 9, 11, 11, 11, 8, 0)
 
@@ -54,12 +54,11 @@ def main() -> None:
             context = task.context(args.seed, c)
             action = task.action_space.sample(rng)
             t0 = time.perf_counter()
-            try:
-                (by_arm,) = robot.rollout(task, context, action)
-            except NoPathError:
+            (by_arm,) = robot.rollout(task, context, action)
+            t1 = time.perf_counter()
+            if getattr(by_arm.execution, "failure", ""):
                 failed += 1
                 continue
-            t1 = time.perf_counter()
             (set_directly,) = direct.rollout(task, context, action)
             t2 = time.perf_counter()
             t_robot.append(t1 - t0)
@@ -72,7 +71,7 @@ def main() -> None:
             replanned += bool(done.replanned)
             realised_gap = np.maximum(realised_gap, np.abs(by_arm.realised - action))
         if not gaps:
-            print(f"{name:>8} every trial raised NoPathError")
+            print(f"{name:>8} every trial failed (no path)")
             continue
         realised = ", ".join(f"{p.name} {g:.1e}" for p, g in zip(task.action_space.params, realised_gap, strict=True))
         rm, dm = statistics.median(t_robot), statistics.median(t_direct)

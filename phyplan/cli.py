@@ -233,6 +233,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     line = out_of_range_summary(r.predicted for r in records)
     if line:
         print(line)
+    from phyplan.run.runner import execution_failures
+
+    if execution_failures(records):
+        print(execution_failures(records))
     if not args.no_log:
         print(f"replay: phyplan replay {args.out}")
     return 0

@@ -18,7 +18,7 @@ from phyplan.cli import main
 from phyplan.core import PluginSpec, Registry, TaskFileError, hookimpl
 from phyplan.core.planner import Planner
 from phyplan.plugins.simulators.pybullet.robot.arm import HOME, LINKS, Arm
-from phyplan.plugins.simulators.pybullet.robot.collision import FAR, NoPathError
+from phyplan.plugins.simulators.pybullet.robot.collision import FAR
 from phyplan.plugins.simulators.pybullet.robot.executor import TUCK, Executor
 from phyplan.plugins.simulators.pybullet.robot.simulator import RobotSimulator
 from phyplan.run.recording import recording_path
@@ -179,8 +179,8 @@ class _Learner(Planner):
         _Learner.seen.append(observation.action)
 
 
-@pytest.mark.slow
-def test_the_planner_learns_from_the_realised_action(tmp_path):
+def _learner_registry(tasks: list[PluginSpec]) -> Registry:
+    """A registry of the learner planner, the robot simulator and ``tasks``; the learner has seen nothing yet."""
     reg = Registry(autoload=False, blocked=())
 
     class Plugin:
@@ -190,7 +190,7 @@ def test_the_planner_learns_from_the_realised_action(tmp_path):
 
         @hookimpl
         def phyplan_tasks(self):
-            return [PluginSpec("slide", "phyplan.plugins.tasks:slide.yaml")]
+            return tasks
 
         @hookimpl
         def phyplan_simulators(self):
@@ -198,6 +198,12 @@ def test_the_planner_learns_from_the_realised_action(tmp_path):
 
     reg.register(Plugin(), name="learner-plugin")
     _Learner.seen.clear()
+    return reg
+
+
+@pytest.mark.slow
+def test_the_planner_learns_from_the_realised_action(tmp_path):
+    reg = _learner_registry([PluginSpec("slide", "phyplan.plugins.tasks:slide.yaml")])
     (record,) = run(
         RunConfig("slide", "learner", tmp_path / "r", contexts=1, trials=1, simulator="pybullet-robot", log=False),
         registry=reg,
@@ -351,13 +357,40 @@ def test_a_task_whose_arm_finds_no_path_gets_a_clear_error(tmp_path):
     task = _task_with(tmp_path, "bounce", ("crate", (0.4, 0.4, 0.3), (0.0, 0.0, 0.45)), name="boxed.yaml")
     executor = Executor(task)
     try:
-        with pytest.raises(NoPathError) as err:
-            executor.trial(task.context(0, 0), np.array([0.4, 1.0]))
-        text = str(err.value)
+        context = task.context(0, 0)
+        outcome = executor.trial(context, np.array([0.4, 1.0]))
+        text = outcome.execution.failure
         for part in (str(task.source), "robot 'wedge_arm'", "for 'wedge'", "crate", "Move the robot"):
             assert part in text
+        # one failed trial: nothing was released, the piece stays where it started, no action was realised
+        assert outcome.landing == context.piece_start and outcome.realised is None
+        assert task.score(context, outcome).reward == pytest.approx(0.0)
+        assert outcome.execution.release_time == 0.0  # it stopped before its first motion
     finally:
         executor.close()
+
+
+@pytest.mark.slow
+def test_a_run_whose_arm_finds_no_path_records_failed_trials_and_goes_on(tmp_path, capsys):
+    task = _task_with(tmp_path, "bounce", ("crate", (0.4, 0.4, 0.3), (0.0, 0.0, 0.45)), name="boxed.yaml")
+    out = tmp_path / "run"
+    argv = ["run", str(task.source), "--planner", "random", "--robot", "--contexts", "2", "--trials", "2"]
+    assert main([*argv, "--out", str(out)]) == 0
+    records = read_results(out)
+    assert [(r.context, r.trial) for r in records] == [(0, 0), (0, 1), (1, 0), (1, 1)]  # the run went on
+    for r in records:
+        assert "robot 'wedge_arm'" in r.execution_error and "crate" in r.execution_error
+        assert r.reward == pytest.approx(0.0) and not r.success and r.realised_action is None
+    assert "4 of 4 trials failed in execution" in capsys.readouterr().out
+    verify = subprocess.run(["rerun", "rrd", "verify", str(recording_path(out, 1, 1))], capture_output=True, text=True)
+    assert verify.returncode == 0, verify.stderr
+    # resumed, the failed trials replay to what their records say
+    assert main([*argv, "--out", str(out), "--resume"]) == 0
+    # and the planner is not shown a trial that was not carried out: no physics was observed
+    reg = _learner_registry([])
+    config = RunConfig(str(task.source), "learner", tmp_path / "l", contexts=1, trials=2, simulator="pybullet-robot")
+    assert [r.execution_error is not None for r in run(config, registry=reg)] == [True, True]
+    assert _Learner.seen == []
 
 
 def test_the_arms_and_the_scene_share_one_world_to_the_landing(tasks, robot_sim):

@@ -58,6 +58,7 @@ class TrialRecord:
     estimates: dict[str, float] = field(default_factory=dict)  # the planner's latent estimates it planned with
     max_penetration_m: float | None = None  # ``--robot``: the deepest an arm or carried tool went into anything
     min_clearance_m: float | None = None  # ``--robot``: the closest it came to anything (measured up to 5 cm)
+    execution_error: str | None = None  # why the action was not carried out (``--robot``: no path), None if it was
     # the skill chain's prediction of the action before the trial: landing, event, reward, out_of_range, handed_on
     predicted: dict[str, Any] | None = None
 
@@ -195,8 +196,8 @@ def check_record(data: Any, where: str) -> TrialRecord:
             raise _bad(where, f"{name} is {v!r}; expected {{name: finite number}}")
     if not isinstance(data["event"], str) or data["event"] not in {e.value for e in LandingEvent}:
         raise _bad(where, f"event is {data['event']!r}; expected one of {[e.value for e in LandingEvent]}")
-    for name in ("task", "planner", "notes"):
-        if name in data and not isinstance(data[name], str):
+    for name in ("task", "planner", "notes", "execution_error"):
+        if name in data and not isinstance(data[name], str) and not (name == "execution_error" and data[name] is None):
             raise _bad(where, f"{name} is {data[name]!r}; expected text")
     return TrialRecord(**data)
 

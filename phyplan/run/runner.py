@@ -86,6 +86,32 @@ def _carried_out(action: np.ndarray, outcome: Outcome) -> np.ndarray:
     return action if outcome.realised is None else np.asarray(outcome.realised, dtype=np.float64)
 
 
+def _failure(outcome: Outcome) -> str:
+    """Why the simulator could not carry the action out (its execution record's ``failure``: robots that found no
+    path), or "". Such a trial is scored as its outcome says (the piece where it started) and recorded with the
+    reason; the planner is not shown it, since no physics was observed to learn from."""
+    return str(getattr(outcome.execution, "failure", "") or "")
+
+
+def execution_failures(records: Sequence[TrialRecord]) -> str:
+    """A line for a run's summary: how many trials the simulator could not carry out, or "" if none."""
+    failed = [r for r in records if r.execution_error]
+    if not failed:
+        return ""
+    where = ", ".join(f"context {r.context} trial {r.trial}" for r in failed[:5]) + (", ..." if len(failed) > 5 else "")
+    return (
+        f"{len(failed)} of {len(records)} trials failed in execution ({where}): scored as the piece left where it "
+        "started; the reason is each record's execution_error in results.jsonl"
+    )
+
+
+def _observe(planner: Planner, who: str, action: np.ndarray, outcome: Outcome, score: Score) -> None:
+    if _failure(outcome):
+        log.warning("the trial's action was not carried out: %s", _failure(outcome))
+        return
+    plugin_call(who, "observe", planner.observe, Observation(_carried_out(action, outcome), outcome, score))
+
+
 @dataclass(frozen=True)
 class Trial:
     """What a finished trial leaves for loggers besides its record."""
@@ -129,7 +155,7 @@ def play(
         outcome = plugin_call(who_sims, "rollout", simulator.rollout, task, context, action)[0]
         score = task.score(context, outcome)
         check_replay(rec, context, outcome, score, where)
-        plugin_call(who_plans, "observe", planner.observe, Observation(_carried_out(action, outcome), outcome, score))
+        _observe(planner, who_plans, action, outcome, score)
         history.append((rec.reward, rec.regret))
         solved = rec.solved
         records.append(rec)
@@ -142,7 +168,7 @@ def play(
         outcome = plugin_call(who_sims, "rollout", simulator.rollout, task, context, action)[0]
         t2 = time.perf_counter()
         score = task.score(context, outcome)
-        plugin_call(who_plans, "observe", planner.observe, Observation(_carried_out(action, outcome), outcome, score))
+        _observe(planner, who_plans, action, outcome, score)
         t3 = time.perf_counter()
         # the skill chain's prediction of the executed action, with the planner's latent estimates from before the trial
         estimates = planner.report.latents if planner.report is not None else None
@@ -172,6 +198,7 @@ def play(
             estimates=dict(planner.report.latents) if planner.report is not None else {},
             max_penetration_m=getattr(outcome.execution, "max_penetration_m", None),
             min_clearance_m=getattr(outcome.execution, "min_clearance_m", None),
+            execution_error=_failure(outcome) or None,
             predicted=predicted,
         )
         log.debug(

@@ -62,6 +62,9 @@ class Execution:
     deepest: str = ""  # where max_penetration_m was, in words (empty: nothing was entered)
     clearance: np.ndarray = field(default_factory=lambda: np.zeros(0))  # per sample of ``times``: the smallest distance
     replanned: tuple[str, ...] = ()  # the motions whose straight path was blocked and that went round
+    # why the arms could not carry out the action (a NoPathError's message), empty if they did: the trial stopped
+    # where that motion would have begun, nothing was released, and the piece stayed where it started
+    failure: str = ""
 
     def log_to(self, rec: Any, meshes: bool = True) -> None:
         """Log the arms (meshes from the URDF unless ``meshes`` is False, animated link poses) and the carried
@@ -128,6 +131,9 @@ def log_execution(rec: Any, execution: Execution, *, meshes: bool = True) -> Non
         rec.send_columns(
             CLEARANCE, indexes=[times], columns=rr.Scalars.columns(scalars=np.minimum(execution.clearance, 1.0))
         )
+    if execution.failure:
+        rec.log(ROBOT_LOG, rr.TextLog(f"robots failed, nothing was released: {execution.failure}",
+                                      level=rr.TextLogLevel.ERROR), static=True)  # fmt: skip
     rec.log(
         ROBOT_LOG,
         rr.TextLog(

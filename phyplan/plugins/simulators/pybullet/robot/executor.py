@@ -48,7 +48,7 @@ import pybullet as pb
 from phyplan.core.errors import TaskFileError
 from phyplan.core.space import ActionParam
 from phyplan.core.task import Task
-from phyplan.core.types import Context, Outcome
+from phyplan.core.types import Context, LandingEvent, Outcome, Track
 from phyplan.plugins.simulators.pybullet.engine import Engine, set_dynamics
 from phyplan.plugins.simulators.pybullet.robot.arm import (
     FINGER_OPEN,
@@ -673,6 +673,15 @@ class Executor:
         for pair in getattr(self, "_unfiltered", []):  # the previous trial's grasps
             pb.setCollisionFilterPair(*pair, 1, physicsClientId=cid)
         self._unfiltered: list[tuple[int, int, int, int]] = []
+        try:
+            return self._carry_out(action, commanded)
+        except NoPathError as exc:  # one failed trial: the run goes on
+            return self._failed(context, action, str(exc))
+
+    def _carry_out(self, action: np.ndarray, commanded: dict[str, Placed]) -> Outcome:
+        """The arms' part of :meth:`trial` and the flight, in the restored world; NoPathError where a motion has
+        no collision-free path."""
+        cid = self.cid
         constraints: dict[str, int] = {}
         for job in self.jobs:
             if job.kind == "free":
@@ -720,7 +729,30 @@ class Executor:
             pb.removeConstraint(constraints[job.name], physicsClientId=cid)
         outcome = self._fly(placed)
         self._record(force=True)
-        execution = Execution(
+        execution = self._execution(realised, placed, release_time, objects, object_times)
+        return replace(outcome, realised=realised, execution=execution)
+
+    def _failed(self, context: Context, action: np.ndarray, why: str) -> Outcome:
+        """The outcome of a trial whose arms found no path: they stop before that motion, nothing is released, and
+        the piece stays where it started (the reward of not moving it, 0). It realises no action (``realised`` is
+        None); the record says what the arms did up to there and why they stopped."""
+        self._record(force=True)
+        placed = place(self.task, context, None, need_latents=False)
+        objects = {name: np.array(s) for name, s in self._obj_samples.items()}  # recorded with the arms until here
+        execution = self._execution(np.array(action, dtype=np.float64), placed, self._t, objects, np.array(self._times))
+        piece = Track(np.zeros(1), np.array([context.piece_start]), np.zeros((1, 3)))
+        return Outcome(piece, context.piece_start, LandingEvent.TIMEOUT, 0.0, execution=replace(execution, failure=why))
+
+    def _execution(
+        self,
+        realised: np.ndarray,
+        placed: dict[str, Placed],
+        release_time: float,
+        objects: dict[str, np.ndarray],
+        object_times: np.ndarray,
+    ) -> Execution:
+        """The trial's record from what was recorded and measured so far."""
+        return Execution(
             realised=realised,
             placed=placed,
             release_time=release_time,
@@ -738,7 +770,6 @@ class Executor:
             clearance=np.array(self._series),
             replanned=tuple(self._replanned),
         )
-        return replace(outcome, realised=realised, execution=execution)
 
     def _restore(self) -> None:
         """The world as built, with no contact left from the trial before: ``restoreState`` keeps the contact
