@@ -32,6 +32,7 @@ FINGER_FORCE = 20.0
 FINGER_OPEN = 0.04  # each finger's travel, m
 REACH = 0.855  # from the shoulder (joint 2) to the grasp target, stretched out, m
 SHOULDER = 0.333  # height of joint 2 above the base, m
+SOLVED = 2e-5  # m: inverse kinematics is repeated until the grasp target is this close to where it is asked
 
 
 def urdf_path() -> Path:
@@ -103,6 +104,7 @@ class Arm:
         self.upper = np.array([i[9] for i in info])
         self.q = np.array(HOME)  # the joint targets last commanded
         self.asleep = False
+        self.parked = False  # done with its motions: it sleeps once it is still (until commanded again)
         self.fingers = FINGER_OPEN
         # the hand's yaw relative to the direction the base faces at HOME with the wrist (joint 7) mid-travel
         self._set_twin(np.r_[self.q[:6], (self.lower[6] + self.upper[6]) / 2])
@@ -141,13 +143,19 @@ class Arm:
         return state[4], state[5]
 
     def solve(
-        self, position: np.ndarray, yaw: float | Sequence[float], seed: np.ndarray, rounds: int = 20
+        self,
+        position: np.ndarray,
+        yaw: float | Sequence[float],
+        seed: np.ndarray,
+        rounds: int = 20,
+        tolerance: float = SOLVED,
     ) -> tuple[np.ndarray, float]:
         """Joint angles that put the grasp target at ``position``, hand pointing down at ``yaw`` (or in the
         orientation ``yaw``, a quaternion x, y, z, w).
 
         Damped least squares from ``seed`` (so consecutive waypoints give continuous joint paths), repeated
-        from its own answer, clipped to the joint limits. Returns the angles and the position residual (m).
+        from its own answer until the position is within ``tolerance``, clipped to the joint limits. Returns the
+        angles and the position residual (m).
         """
         orn = top_down(yaw) if np.isscalar(yaw) else list(yaw)  # type: ignore[arg-type]
         q = np.asarray(seed, dtype=np.float64)
@@ -166,7 +174,7 @@ class Arm:
             q = np.clip(np.array(sol[: len(ARM_JOINTS)]), self.lower, self.upper)
             self._set_twin(q)
             residual = float(np.linalg.norm(np.subtract(self._twin_hand()[0], position)))
-            if residual < 2e-5:
+            if residual < tolerance:
                 break
         return q, residual
 
@@ -210,17 +218,24 @@ class Arm:
         holding its pose costs most of a physics step; asleep it costs almost nothing."""
         for state in (pb.ACTIVATION_STATE_ENABLE_SLEEPING, pb.ACTIVATION_STATE_SLEEP):
             pb.changeDynamics(self.body, -1, activationState=state, physicsClientId=self.cid)
-        self.asleep = True
+        self.asleep, self.parked = True, False
 
     def wake(self) -> None:
         for state in (pb.ACTIVATION_STATE_WAKE_UP, pb.ACTIVATION_STATE_DISABLE_SLEEPING):
             pb.changeDynamics(self.body, -1, activationState=state, physicsClientId=self.cid)
         self.asleep = False
 
+    def motion(self) -> float:
+        """The sum of the squared joint speeds of the simulated arm (fingers too), rad²/s²: how pybullet tells
+        whether a body is still enough to sleep."""
+        states = pb.getJointStates(self.body, TWIN_JOINTS, physicsClientId=self.cid)
+        return float(sum(s[1] * s[1] for s in states))
+
     def command(self, q: np.ndarray, fingers: float | None = None) -> None:
         """Position-control the arm toward ``q`` (and each finger toward ``fingers``, m from the centre)."""
         if self.asleep:
             self.wake()
+        self.parked = False
         self.q = np.asarray(q, dtype=np.float64)
         if fingers is not None:
             self.fingers = fingers

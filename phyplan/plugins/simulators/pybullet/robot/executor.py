@@ -54,6 +54,7 @@ from phyplan.plugins.simulators.pybullet.robot.arm import (
     FINGER_OPEN,
     GRASP_LINK,
     REACH,
+    SOLVED,
     Arm,
     top_down,
 )
@@ -83,7 +84,14 @@ MIN_MOVE = 0.15  # s: the shortest free motion
 # plane 0.017 rad past its yaw), and with a forearm inside the margin over the wedge it set down (bounce, seed 1)
 FOLLOW_SPEED, FOLLOW_MIN_MOVE = 0.5, 0.25
 WAYPOINT_RATE = 30.0  # Hz: inverse-kinematics waypoints; joint targets are interpolated between them
-FOLLOW_RATE = 60.0  # Hz: and along a path that must be followed (each pose solved from one close by)
+# Hz: and along a path that must be followed (each pose solved from one close by), checked at FOLLOW_CHECKS points
+# of each joint-space step between waypoints (the waypoint and the middle): the density of checks of 60 Hz
+# waypoints, half the inverse kinematics. The hand's joint-interpolated path leaves the task-space one by under
+# 0.1 mm between waypoints (a chord of the turn), far inside the margin and what position control follows
+FOLLOW_RATE, FOLLOW_CHECKS = 30.0, 2
+# m: a waypoint inside a path is solved to this (its end to ``SOLVED``): a tenth of a millimetre is far inside what
+# position control follows and what the margin keeps, and most inner waypoints then take one call of the solver
+INNER_TOLERANCE = 1e-4
 CLEARANCE = 0.08  # m: approach and lift height above a grasp
 RETRACT = 0.15  # m: how far a hand backs away upward after letting go
 SETTLE = 0.3  # s: holding still before the release
@@ -101,6 +109,8 @@ RESTING = 5e-4  # m: a free body this close to its place when the piece is relea
 REST_SPEED = 1e-3  # m/s: and it is at rest below this speed
 GRASP_MARGIN = 0.02  # m: where a pendulum is held must keep this clear at the sampled actions (paths go between)
 JUMP = 0.3  # rad: a joint that moves more between two waypoints of a hand path cannot follow it
+# rad²/s²: an arm whose squared joint speeds sum to less is still (a tenth of pybullet's own threshold, 0.05)
+STILL = 0.005
 PARK = (1000.0, 0.0, 1000.0)  # where a body waits out of the way: far from everything, and above every plane
 TUCK = (0.0, -1.2, 0.0, -3.0, 0.0, 1.8, math.pi / 4)  # an idle arm, folded back over its base
 
@@ -906,9 +916,19 @@ class Executor:
                 if not targets:  # it has backed away: the rod of what it held is measured again
                     self.clearance.holding.pop(arm.name, None)
                     self.plan_clearance.holding.pop(arm.name, None)
-                    arm.sleep()  # it has nothing left to do (folded away, or backed away after the release)
+                    arm.parked = True  # it has nothing left to do (folded away, or backed away)
         if self._k % RECORD_EVERY == 0:
+            self._park()
             self._record()
+
+    def _park(self) -> None:
+        """Put each arm that has finished its last motion to sleep once it has come to rest (pybullet wakes a sleeping
+        body that still moves, and keeps a still one awake for 2 s): a parked Panda costs most of a physics step
+        awake and almost nothing asleep. Nothing but its own stillness decides when, so a trial stays the same
+        after any other; a contact (the piece striking it) wakes it."""
+        for arm in self.arms:
+            if arm.parked and arm.motion() < STILL:
+                arm.sleep()
 
     def _job(self, name: str) -> Job:
         return next(j for j in self.jobs if j.name == name)
@@ -1054,19 +1074,24 @@ class Executor:
         n_way = max(2, math.ceil(duration * (WAYPOINT_RATE if free else FOLLOW_RATE)))
         qs, seed, res, worst_residual = [arm.q], arm.q, 0.0, 0.0
         blocked: Nearest | None = None
-        jumped = False
+        jumped, s = False, 0.0
+        checks = 1 if free else FOLLOW_CHECKS
         for k in range(1, n_way + 1):
-            s = _min_jerk(k / n_way)
+            before, s_before, s = seed, s, _min_jerk(k / n_way)
             pos, yaw = path(s)
-            before = seed
-            seed, res = arm.solve(pos, yaw, seed)
+            seed, res = arm.solve(pos, yaw, seed, tolerance=INNER_TOLERANCE if k < n_way else SOLVED)
             worst_residual = max(worst_residual, res)
             qs.append(seed)
             jumped = jumped or float(np.abs(seed - before).max()) > JUMP
-            if blocked is None:
-                near = self._check(arm, seed, follow, partial(stage, s) if stage is not None else None, job)
+            # checked where the arm is driven: along the joint-space line from the waypoint before (a free motion
+            # that jumps goes in joint space instead)
+            for u in np.arange(1, checks + 1) / checks if blocked is None and not (free and jumped) else ():
+                at = s_before + u * (s - s_before)
+                staged = partial(stage, at) if stage is not None else None
+                near = self._check(arm, before + u * (seed - before), follow, staged, job)
                 if near.distance < MARGIN:
                     blocked = near
+                    break
         if residual and job is not None:
             self._residuals[job.name] = res
         if not free and (worst_residual > PATH_TOLERANCE or res > PATH_TOLERANCE / 4):
@@ -1307,7 +1332,9 @@ class Executor:
             poses += [(0.0, s * angle, 0.0) for s in np.linspace(0.0, 1.0, 9)]
             poses += [(s * turn, angle, 0.0) for s in np.linspace(0.0, 1.0, 17)]
             for t, a, off in poses:
-                seed, residual = arm.solve(self._bob(job, t, a) + off, self._side(job, t, a), seed)
+                seed, residual = arm.solve(
+                    self._bob(job, t, a) + off, self._side(job, t, a), seed, tolerance=INNER_TOLERANCE
+                )
                 for j, v in enumerate((t, a)):
                     pb.resetJointState(job.plan_body, j, v, 0.0, physicsClientId=self.plan_cid)
                 worst = min(worst, self._check(arm, seed, stage=lambda: None, moving=job).distance)
@@ -1347,7 +1374,8 @@ class Executor:
             n_way = max(2, math.ceil(duration * WAYPOINT_RATE))
             qs, seed, blocked = [arm.q], arm.q, None
             for k in range(1, n_way + 1):
-                seed, _ = arm.solve(pos + back * (RETRACT * _min_jerk(k / n_way)), orn, seed)
+                tolerance = INNER_TOLERANCE if k < n_way else SOLVED
+                seed, _ = arm.solve(pos + back * (RETRACT * _min_jerk(k / n_way)), orn, seed, tolerance=tolerance)
                 qs.append(seed)
                 near = self._check(arm, seed)
                 blocked = blocked or (near if near.distance < MARGIN else None)
