@@ -271,6 +271,7 @@ def test_an_obstacle_on_the_straight_path_makes_the_arm_go_round_it(tmp_path, si
     base, action = load_task("bounce"), np.array([0.4, 1.0])
     hands: list[np.ndarray] = []  # where the wedge arm's hand goes on its first motion, with nothing in the way
     executor = Executor(base)
+    executor.starts = dict(executor.homes)  # it starts folded (not ready over the wedge): a long reach
     move, step = executor._move, executor._step
 
     def traced(arm, path, job=None, **kw):
@@ -290,6 +291,7 @@ def test_an_obstacle_on_the_straight_path_makes_the_arm_go_round_it(tmp_path, si
     crate = hands[int(0.6 * len(hands))]  # three fifths of the way there (clear of the folded pose)
     task = _task_with(tmp_path, "bounce", ("crate", (0.06, 0.06, 0.06), crate))
     executor = Executor(task)
+    executor.starts = dict(executor.homes)
     try:
         context = task.context(0, 0)
         outcome = executor.trial(context, action)

@@ -12,6 +12,7 @@ closest-point queries, which ignore collision filters: an arm is measured agains
 
 from __future__ import annotations
 
+import collections
 import math
 import time
 from collections.abc import Callable, Iterable, Mapping
@@ -82,10 +83,9 @@ class Clearance:
 
     def _near(self, body: int) -> set[int]:
         """The bodies whose bounding boxes come within ``QUERY`` of ``body``'s (a cheap first cut)."""
-        boxes = [pb.getAABB(body, link, physicsClientId=self.cid) for link in range(-1, self._links(body))]
-        lo = [min(b[0][i] for b in boxes) - QUERY for i in range(3)]
-        hi = [max(b[1][i] for b in boxes) + QUERY for i in range(3)]
-        found = pb.getOverlappingObjects(lo, hi, physicsClientId=self.cid) or ()
+        boxes = np.array([pb.getAABB(body, link, physicsClientId=self.cid) for link in range(-1, self._links(body))])
+        lo, hi = boxes[:, 0].min(axis=0) - QUERY, boxes[:, 1].max(axis=0) + QUERY
+        found = pb.getOverlappingObjects(lo.tolist(), hi.tolist(), physicsClientId=self.cid) or ()
         return {b for b, _ in found}
 
     def _links(self, body: int) -> int:
@@ -151,6 +151,24 @@ def joint_line(a: np.ndarray, b: np.ndarray) -> list[np.ndarray]:
     return [a + (b - a) * (k / n) for k in range(1, n + 1)]
 
 
+def edge_free(a: np.ndarray, b: np.ndarray, free: Callable[[np.ndarray], bool]) -> bool:
+    """Whether every configuration of :func:`joint_line` from ``a`` to ``b`` is ``free``: the same answer, checked
+    in bisection order (the end, the middle, then the middles of the halves, ...), so that a blocked edge is found
+    after a few checks wherever it is blocked."""
+    line = joint_line(a, b)
+    if not free(line[-1]):
+        return False
+    spans = collections.deque([(-1, len(line) - 1)])  # between two checked configurations (-1: ``a``)
+    while spans:
+        lo, hi = spans.popleft()
+        if hi - lo > 1:
+            mid = (lo + hi) // 2
+            if not free(line[mid]):
+                return False
+            spans += [(lo, mid), (mid, hi)]
+    return True
+
+
 def rrt_connect(
     start: np.ndarray,
     goal: np.ndarray,
@@ -164,7 +182,7 @@ def rrt_connect(
     Two trees grow toward random configurations and toward each other (Kuffner and LaValle's RRT-Connect); every
     edge is checked at ``EDGE_STEP``; the path found is then shortened by random shortcuts.
     """
-    if all(free(q) for q in joint_line(start, goal)):
+    if edge_free(start, goal, free):
         return [start, goal]
     trees = [([start], [-1]), ([goal], [-1])]
     deadline = time.perf_counter() + RRT_SECONDS
@@ -177,7 +195,7 @@ def rrt_connect(
         far = float(np.abs(delta).max())
         reached = far <= RRT_STEP
         q = target if reached else nodes[i] + delta * (RRT_STEP / far)
-        if not all(free(p) for p in joint_line(nodes[i], q)):
+        if not edge_free(nodes[i], q, free):
             return -1, False
         nodes.append(q)
         parents.append(i)
@@ -214,6 +232,6 @@ def _shortcut(path: list[np.ndarray], free: Callable[[np.ndarray], bool], rng: n
         if len(path) <= 2:
             break
         i, j = sorted(rng.choice(len(path), 2, replace=False))
-        if j - i > 1 and all(free(q) for q in joint_line(path[i], path[j])):
+        if j - i > 1 and edge_free(path[i], path[j], free):
             path = path[: i + 1] + path[j:]
     return path

@@ -377,6 +377,9 @@ class Executor:
         for arm in self.arms:
             arm.reset(self.homes[arm.name])
         self._choose_grasps()
+        self.starts = self._ready()
+        for arm in self.arms:  # the world is saved as a trial begins
+            arm.reset(self.starts[arm.name])
         for arm, job in itertools.product(self.arms, self.jobs):  # every grasp's pairs, explicitly on (see _take)
             for link in range(-1, pb.getNumJoints(job.body, physicsClientId=self.cid)):
                 for hand in HAND_LINKS:
@@ -401,6 +404,55 @@ class Executor:
                 assert job.arm is not None
                 raise self._blocked("taking hold of it", job.arm, job, worst, "grasp")
         self._sync_plan()
+
+    def _ready(self) -> dict[str, np.ndarray]:
+        """Where each arm is when a trial begins: where it waits folded (``homes``), but the arm of the first job
+        (nothing runs before it) ready over its object, where its first motion would take it whatever the action:
+        above a tool's grasp with the hand at the middle of its turns, or at a pendulum's approach (the way round
+        chosen when the world was built), if it keeps ``MARGIN`` from everything there, as that motion's end would."""
+        starts = dict(self.homes)
+        self._approaches: dict[tuple[str, int], tuple[np.ndarray, float]] = {}
+        for job, flip in itertools.product([j for j in self.jobs if j.kind == "pendulum"], (1, -1)):
+            self._approached(job, flip)
+        job = self.jobs[0]
+        arm = job.arm
+        if job.kind == "free" or arm is None:
+            return starts
+        if job.kind == "tool":  # as it would reach there from where it waits, its joints on the same branch
+            grasp, yaw = self._hand_target(job, np.zeros(3), 0.0, job.spec.yaw, start=True)
+            q, residual = self._chain(arm, starts[arm.name], grasp + UP * CLEARANCE, yaw)
+        else:
+            q, residual = self._approached(job, job.grasp_flip)
+        if residual <= REACH_TOLERANCE and self._check(arm, q).distance >= MARGIN:
+            starts[arm.name] = q
+        self._sync_plan()
+        return starts
+
+    def _chain(self, arm: Arm, q: np.ndarray, pos: np.ndarray, yaw: float) -> tuple[np.ndarray, float]:
+        """The joint angles at the end of a straight hand path from ``q`` to ``pos`` at ``yaw``, each waypoint solved
+        from the one before (as a free motion is), and the end's residual."""
+        p0, y0 = arm.forward(q)
+        y0 = _wrap_near(y0, yaw)
+        duration = max(MIN_MOVE, float(np.linalg.norm(pos - p0)) / SPEED, abs(yaw - y0) / TURN)
+        n_way = max(2, math.ceil(duration * WAYPOINT_RATE))
+        for k in range(1, n_way):
+            s = _min_jerk(k / n_way)
+            q, _ = arm.solve(p0 + s * (pos - p0), y0 + s * (yaw - y0), q, tolerance=INNER_TOLERANCE)
+        return arm.solve(pos, yaw, q)
+
+    def _approached(self, job: Job, flip: int) -> tuple[np.ndarray, float]:
+        """The arm's joint angles where its hand approaches a pendulum at rest (``CLEARANCE`` behind the bob, the way
+        round ``flip``) and the residual: the same in every trial, so solved (from cold) once."""
+        key = (job.name, flip)
+        if key not in self._approaches:
+            job.flip = flip
+            side = self._side(job, 0.0, 0.0)
+            back = -np.array(pb.getMatrixFromQuaternion(side)).reshape(3, 3)[:, 2]
+            assert job.arm is not None
+            self._approaches[key] = job.arm.reach(self._bob(job, 0.0, 0.0) + back * CLEARANCE, side)
+        job.flip = flip
+        q, residual = self._approaches[key]
+        return q.copy(), residual
 
     def _grasp_clearance(self, job: Job) -> Nearest:
         arm = job.arm
@@ -676,7 +728,7 @@ class Executor:
         self._flying = False  # from the release on, the scene's own pendulums swing in place of the twins
         self._rng = np.random.default_rng(zlib.crc32(np.asarray(action, dtype=np.float64).tobytes()))
         for arm in self.arms:
-            arm.reset(self.homes[arm.name])
+            arm.reset(self.starts[arm.name])
             arm.sleep()  # until its first motion
             self.clearance.holding.pop(arm.name, None)
             self.plan_clearance.holding.pop(arm.name, None)
@@ -784,12 +836,17 @@ class Executor:
     def _restore(self) -> None:
         """The world as built, with no contact left from the trial before: ``restoreState`` keeps the contact
         manifolds (and their warm-started impulses) that the last trial ended with, which would make a trial
-        depend on the one before. So every body is first moved apart, far away, and the contacts are updated
-        (they all break), before the state is restored."""
+        depend on the one before. So every body is first moved apart, far away, and the world is stepped once
+        (the contacts all break), before the state is restored."""
         cid = self.cid
         pb.restoreState(self.state, physicsClientId=cid)
         self._scatter(keep=())
-        pb.performCollisionDetection(physicsClientId=cid)
+        # one step apart, every arm awake and kept awake: besides the contacts, that zeroes each arm's sleep timer,
+        # which restoreState does not restore (a stale timer put an arm woken through its island to sleep at once
+        # after some trials and 2 s later after others); restored after
+        for arm in self.arms:
+            arm.wake()
+        pb.stepSimulation(physicsClientId=cid)
         pb.restoreState(self.state, physicsClientId=cid)
 
     def _scatter(self, keep: tuple[int, ...]) -> None:
@@ -957,10 +1014,11 @@ class Executor:
             for job in self.jobs:
                 if job.kind == "pendulum":
                     pivot = pb.getLinkState(job.body, 1, computeForwardKinematics=1, physicsClientId=self.cid)
-                    self._obj_samples[job.name].append(np.r_[pivot[4], pivot[0], 0.0])  # pivot, bob (as 7 values)
+                    # pivot, bob (as 7 values)
+                    self._obj_samples[job.name].append(np.array([*pivot[4], *pivot[0], 0.0]))
                 else:
                     pos, orn = pb.getBasePositionAndOrientation(job.body, physicsClientId=self.cid)
-                    self._obj_samples[job.name].append(np.r_[pos, orn])
+                    self._obj_samples[job.name].append(np.array([*pos, *orn]))
         self._pose_rods(self.cid)
         near = FAR
         for arm in self.arms:
@@ -1057,13 +1115,16 @@ class Executor:
         follow: tuple[Job, tuple, tuple] | None = None,
         stage: Callable[[float], None] | None = None,
         residual: bool = False,
+        fine: bool = False,
     ) -> None:
         """Drive the hand along ``path`` (s in [0, 1] -> position, yaw) with a minimum-jerk timing.
 
         Waypoints are solved by inverse kinematics, each from the one before, and checked against the planning
         scene; joint targets are interpolated between them at every physics step and tracked by position
         control. A ``free`` motion whose path is blocked goes round by RRT-Connect in joint space to the same
-        end; any other blocked motion raises :class:`NoPathError`.
+        end; any other blocked motion raises :class:`NoPathError`. A followed path that misses or is blocked at its
+        waypoints is solved again ``fine``: twice as many, each to ``SOLVED`` (a chain of coarser steps can end
+        on another branch of the arm's inverse kinematics, against a joint limit).
         """
         self._sync_plan()
         samples = [path(s) for s in np.linspace(0.0, 1.0, 21)]
@@ -1071,15 +1132,17 @@ class Executor:
         turn = sum(_angle(a[1], b[1]) for a, b in itertools.pairwise(samples))
         speed, shortest = (SPEED, MIN_MOVE) if free else (FOLLOW_SPEED, FOLLOW_MIN_MOVE)
         duration = max(shortest, length / speed, turn / TURN)
-        n_way = max(2, math.ceil(duration * (WAYPOINT_RATE if free else FOLLOW_RATE)))
+        rate = WAYPOINT_RATE if free else FOLLOW_RATE * (FOLLOW_CHECKS if fine else 1)
+        n_way = max(2, math.ceil(duration * rate))
+        inner = SOLVED if fine else INNER_TOLERANCE
         qs, seed, res, worst_residual = [arm.q], arm.q, 0.0, 0.0
         blocked: Nearest | None = None
         jumped, s = False, 0.0
-        checks = 1 if free else FOLLOW_CHECKS
+        checks = 1 if free or fine else FOLLOW_CHECKS
         for k in range(1, n_way + 1):
             before, s_before, s = seed, s, _min_jerk(k / n_way)
             pos, yaw = path(s)
-            seed, res = arm.solve(pos, yaw, seed, tolerance=INNER_TOLERANCE if k < n_way else SOLVED)
+            seed, res = arm.solve(pos, yaw, seed, tolerance=inner if k < n_way else SOLVED)
             worst_residual = max(worst_residual, res)
             qs.append(seed)
             jumped = jumped or float(np.abs(seed - before).max()) > JUMP
@@ -1094,6 +1157,8 @@ class Executor:
                     break
         if residual and job is not None:
             self._residuals[job.name] = res
+        if not (free or fine) and (worst_residual > PATH_TOLERANCE or res > PATH_TOLERANCE / 4 or blocked is not None):
+            return self._move(arm, path, job, why=why, follow=follow, stage=stage, residual=residual, fine=True)
         if not free and (worst_residual > PATH_TOLERANCE or res > PATH_TOLERANCE / 4):
             what = f" for {job.name!r}" if job is not None else ""
             raise NoPathError(
@@ -1108,7 +1173,9 @@ class Executor:
             return self._joint_move(arm, qs[-1], why, job)
         if blocked is not None and self._busy():  # perhaps by an arm still folding away: plan again once it is
             self._wait()
-            return self._move(arm, path, job, why=why, free=free, follow=follow, stage=stage, residual=residual)
+            return self._move(
+                arm, path, job, why=why, free=free, follow=follow, stage=stage, residual=residual, fine=fine
+            )
         if blocked is None:
             n_steps = max(1, round(duration / self.dt))
             fingers = arm.fingers
@@ -1289,7 +1356,8 @@ class Executor:
         turn, angle = self._pendulum_command(job, action)
         approach = self._choose_flip(job, turn, angle)
         rest, side = self._bob(job, 0.0, 0.0), self._side(job, 0.0, 0.0)
-        self._joint_move(arm, approach, "reaching for it", job)
+        if not np.array_equal(approach, arm.q):  # it may wait there (see _ready)
+            self._joint_move(arm, approach, "reaching for it", job)
         self._take(arm, job)
         self._move(arm, self._toward(arm, rest, side), job, why="closing in on it")
         self._grip(arm, self._finger_width(job))
@@ -1325,7 +1393,7 @@ class Executor:
             job.flip, worst, missed = flip, math.inf, 0.0
             side = self._side(job, 0.0, 0.0)
             back = -np.array(pb.getMatrixFromQuaternion(side)).reshape(3, 3)[:, 2]
-            seed, residual = arm.reach(self._bob(job, 0.0, 0.0) + back * CLEARANCE, side)
+            seed, residual = self._approached(job, flip)
             starts[flip] = seed
             self.plan_clearance.holding[arm.name] = frozenset((job.plan_body, job.rod[1]))
             poses = [(0.0, 0.0, back * CLEARANCE * (1 - s)) for s in np.linspace(0.0, 1.0, 6)]
