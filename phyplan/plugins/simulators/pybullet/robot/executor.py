@@ -84,13 +84,11 @@ MIN_MOVE = 0.15  # s: the shortest free motion
 # plane 0.017 rad past its yaw), and with a forearm inside the margin over the wedge it set down (bounce, seed 1)
 FOLLOW_SPEED, FOLLOW_MIN_MOVE = 0.5, 0.25
 WAYPOINT_RATE = 30.0  # Hz: inverse-kinematics waypoints; joint targets are interpolated between them
-# Hz: and along a path that must be followed (each pose solved from one close by), checked at FOLLOW_CHECKS points
-# of each joint-space step between waypoints (the waypoint and the middle): the density of checks of 60 Hz
-# waypoints, half the inverse kinematics. The hand's joint-interpolated path leaves the task-space one by under
-# 0.1 mm between waypoints (a chord of the turn), far inside the margin and what position control follows
-FOLLOW_RATE, FOLLOW_CHECKS = 30.0, 2
-# m: a waypoint inside a path is solved to this (its end to ``SOLVED``): a tenth of a millimetre is far inside what
-# position control follows and what the margin keeps, and most inner waypoints then take one call of the solver
+FOLLOW_RATE = 60.0  # Hz: and along a path that must be followed (each pose solved from one close by)
+# m: a waypoint inside a free path is solved to this (its end, and every waypoint of a path that must be followed,
+# to ``SOLVED``): a tenth of a millimetre is far inside the margin, and most then take one call of the solver. A
+# followed path solved so (or at 30 Hz) ended with the hand turned off a bob raised level with its pivot (slide,
+# seed 0, context 11: 4 to 10 cm from the direct landing), as faster followed paths had (see FOLLOW_SPEED)
 INNER_TOLERANCE = 1e-4
 CLEARANCE = 0.08  # m: approach and lift height above a grasp
 RETRACT = 0.15  # m: how far a hand backs away upward after letting go
@@ -1115,16 +1113,13 @@ class Executor:
         follow: tuple[Job, tuple, tuple] | None = None,
         stage: Callable[[float], None] | None = None,
         residual: bool = False,
-        fine: bool = False,
     ) -> None:
         """Drive the hand along ``path`` (s in [0, 1] -> position, yaw) with a minimum-jerk timing.
 
         Waypoints are solved by inverse kinematics, each from the one before, and checked against the planning
         scene; joint targets are interpolated between them at every physics step and tracked by position
         control. A ``free`` motion whose path is blocked goes round by RRT-Connect in joint space to the same
-        end; any other blocked motion raises :class:`NoPathError`. A followed path that misses or is blocked at its
-        waypoints is solved again ``fine``: twice as many, each to ``SOLVED`` (a chain of coarser steps can end
-        on another branch of the arm's inverse kinematics, against a joint limit).
+        end; any other blocked motion raises :class:`NoPathError`.
         """
         self._sync_plan()
         samples = [path(s) for s in np.linspace(0.0, 1.0, 21)]
@@ -1132,33 +1127,25 @@ class Executor:
         turn = sum(_angle(a[1], b[1]) for a, b in itertools.pairwise(samples))
         speed, shortest = (SPEED, MIN_MOVE) if free else (FOLLOW_SPEED, FOLLOW_MIN_MOVE)
         duration = max(shortest, length / speed, turn / TURN)
-        rate = WAYPOINT_RATE if free else FOLLOW_RATE * (FOLLOW_CHECKS if fine else 1)
-        n_way = max(2, math.ceil(duration * rate))
-        inner = SOLVED if fine else INNER_TOLERANCE
+        n_way = max(2, math.ceil(duration * (WAYPOINT_RATE if free else FOLLOW_RATE)))
+        inner = INNER_TOLERANCE if free else SOLVED
         qs, seed, res, worst_residual = [arm.q], arm.q, 0.0, 0.0
         blocked: Nearest | None = None
-        jumped, s = False, 0.0
-        checks = 1 if free or fine else FOLLOW_CHECKS
+        jumped = False
         for k in range(1, n_way + 1):
-            before, s_before, s = seed, s, _min_jerk(k / n_way)
+            s = _min_jerk(k / n_way)
             pos, yaw = path(s)
+            before = seed
             seed, res = arm.solve(pos, yaw, seed, tolerance=inner if k < n_way else SOLVED)
             worst_residual = max(worst_residual, res)
             qs.append(seed)
             jumped = jumped or float(np.abs(seed - before).max()) > JUMP
-            # checked where the arm is driven: along the joint-space line from the waypoint before (a free motion
-            # that jumps goes in joint space instead)
-            for u in np.arange(1, checks + 1) / checks if blocked is None and not (free and jumped) else ():
-                at = s_before + u * (s - s_before)
-                staged = partial(stage, at) if stage is not None else None
-                near = self._check(arm, before + u * (seed - before), follow, staged, job)
+            if blocked is None and not (free and jumped):  # a free motion that jumps goes in joint space instead
+                near = self._check(arm, seed, follow, partial(stage, s) if stage is not None else None, job)
                 if near.distance < MARGIN:
                     blocked = near
-                    break
         if residual and job is not None:
             self._residuals[job.name] = res
-        if not (free or fine) and (worst_residual > PATH_TOLERANCE or res > PATH_TOLERANCE / 4 or blocked is not None):
-            return self._move(arm, path, job, why=why, follow=follow, stage=stage, residual=residual, fine=True)
         if not free and (worst_residual > PATH_TOLERANCE or res > PATH_TOLERANCE / 4):
             what = f" for {job.name!r}" if job is not None else ""
             raise NoPathError(
@@ -1173,9 +1160,7 @@ class Executor:
             return self._joint_move(arm, qs[-1], why, job)
         if blocked is not None and self._busy():  # perhaps by an arm still folding away: plan again once it is
             self._wait()
-            return self._move(
-                arm, path, job, why=why, free=free, follow=follow, stage=stage, residual=residual, fine=fine
-            )
+            return self._move(arm, path, job, why=why, free=free, follow=follow, stage=stage, residual=residual)
         if blocked is None:
             n_steps = max(1, round(duration / self.dt))
             fingers = arm.fingers
