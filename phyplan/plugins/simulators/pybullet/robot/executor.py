@@ -88,7 +88,7 @@ FOLLOW_RATE = 60.0  # Hz: and along a path that must be followed (each pose solv
 # m: a waypoint inside a free path is solved to this (its end, and every waypoint of a path that must be followed,
 # to ``SOLVED``): a tenth of a millimetre is far inside the margin, and most then take one call of the solver. A
 # followed path solved so (or at 30 Hz) ended with the hand turned off a bob raised level with its pivot (slide,
-# seed 0, context 11: 4 to 10 cm from the direct landing), as faster followed paths had (see FOLLOW_SPEED)
+# seed 0, context 11: centimetres from the direct landing), as faster followed paths had (see FOLLOW_SPEED)
 INNER_TOLERANCE = 1e-4
 CLEARANCE = 0.08  # m: approach and lift height above a grasp
 RETRACT = 0.15  # m: how far a hand backs away upward after letting go
