@@ -48,12 +48,13 @@ import pybullet as pb
 from phyplan.core.errors import TaskFileError
 from phyplan.core.space import ActionParam
 from phyplan.core.task import Task
-from phyplan.core.types import Context, Outcome
+from phyplan.core.types import Context, LandingEvent, Outcome, Track
 from phyplan.plugins.simulators.pybullet.engine import Engine, set_dynamics
 from phyplan.plugins.simulators.pybullet.robot.arm import (
     FINGER_OPEN,
     GRASP_LINK,
     REACH,
+    SOLVED,
     Arm,
     top_down,
 )
@@ -84,6 +85,11 @@ MIN_MOVE = 0.15  # s: the shortest free motion
 FOLLOW_SPEED, FOLLOW_MIN_MOVE = 0.5, 0.25
 WAYPOINT_RATE = 30.0  # Hz: inverse-kinematics waypoints; joint targets are interpolated between them
 FOLLOW_RATE = 60.0  # Hz: and along a path that must be followed (each pose solved from one close by)
+# m: a waypoint inside a free path is solved to this (its end, and every waypoint of a path that must be followed,
+# to ``SOLVED``): a tenth of a millimetre is far inside the margin, and most then take one call of the solver. A
+# followed path solved so (or at 30 Hz) ended with the hand turned off a bob raised level with its pivot (slide,
+# seed 0, context 11: centimetres from the direct landing), as faster followed paths had (see FOLLOW_SPEED)
+INNER_TOLERANCE = 1e-4
 CLEARANCE = 0.08  # m: approach and lift height above a grasp
 RETRACT = 0.15  # m: how far a hand backs away upward after letting go
 SETTLE = 0.3  # s: holding still before the release
@@ -101,6 +107,8 @@ RESTING = 5e-4  # m: a free body this close to its place when the piece is relea
 REST_SPEED = 1e-3  # m/s: and it is at rest below this speed
 GRASP_MARGIN = 0.02  # m: where a pendulum is held must keep this clear at the sampled actions (paths go between)
 JUMP = 0.3  # rad: a joint that moves more between two waypoints of a hand path cannot follow it
+# rad²/s²: an arm whose squared joint speeds sum to less is still (a tenth of pybullet's own threshold, 0.05)
+STILL = 0.005
 PARK = (1000.0, 0.0, 1000.0)  # where a body waits out of the way: far from everything, and above every plane
 TUCK = (0.0, -1.2, 0.0, -3.0, 0.0, 1.8, math.pi / 4)  # an idle arm, folded back over its base
 
@@ -367,6 +375,9 @@ class Executor:
         for arm in self.arms:
             arm.reset(self.homes[arm.name])
         self._choose_grasps()
+        self.starts = self._ready()
+        for arm in self.arms:  # the world is saved as a trial begins
+            arm.reset(self.starts[arm.name])
         for arm, job in itertools.product(self.arms, self.jobs):  # every grasp's pairs, explicitly on (see _take)
             for link in range(-1, pb.getNumJoints(job.body, physicsClientId=self.cid)):
                 for hand in HAND_LINKS:
@@ -391,6 +402,55 @@ class Executor:
                 assert job.arm is not None
                 raise self._blocked("taking hold of it", job.arm, job, worst, "grasp")
         self._sync_plan()
+
+    def _ready(self) -> dict[str, np.ndarray]:
+        """Where each arm is when a trial begins: where it waits folded (``homes``), but the arm of the first job
+        (nothing runs before it) ready over its object, where its first motion would take it whatever the action:
+        above a tool's grasp with the hand at the middle of its turns, or at a pendulum's approach (the way round
+        chosen when the world was built), if it keeps ``MARGIN`` from everything there, as that motion's end would."""
+        starts = dict(self.homes)
+        self._approaches: dict[tuple[str, int], tuple[np.ndarray, float]] = {}
+        for job, flip in itertools.product([j for j in self.jobs if j.kind == "pendulum"], (1, -1)):
+            self._approached(job, flip)
+        job = self.jobs[0]
+        arm = job.arm
+        if job.kind == "free" or arm is None:
+            return starts
+        if job.kind == "tool":  # as it would reach there from where it waits, its joints on the same branch
+            grasp, yaw = self._hand_target(job, np.zeros(3), 0.0, job.spec.yaw, start=True)
+            q, residual = self._chain(arm, starts[arm.name], grasp + UP * CLEARANCE, yaw)
+        else:
+            q, residual = self._approached(job, job.grasp_flip)
+        if residual <= REACH_TOLERANCE and self._check(arm, q).distance >= MARGIN:
+            starts[arm.name] = q
+        self._sync_plan()
+        return starts
+
+    def _chain(self, arm: Arm, q: np.ndarray, pos: np.ndarray, yaw: float) -> tuple[np.ndarray, float]:
+        """The joint angles at the end of a straight hand path from ``q`` to ``pos`` at ``yaw``, each waypoint solved
+        from the one before (as a free motion is), and the end's residual."""
+        p0, y0 = arm.forward(q)
+        y0 = _wrap_near(y0, yaw)
+        duration = max(MIN_MOVE, float(np.linalg.norm(pos - p0)) / SPEED, abs(yaw - y0) / TURN)
+        n_way = max(2, math.ceil(duration * WAYPOINT_RATE))
+        for k in range(1, n_way):
+            s = _min_jerk(k / n_way)
+            q, _ = arm.solve(p0 + s * (pos - p0), y0 + s * (yaw - y0), q, tolerance=INNER_TOLERANCE)
+        return arm.solve(pos, yaw, q)
+
+    def _approached(self, job: Job, flip: int) -> tuple[np.ndarray, float]:
+        """The arm's joint angles where its hand approaches a pendulum at rest (``CLEARANCE`` behind the bob, the way
+        round ``flip``) and the residual: the same in every trial, so solved (from cold) once."""
+        key = (job.name, flip)
+        if key not in self._approaches:
+            job.flip = flip
+            side = self._side(job, 0.0, 0.0)
+            back = -np.array(pb.getMatrixFromQuaternion(side)).reshape(3, 3)[:, 2]
+            assert job.arm is not None
+            self._approaches[key] = job.arm.reach(self._bob(job, 0.0, 0.0) + back * CLEARANCE, side)
+        job.flip = flip
+        q, residual = self._approaches[key]
+        return q.copy(), residual
 
     def _grasp_clearance(self, job: Job) -> Nearest:
         arm = job.arm
@@ -666,13 +726,22 @@ class Executor:
         self._flying = False  # from the release on, the scene's own pendulums swing in place of the twins
         self._rng = np.random.default_rng(zlib.crc32(np.asarray(action, dtype=np.float64).tobytes()))
         for arm in self.arms:
-            arm.reset(self.homes[arm.name])
+            arm.reset(self.starts[arm.name])
             arm.sleep()  # until its first motion
             self.clearance.holding.pop(arm.name, None)
             self.plan_clearance.holding.pop(arm.name, None)
         for pair in getattr(self, "_unfiltered", []):  # the previous trial's grasps
             pb.setCollisionFilterPair(*pair, 1, physicsClientId=cid)
         self._unfiltered: list[tuple[int, int, int, int]] = []
+        try:
+            return self._carry_out(action, commanded)
+        except NoPathError as exc:  # one failed trial: the run goes on
+            return self._failed(context, action, str(exc))
+
+    def _carry_out(self, action: np.ndarray, commanded: dict[str, Placed]) -> Outcome:
+        """The arms' part of :meth:`trial` and the flight, in the restored world; NoPathError where a motion has
+        no collision-free path."""
+        cid = self.cid
         constraints: dict[str, int] = {}
         for job in self.jobs:
             if job.kind == "free":
@@ -720,7 +789,30 @@ class Executor:
             pb.removeConstraint(constraints[job.name], physicsClientId=cid)
         outcome = self._fly(placed)
         self._record(force=True)
-        execution = Execution(
+        execution = self._execution(realised, placed, release_time, objects, object_times)
+        return replace(outcome, realised=realised, execution=execution)
+
+    def _failed(self, context: Context, action: np.ndarray, why: str) -> Outcome:
+        """The outcome of a trial whose arms found no path: they stop before that motion, nothing is released, and
+        the piece stays where it started (the reward of not moving it, 0). It realises no action (``realised`` is
+        None); the record says what the arms did up to there and why they stopped."""
+        self._record(force=True)
+        placed = place(self.task, context, None, need_latents=False)
+        objects = {name: np.array(s) for name, s in self._obj_samples.items()}  # recorded with the arms until here
+        execution = self._execution(np.array(action, dtype=np.float64), placed, self._t, objects, np.array(self._times))
+        piece = Track(np.zeros(1), np.array([context.piece_start]), np.zeros((1, 3)))
+        return Outcome(piece, context.piece_start, LandingEvent.TIMEOUT, 0.0, execution=replace(execution, failure=why))
+
+    def _execution(
+        self,
+        realised: np.ndarray,
+        placed: dict[str, Placed],
+        release_time: float,
+        objects: dict[str, np.ndarray],
+        object_times: np.ndarray,
+    ) -> Execution:
+        """The trial's record from what was recorded and measured so far."""
+        return Execution(
             realised=realised,
             placed=placed,
             release_time=release_time,
@@ -738,17 +830,21 @@ class Executor:
             clearance=np.array(self._series),
             replanned=tuple(self._replanned),
         )
-        return replace(outcome, realised=realised, execution=execution)
 
     def _restore(self) -> None:
         """The world as built, with no contact left from the trial before: ``restoreState`` keeps the contact
         manifolds (and their warm-started impulses) that the last trial ended with, which would make a trial
-        depend on the one before. So every body is first moved apart, far away, and the contacts are updated
-        (they all break), before the state is restored."""
+        depend on the one before. So every body is first moved apart, far away, and the world is stepped once
+        (the contacts all break), before the state is restored."""
         cid = self.cid
         pb.restoreState(self.state, physicsClientId=cid)
         self._scatter(keep=())
-        pb.performCollisionDetection(physicsClientId=cid)
+        # one step apart, every arm awake and kept awake: besides the contacts, that zeroes each arm's sleep timer,
+        # which restoreState does not restore (a stale timer put an arm woken through its island to sleep at once
+        # after some trials and 2 s later after others); restored after
+        for arm in self.arms:
+            arm.wake()
+        pb.stepSimulation(physicsClientId=cid)
         pb.restoreState(self.state, physicsClientId=cid)
 
     def _scatter(self, keep: tuple[int, ...]) -> None:
@@ -875,9 +971,19 @@ class Executor:
                 if not targets:  # it has backed away: the rod of what it held is measured again
                     self.clearance.holding.pop(arm.name, None)
                     self.plan_clearance.holding.pop(arm.name, None)
-                    arm.sleep()  # it has nothing left to do (folded away, or backed away after the release)
+                    arm.parked = True  # it has nothing left to do (folded away, or backed away)
         if self._k % RECORD_EVERY == 0:
+            self._park()
             self._record()
+
+    def _park(self) -> None:
+        """Put each arm that has finished its last motion to sleep once it has come to rest (pybullet wakes a sleeping
+        body that still moves, and keeps a still one awake for 2 s): a parked Panda costs most of a physics step
+        awake and almost nothing asleep. Nothing but its own stillness decides when, so a trial stays the same
+        after any other; a contact (the piece striking it) wakes it."""
+        for arm in self.arms:
+            if arm.parked and arm.motion() < STILL:
+                arm.sleep()
 
     def _job(self, name: str) -> Job:
         return next(j for j in self.jobs if j.name == name)
@@ -906,10 +1012,11 @@ class Executor:
             for job in self.jobs:
                 if job.kind == "pendulum":
                     pivot = pb.getLinkState(job.body, 1, computeForwardKinematics=1, physicsClientId=self.cid)
-                    self._obj_samples[job.name].append(np.r_[pivot[4], pivot[0], 0.0])  # pivot, bob (as 7 values)
+                    # pivot, bob (as 7 values)
+                    self._obj_samples[job.name].append(np.array([*pivot[4], *pivot[0], 0.0]))
                 else:
                     pos, orn = pb.getBasePositionAndOrientation(job.body, physicsClientId=self.cid)
-                    self._obj_samples[job.name].append(np.r_[pos, orn])
+                    self._obj_samples[job.name].append(np.array([*pos, *orn]))
         self._pose_rods(self.cid)
         near = FAR
         for arm in self.arms:
@@ -1021,6 +1128,7 @@ class Executor:
         speed, shortest = (SPEED, MIN_MOVE) if free else (FOLLOW_SPEED, FOLLOW_MIN_MOVE)
         duration = max(shortest, length / speed, turn / TURN)
         n_way = max(2, math.ceil(duration * (WAYPOINT_RATE if free else FOLLOW_RATE)))
+        inner = INNER_TOLERANCE if free else SOLVED
         qs, seed, res, worst_residual = [arm.q], arm.q, 0.0, 0.0
         blocked: Nearest | None = None
         jumped = False
@@ -1028,11 +1136,11 @@ class Executor:
             s = _min_jerk(k / n_way)
             pos, yaw = path(s)
             before = seed
-            seed, res = arm.solve(pos, yaw, seed)
+            seed, res = arm.solve(pos, yaw, seed, tolerance=inner if k < n_way else SOLVED)
             worst_residual = max(worst_residual, res)
             qs.append(seed)
             jumped = jumped or float(np.abs(seed - before).max()) > JUMP
-            if blocked is None:
+            if blocked is None and not (free and jumped):  # a free motion that jumps goes in joint space instead
                 near = self._check(arm, seed, follow, partial(stage, s) if stage is not None else None, job)
                 if near.distance < MARGIN:
                     blocked = near
@@ -1233,7 +1341,8 @@ class Executor:
         turn, angle = self._pendulum_command(job, action)
         approach = self._choose_flip(job, turn, angle)
         rest, side = self._bob(job, 0.0, 0.0), self._side(job, 0.0, 0.0)
-        self._joint_move(arm, approach, "reaching for it", job)
+        if not np.array_equal(approach, arm.q):  # it may wait there (see _ready)
+            self._joint_move(arm, approach, "reaching for it", job)
         self._take(arm, job)
         self._move(arm, self._toward(arm, rest, side), job, why="closing in on it")
         self._grip(arm, self._finger_width(job))
@@ -1269,14 +1378,16 @@ class Executor:
             job.flip, worst, missed = flip, math.inf, 0.0
             side = self._side(job, 0.0, 0.0)
             back = -np.array(pb.getMatrixFromQuaternion(side)).reshape(3, 3)[:, 2]
-            seed, residual = arm.reach(self._bob(job, 0.0, 0.0) + back * CLEARANCE, side)
+            seed, residual = self._approached(job, flip)
             starts[flip] = seed
             self.plan_clearance.holding[arm.name] = frozenset((job.plan_body, job.rod[1]))
             poses = [(0.0, 0.0, back * CLEARANCE * (1 - s)) for s in np.linspace(0.0, 1.0, 6)]
             poses += [(0.0, s * angle, 0.0) for s in np.linspace(0.0, 1.0, 9)]
             poses += [(s * turn, angle, 0.0) for s in np.linspace(0.0, 1.0, 17)]
             for t, a, off in poses:
-                seed, residual = arm.solve(self._bob(job, t, a) + off, self._side(job, t, a), seed)
+                seed, residual = arm.solve(
+                    self._bob(job, t, a) + off, self._side(job, t, a), seed, tolerance=INNER_TOLERANCE
+                )
                 for j, v in enumerate((t, a)):
                     pb.resetJointState(job.plan_body, j, v, 0.0, physicsClientId=self.plan_cid)
                 worst = min(worst, self._check(arm, seed, stage=lambda: None, moving=job).distance)
@@ -1316,7 +1427,8 @@ class Executor:
             n_way = max(2, math.ceil(duration * WAYPOINT_RATE))
             qs, seed, blocked = [arm.q], arm.q, None
             for k in range(1, n_way + 1):
-                seed, _ = arm.solve(pos + back * (RETRACT * _min_jerk(k / n_way)), orn, seed)
+                tolerance = INNER_TOLERANCE if k < n_way else SOLVED
+                seed, _ = arm.solve(pos + back * (RETRACT * _min_jerk(k / n_way)), orn, seed, tolerance=tolerance)
                 qs.append(seed)
                 near = self._check(arm, seed)
                 blocked = blocked or (near if near.distance < MARGIN else None)
