@@ -103,3 +103,30 @@ def test_hifi_mcts_plans_with_phyplan_s_latent_estimates(tasks, sim):
     nominal.observe(Observation(action, outcome, task.score(context, outcome)))
     assert nominal.latents == {}
     nominal.close()
+
+
+@pytest.mark.parametrize("task_id", ["launch", "slide", "bridge"])
+def test_pybullet_landings_from_a_reused_scene_match_full_rollouts(tasks, task_id):
+    """hifi-mcts's rollouts (``landings``: one scene per latent setting, restored per action) land where full
+    rollouts do, the same for the same calls, after a latent change too, and leave full rollouts bitwise unchanged."""
+    from phyplan.core import make_simulator
+
+    task = tasks[task_id]
+    actions = task.action_space.denormalise(np.random.default_rng(3).random((8, task.action_space.dim)))
+    first, second = task.context(0, 1), task.context(0, 2)
+    contexts = [first, second, second.with_latents({lat.name: lat.high for lat in task.spec.latents}), first]
+    sims = [make_simulator("pybullet") for _ in range(3)]
+    reused, again, fresh = sims
+    try:
+        for context in contexts:
+            full = np.array([o.landing for o in fresh.rollout(task, context, actions)])
+            fast = reused.landings(task, context, actions)
+            assert np.array_equal(fast, again.landings(task, context, actions))  # the same calls, the same landings
+            off = np.hypot(*(fast - full)[:, :2].T)
+            # float rounding only, except where a chaotic contact chain (the bridge's plank) amplifies it
+            assert np.median(off) < 1e-5 and off.max() < 0.03, off
+            a, b = reused.rollout(task, context, actions[:1])[0], fresh.rollout(task, context, actions[:1])[0]
+            assert a.landing == b.landing and np.array_equal(a.piece.positions, b.piece.positions)
+    finally:
+        for sim in sims:
+            sim.close()

@@ -5,7 +5,16 @@ The fine simulator is conditioned on latent parameters like the skills are: nomi
 or, with ``infer_latents`` (``hifi-mcts``), PhyPlan's own point estimates from each observed track (the skill
 chain's :meth:`~phyplan.core.Simulator.infer_latents`; PhyPlan's ``belief="point"``, since scoring candidates over
 a posterior would multiply the fine model's cost), so it differs from ``phyplan`` with ``belief="point"`` in the
-model of the search alone.
+model of the search alone. On a task without latent parameters the two variants are the same planner.
+
+The search's rollouts go through the fine simulator's ``landings`` (pybullet: one reused scene per context and
+latent setting, see :meth:`phyplan.plugins.simulators.pybullet.engine.Engine.landing`); the fine model is closed at
+the start of each context, so an episode's rollouts depend on its own calls alone (the same in a sweep's worker
+and in a run of many contexts).
+
+Search budget: ``samples`` (D) is 10 here, half of PhyPlan's 20, so that both variants run on all 50 contexts of
+the four tasks on a shared 2-core machine (about half the fine rollouts); everything else is PhyPlan's
+(``iterations`` 20, ``ucb``, ``beta``, ``refine``). ``--option samples=20`` gives PhyPlan's budget.
 """
 
 from __future__ import annotations
@@ -46,9 +55,15 @@ class HifiMCTSPlanner(PhyPlanPlanner):
 
     class Options(PhyPlanPlanner.Options):
         simulator: str = Field("pybullet", description="the fine simulator the search scores actions with")
+        samples: int = Field(10, ge=2, description="values drawn per tree level (D): half PhyPlan's, for time")
 
     def __init__(self, task: Task, **options: Any):
         super().__init__(task, **options)
-        if self.options.infer_latents:
+        self._fine = self.model
+        if self.options.infer_latents and task.spec.latents:  # without latents there is nothing to estimate
             coarse: dict[str, Any] = {"variant": self.options.skills, "data": self.options.skill_data or "truth"}
             self.model = cast(Simulator, _EstimatedBy(self.model, make_simulator("skills", **coarse)))
+
+    def _start(self, context: Context) -> None:
+        self._fine.close()  # a fresh fine model per context: its reused scene remembers the calls before
+        super()._start(context)

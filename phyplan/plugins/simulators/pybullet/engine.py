@@ -2,7 +2,12 @@
 type (:data:`BUILDERS`), and rollouts stepped until the piece lands.
 
 Every rollout resets the world and rebuilds the scene, so an outcome depends on (task, context, action) alone:
-the same inputs give bitwise identical outcomes in any process and in any order.
+the same inputs give bitwise identical outcomes in any process and in any order. :meth:`Engine.landing`, a
+planner's inner loop, reuses one scene per (task, latents): it builds the scene as the task file places it, saves
+that state, and for each action restores it and puts the bodies where the action places them. The broadphase
+remembers where bodies were, so its landings differ from :meth:`Engine.rollout`'s in the last bits, which a chaotic
+contact chain can amplify, and depend on the calls since the engine connected: deterministic for the same sequence
+of calls, not in any order (``tests/test_feedback.py``).
 
 The builders take the pybullet client to build in, so anything that owns a client (the robot's worlds, a camera's
 studio) builds the same bodies with :func:`build` or :func:`build_scene`, or wraps its client in
@@ -105,6 +110,7 @@ class Builder:
     build: Callable[[int, Placed, bool], int | None]
     track: Callable[[int, int], tuple[Vec, Vec]] = base_state
     pose: Callable[[int, int, Placed, np.ndarray], None] = base_pose
+    reset: Callable[[int, int, Placed], None] | None = None  # extra state a reused scene resets (a joint's)
 
 
 def _plane(client: int, placed: Placed, drawn: bool) -> int:
@@ -195,6 +201,10 @@ def _bob_pose(client: int, body: int, placed: Placed, position: np.ndarray) -> N
     pb.resetJointState(body, 0, angle, 0.0, physicsClientId=client)
 
 
+def _bob_reset(client: int, body: int, placed: Placed) -> None:
+    pb.resetJointState(body, 0, placed.angle, placed.spin, physicsClientId=client)
+
+
 #: object type -> how pybullet builds, tracks and poses it; a new object type is one entry
 BUILDERS: dict[str, Builder] = {
     "plane": Builder(_plane),
@@ -202,7 +212,7 @@ BUILDERS: dict[str, Builder] = {
     "cylinder": Builder(_cylinder),
     "box": Builder(_box),
     "wedge": Builder(_wedge),
-    "pendulum": Builder(_pendulum, _bob_state, _bob_pose),
+    "pendulum": Builder(_pendulum, _bob_state, _bob_pose, _bob_reset),
     "goal": Builder(_goal),
 }
 
@@ -262,6 +272,7 @@ class Engine:
     def __init__(self, client: int | None = None) -> None:
         self._owned = client is None
         self.cid = pb.connect(pb.DIRECT) if client is None else client
+        self._scene: tuple[Any, dict[str, Any], dict[str, int | None], int] | None = None  # what landing() reuses
 
     def close(self) -> None:
         if self.cid >= 0 and getattr(self, "_owned", False):
@@ -283,6 +294,7 @@ class Engine:
         drawn: bool = False,
     ) -> tuple[dict[str, Placed], dict[str, int | None]]:
         """:func:`build_scene` in this engine's client."""
+        self._scene = None  # the world is reset: nothing left to reuse
         return build_scene(self.cid, task, context, action, placed, drawn=drawn)
 
     # -- running --------------------------------------------------------------------------------------
@@ -296,37 +308,61 @@ class Engine:
         placed, bodies = self.build_scene(task, context, action, placed)
         return self.simulate(task, placed, bodies)
 
+    def landing(self, task: Task, context: Context, action: np.ndarray) -> Outcome:
+        """The outcome of one action in a scene reused across calls (see the module docstring); its tracks hold
+        the piece alone. A scene is rebuilt when the task or a latent (any object's spec) changes."""
+        placed = place(task, context, action)
+        specs = {name: p.spec for name, p in placed.items()}
+        if self._scene is None or self._scene[0] is not task.spec or self._scene[1] != specs:
+            _, bodies = self.build_scene(task, context, None)
+            self._scene = (task.spec, specs, bodies, pb.saveState(physicsClientId=self.cid))
+        _, _, bodies, state = self._scene
+        pb.restoreState(state, physicsClientId=self.cid)
+        for name, p in placed.items():
+            body = bodies[name]
+            if body is None:
+                continue
+            pb.resetBasePositionAndOrientation(body, list(p.position), yaw_quaternion(p.yaw), physicsClientId=self.cid)
+            pb.resetBaseVelocity(body, list(p.velocity), [0, 0, 0], physicsClientId=self.cid)
+            reset = builder(p.spec).reset
+            if reset is not None:
+                reset(self.cid, body, p)
+        return self.simulate(task, placed, bodies, movers=False)
+
     def simulate(
         self,
         task: Task,
         placed: Mapping[str, Placed],
         bodies: Mapping[str, int | None],
         on_step: Callable[[], None] | None = None,
+        *,
+        movers: bool = True,
     ) -> Outcome:
         """Step the built scene (``bodies``, as ``placed``) from its current state until the piece lands.
 
-        ``on_step`` runs after every physics step: a robot acting in the same world (its times start here).
+        ``on_step`` runs after every physics step: a robot acting in the same world (its times start here);
+        ``movers=False`` records the piece's track alone.
         """
         cid, spec = self.cid, task.spec
         phys, scoring = spec.physics, spec.scoring
         piece = bodies[spec.piece]
         assert piece is not None  # the piece is a sphere, cylinder or box: it always has a body
         surfaces = [(name, bodies[name]) for name in scoring.landing_surfaces if bodies[name] is not None]
-        movers = {
+        tracked = {
             name: (b, builder(placed[name].spec).track)
             for name, b in bodies.items()
-            if b is not None and name != spec.piece and placed[name].spec.moves
+            if movers and b is not None and name != spec.piece and placed[name].spec.moves
         }
 
         n_max = round(phys.max_time / phys.timestep)
         pos = np.empty((n_max + 1, 3))
         vel = np.empty((n_max + 1, 3))
-        tracks = {name: (np.empty((n_max + 1, 3)), np.empty((n_max + 1, 3))) for name in movers}
+        tracks = {name: (np.empty((n_max + 1, 3)), np.empty((n_max + 1, 3))) for name in tracked}
 
         def record(k: int) -> None:
             pos[k] = pb.getBasePositionAndOrientation(piece, physicsClientId=cid)[0]
             vel[k] = pb.getBaseVelocity(piece, physicsClientId=cid)[0]
-            for name, (body, track) in movers.items():
+            for name, (body, track) in tracked.items():
                 tracks[name][0][k], tracks[name][1][k] = track(cid, body)
 
         record(0)
@@ -343,7 +379,8 @@ class Engine:
             if hit is not None:
                 event, surface, k = LandingEvent.CONTACT, hit, step
                 break
-            speed = float(np.linalg.norm(vel[step]))
+            vx, vy, vz = vel[step]
+            speed = math.sqrt(vx * vx + vy * vy + vz * vz)
             if speed > scoring.rest_speed:
                 moved, still = True, 0
             elif moved:

@@ -4,6 +4,7 @@ over worker processes, each with its own pybullet client."""
 from __future__ import annotations
 
 import multiprocessing
+from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from typing import Any
 
@@ -21,11 +22,19 @@ from .studio import PybulletStudio, render
 _WORKER: Engine | None = None
 
 
-def _worker_rollout(job: tuple[Task, Context, np.ndarray]) -> Outcome:
+def _worker_engine() -> Engine:
     global _WORKER
     if _WORKER is None:
         _WORKER = Engine()
-    return _WORKER.rollout(*job)
+    return _WORKER
+
+
+def _worker_rollout(job: tuple[Task, Context, np.ndarray]) -> Outcome:
+    return _worker_engine().rollout(*job)
+
+
+def _worker_landing(job: tuple[Task, Context, np.ndarray]) -> tuple[float, float, float]:
+    return _worker_engine().landing(*job).landing
 
 
 class PybulletSimulator(Simulator):
@@ -44,11 +53,23 @@ class PybulletSimulator(Simulator):
 
     def _rollout(self, task: Task, context: Context, actions: np.ndarray) -> list[Outcome]:
         if self.workers > 1 and len(actions) > 1:
-            if self._pool is None:
-                self._pool = ProcessPoolExecutor(self.workers, mp_context=multiprocessing.get_context("spawn"))
-            jobs = [(task, context, a) for a in actions]
-            return list(self._pool.map(_worker_rollout, jobs, chunksize=max(1, len(jobs) // (4 * self.workers))))
+            return self._spread(_worker_rollout, task, context, actions)
         return [self._local().rollout(task, context, a) for a in actions]
+
+    def landings(self, task: Task, context: Context, actions: Sequence[float] | np.ndarray) -> np.ndarray:
+        """Landing points from one reused scene per (task, latents) (:meth:`.Engine.landing`): about twice as fast
+        as full rollouts, equal to them to float rounding (which a chaotic contact chain can amplify) and a function
+        of the calls since this simulator was opened or closed."""
+        batch = task.check_actions(actions)
+        if self.workers > 1 and len(batch) > 1:
+            return np.array(self._spread(_worker_landing, task, context, batch))
+        return np.array([self._local().landing(task, context, a).landing for a in batch])
+
+    def _spread(self, work: Callable[[Any], Any], task: Task, context: Context, actions: np.ndarray) -> list[Any]:
+        if self._pool is None:
+            self._pool = ProcessPoolExecutor(self.workers, mp_context=multiprocessing.get_context("spawn"))
+        jobs = [(task, context, a) for a in actions]
+        return list(self._pool.map(work, jobs, chunksize=max(1, len(jobs) // (4 * self.workers))))
 
     def _local(self) -> Engine:
         if self._engine is None:
