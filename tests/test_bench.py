@@ -51,6 +51,9 @@ def test_episodes_cover_tasks_planners_seeds_contexts(tmp_path):
     keys = [e.key for e in episodes(experiment)]
     assert len(keys) == len(set(keys)) == 2 * 2 * 2 * 2
     assert "bridge/noadapt/seed1/context1" in keys
+    # context-major: a sweep stopped early has the same contexts for every task and planner
+    assert [k.split("/", 2)[2] for k in keys[:4]] == ["seed0/context0"] * 4
+    assert keys[-1].endswith("seed1/context1")
 
 
 @pytest.mark.parametrize(

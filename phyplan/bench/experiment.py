@@ -102,8 +102,9 @@ class Episode:
 
 
 def episodes(experiment: Experiment) -> list[Episode]:
-    """Every episode of the experiment, ordered by task, planner, seed and context."""
-    return [
+    """Every episode of the experiment, ordered by seed and context, then task and planner: a sweep stopped early
+    has run (nearly) the same contexts for every task and planner."""
+    every = [
         Episode(
             task,
             p.label,
@@ -120,6 +121,7 @@ def episodes(experiment: Experiment) -> list[Episode]:
         for seed in experiment.seeds
         for c in range(p.contexts or experiment.contexts)
     ]
+    return sorted(every, key=lambda e: (experiment.seeds.index(e.seed), e.context))  # stable: task, planner within
 
 
 def _unknown(kind: str, name: str, known: list[str]) -> str:
