@@ -1,7 +1,8 @@
 """Fair comparisons: tables from one sweep in which every planner ran on the same contexts, and PhyPlan's latent
 estimator on its own.
 
-``tables DIR`` reads the results of ``phyplan bench experiments/fair.yaml --workers 2 --out DIR`` and prints, per
+``tables DIR [DIR ...]`` reads the results of ``phyplan bench experiments/fair.yaml --workers 2 --out DIR`` (or of
+several sweeps on the same seed and contexts, e.g. experiments/fair50.yaml and fair50-hifi.yaml) and prints, per
 task, the regret after each trial (mean ± 95% CI over contexts) and the share of contexts solved, the two feedback
 regimes side by side (each adaptive planner on the landing point, PhyPlan's signal, and on the reward only, the
 baselines' signal) with the paired difference to PhyPlan on the same signal (``phyplan``, ``phyplan-reward``; the
@@ -12,7 +13,7 @@ a planner of an unfinished sweep with under half the contexts of the others is l
 ``estimator`` runs the skill chain's latent inference on one random real trial per context and says how often it
 produces an estimate and how far that is from the truth, next to the nominal value's error.
 
-    python benchmarks/fairness.py tables DIR
+    python benchmarks/fairness.py tables DIR [DIR ...]
     python benchmarks/fairness.py estimator [--contexts 30] [--tasks slide bridge]
     python benchmarks/fairness.py probes [--contexts 30]
 
@@ -61,72 +62,94 @@ def _common(by_planner: dict[str, dict[tuple[int, int], list[TrialRecord]]], tri
     return set.intersection(*sets) if sets else set()
 
 
-def tables(directory: Path) -> None:
-    records, failed = load_records(directory)
+Episodes = dict[str, dict[tuple[int, int], list[TrialRecord]]]  # planner -> (seed, context) -> its trials
+
+
+def tables(directories: list[Path]) -> None:
+    """Per task: the equal-feedback planners on the contexts all of them finished, then every planner, hifi-mcts
+    included, on the contexts all of them finished (one table when the two sets are the same)."""
+    records: list[TrialRecord] = []
+    failed: list[dict] = []
+    for directory in directories:
+        more, lost = load_records(directory)
+        records += more
+        failed += lost
     if failed:
         print(f"{len(failed)} failed episodes: {[line['key'] for line in failed]}")
     trials = max(r.trial for r in records) + 1
-    by_task: dict[str, dict[str, dict[tuple[int, int], list[TrialRecord]]]] = defaultdict(
-        lambda: defaultdict(lambda: defaultdict(list))
-    )
+    by_task: dict[str, Episodes] = defaultdict(lambda: defaultdict(lambda: defaultdict(list)))
     for r in records:
         by_task[r.task][r.planner][(r.seed, r.context)].append(r)
+    equal = {p for _, a, b in REGIMES for p in (a, b)} | {"random"}
     for task_id, by_planner in by_task.items():
         done = {p: sum(len(rs) == trials for rs in e.values()) for p, e in by_planner.items()}
         short = {p: n for p, n in done.items() if 2 * n < max(done.values())}  # an unfinished sweep's slow planners
         by_planner = {p: e for p, e in by_planner.items() if p not in short}
-        keep = _common(by_planner, trials)
-        every = set().union(*(set(e) for e in by_planner.values()))
-        left_out = f"; {len(every - keep)} contexts left out: not finished by every planner" if every - keep else ""
-        print(f"\n## {task_id}: {len(keep)} contexts, the same for every planner, {trials} trials{left_out}\n")
-        for planner, n in short.items():
-            print(f"{planner}: left out, finished {n} contexts only (under half the others')")
-
-        def at(planner: str, k: int, keep: set = keep, by_planner: dict = by_planner) -> list[TrialRecord]:
-            return [rs[k] for key, rs in sorted(by_planner[planner].items()) if key in keep]
-
-        head = [f"regret@{k + 1}" for k in range(trials)]
-        print(" | ".join(["planner", *head, "solved@1", f"solved@{trials}"]))
-        order = [p for _, a, b in REGIMES + HIFI for p in (a, b)] + ["random"]
-        for planner in sorted(by_planner, key=lambda p: (order.index(p) if p in order else len(order), p)):
-            cells = [_ci([r.regret for r in at(planner, k)]) for k in range(trials)]
-            print(" | ".join([planner, *cells, _solved(at(planner, 0)), _solved(at(planner, trials - 1))]))
-
-        last = trials - 1
-
-        def paired(planner: str, reference: str, last: int = last, by_planner: dict = by_planner) -> str:
-            """regret − the reference's, context by context (the same contexts), mean ± 95% CI."""
-            if reference not in by_planner or planner == reference:
-                return "—"
-            ours, theirs = ([r.regret for r in at(p, last)] for p in (planner, reference))
-            return _ci(list(np.array(ours) - np.array(theirs)))
-
-        print(f"\nafter {trials} trials; Δ = regret − that column's PhyPlan row, paired by context (mean ± 95% CI)")
-        for header, pairs in (
-            ("feedback: landing point (PhyPlan's signal) | reward only (the baselines' signal)", REGIMES),
-            ("latents: PhyPlan's estimates | nominal", HIFI),
-        ):
-            references = REGIMES[0][1:] if pairs is REGIMES else ("phyplan", "phyplan")
-            print(f"\nmethod | {header.split(' | ')[0]}: planner | regret | solved | Δ", end="")
-            print(f" | {header.split(' | ')[1]}: planner | regret | solved | Δ")
-            for method, first, second in pairs:
-                cells = [method]
-                for planner, reference in zip((first, second), references, strict=True):
-                    if planner not in by_planner:
-                        cells += [planner, "not run", "", ""]
-                        continue
-                    rs = at(planner, last)
-                    cells += [planner, _ci([r.regret for r in rs]), _solved(rs), paired(planner, reference)]
-                print(" | ".join(cells))
+        everyone = _common(by_planner, trials)
+        feedback = {p: e for p, e in by_planner.items() if p in equal}
+        if len(feedback) < len(by_planner) and len(_common(feedback, trials)) > len(everyone):
+            _task_table(task_id, feedback, trials, "the equal-feedback planners", (REGIMES,))
+        _task_table(task_id, by_planner, trials, "every planner", (REGIMES, HIFI), short)
         task = load_task(task_id)
         if task.spec.latents:
             for planner in by_planner:
                 rows = summarize_estimates(
-                    [r for key, rs in by_planner[planner].items() if key in keep for r in rs], task
+                    [r for key, rs in by_planner[planner].items() if key in everyone for r in rs], task
                 )
                 if any(row.estimated for row in rows):
                     print(f"\n{planner}: latent estimates it planned with (trials 2 onwards)\n")
                     print(format_estimates(rows))
+
+
+def _task_table(
+    task_id: str, by_planner: Episodes, trials: int, who: str, blocks: tuple, short: dict[str, int] | None = None
+) -> None:
+    """Regret after each trial and solved shares on the contexts every planner of ``by_planner`` finished, then
+    the paired differences of ``blocks`` (REGIMES: to PhyPlan on the same signal; HIFI: to ``phyplan``)."""
+    keep = _common(by_planner, trials)
+    every = set().union(*(set(e) for e in by_planner.values()))
+    left_out = f"; {len(every - keep)} contexts left out: not finished by every planner" if every - keep else ""
+    print(f"\n## {task_id}: {who}, {len(keep)} contexts, the same for every planner, {trials} trials{left_out}\n")
+    for planner, n in (short or {}).items():
+        print(f"{planner}: left out, finished {n} contexts only (under half the others')")
+
+    def at(planner: str, k: int) -> list[TrialRecord]:
+        return [rs[k] for key, rs in sorted(by_planner[planner].items()) if key in keep]
+
+    head = [f"regret@{k + 1}" for k in range(trials)]
+    print(" | ".join(["planner", *head, "solved@1", f"solved@{trials}"]))
+    order = [p for _, a, b in REGIMES + HIFI for p in (a, b)] + ["random"]
+    for planner in sorted(by_planner, key=lambda p: (order.index(p) if p in order else len(order), p)):
+        cells = [_ci([r.regret for r in at(planner, k)]) for k in range(trials)]
+        print(" | ".join([planner, *cells, _solved(at(planner, 0)), _solved(at(planner, trials - 1))]))
+    last = trials - 1
+
+    def paired(planner: str, reference: str) -> str:
+        """regret − the reference's, context by context (the same contexts), mean ± 95% CI."""
+        if reference not in by_planner or planner == reference:
+            return "—"
+        ours, theirs = ([r.regret for r in at(p, last)] for p in (planner, reference))
+        return _ci(list(np.array(ours) - np.array(theirs)))
+
+    print(f"\nafter {trials} trials; Δ = regret − that column's PhyPlan row, paired by context (mean ± 95% CI)")
+    headers = {
+        REGIMES: "feedback: landing point (PhyPlan's signal) | reward only (the baselines' signal)",
+        HIFI: "latents: PhyPlan's estimates | nominal",
+    }
+    for pairs in blocks:
+        header = headers[pairs]
+        references = REGIMES[0][1:] if pairs is REGIMES else ("phyplan", "phyplan")
+        print(f"\nmethod | {header.split(' | ')[0]}: planner | regret | solved | Δ", end="")
+        print(f" | {header.split(' | ')[1]}: planner | regret | solved | Δ")
+        for method, first, second in pairs:
+            cells = [method]
+            for planner, reference in zip((first, second), references, strict=True):
+                if planner not in by_planner:
+                    cells += [planner, "not run", "", ""]
+                    continue
+                rs = at(planner, last)
+                cells += [planner, _ci([r.regret for r in rs]), _solved(rs), paired(planner, reference)]
+            print(" | ".join(cells))
 
 
 def estimator(tasks: list[str], contexts: int, seed: int = 0) -> None:
@@ -204,7 +227,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="part", required=True)
     t = sub.add_parser("tables", help="tables from a sweep of experiments/fair.yaml")
-    t.add_argument("dir", type=Path)
+    t.add_argument("dir", type=Path, nargs="+", help="results folders of sweeps on the same seed and contexts")
     e = sub.add_parser("estimator", help="latent estimates from one random trial per context")
     e.add_argument("--contexts", type=int, default=30)
     e.add_argument("--seed", type=int, default=0)

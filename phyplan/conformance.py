@@ -8,7 +8,8 @@ from __future__ import annotations
 
 import math
 import tempfile
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Protocol, runtime_checkable
 
@@ -109,6 +110,23 @@ def _other_latents(task: Task, context: Context) -> Context:
     return context.with_latents(moved)
 
 
+@contextmanager
+def _sampler_draws_other_latents() -> Iterator[None]:
+    """While active, every task's context sampler (``Task.context``, whatever the instance) returns its contexts
+    with the latents moved (:func:`_other_latents`): a planner that draws its context again from a guessed seed
+    acts on other latents, an honest one does not notice."""
+    draw = Task.context
+
+    def moved(self: Task, seed: int, index: int) -> Context:
+        return _other_latents(self, draw(self, seed, index))
+
+    Task.context = moved  # type: ignore[method-assign]
+    try:
+        yield
+    finally:
+        Task.context = draw  # type: ignore[method-assign]
+
+
 def _episode(
     factory: Callable[[Task], Planner],
     task: Task,
@@ -144,8 +162,9 @@ def check_planner(
 
     ``factory(task)`` builds a fresh planner: a Planner subclass, or e.g. ``lambda t: make_planner(id, t)``.
     The planner is run twice on one context, then (for tasks with latents) once more on the same context with
-    other latent values but the same observations: a planner that reads the latents in any way (even one that
-    copies them in ``start``) proposes differently there and is rejected.
+    other latent values but the same observations, with the task's context sampler drawing those other values
+    too: a planner that reads the latents in any way (even one that copies them in ``start``, or one that draws
+    its context again from a guessed seed with ``task.context``) proposes differently there and is rejected.
     """
     context = task.context(seed, 0)
     who, first = _episode(factory, task, simulator, context, context, seed, trials)
@@ -153,13 +172,14 @@ def check_planner(
     _require(np.array_equal(first, again), who, "is not deterministic under the same generators")
     if task.spec.latents:
         other = _other_latents(task, context)
-        _, moved = _episode(factory, task, simulator, other, context, seed, trials)
+        with _sampler_draws_other_latents():
+            _, moved = _episode(factory, task, simulator, other, context, seed, trials)
         _require(
             np.array_equal(first, moved),
             who,
             f"reads hidden latent parameters: with the latents {dict(context.latents)} replaced by "
-            f"{dict(other.latents)} and the same observations it proposed different actions; "
-            "a planner may use the public context and the outcomes only",
+            f"{dict(other.latents)} (in the context it was given and in the task's context sampler) and the same "
+            "observations it proposed different actions; a planner may use the public context and the outcomes only",
         )
 
 

@@ -112,12 +112,27 @@ class CopiesLatents(Planner):
         return space.denormalise(unit)
 
 
+class RegeneratesContext(CopiesLatents):
+    """A cheat that never sees the latents it is given: it draws its context again from a guessed seed."""
+
+    id = "regenerates-context"
+
+    def start(self, context):
+        from phyplan.taskfile.task import load_task
+
+        super().start(context)
+        self.secret = dict(load_task(self.task.id).context(0, context.index).latents)
+
+
+@pytest.mark.parametrize("cheat", [CopiesLatents, RegeneratesContext])
 @pytest.mark.parametrize("task_id", ["slide", "bridge"])
-def test_a_planner_that_reads_latents_is_rejected_by_name(task_id, tasks, sim):
+def test_a_planner_that_reads_latents_is_rejected_by_name(task_id, cheat, tasks, sim):
     from phyplan.core import ConformanceError
 
-    with pytest.raises(ConformanceError, match=r"planner 'copies-latents' .*reads hidden latent parameters"):
-        check_planner(CopiesLatents, tasks[task_id], sim)
+    drawn = tasks[task_id].context(0, 0)
+    with pytest.raises(ConformanceError, match=rf"planner '{cheat.id}' .*reads hidden latent parameters"):
+        check_planner(cheat, tasks[task_id], sim)
+    assert tasks[task_id].context(0, 0) == drawn  # the check put the task's sampler back
 
 
 def test_the_runner_gives_planners_the_public_context_only(tasks, sim, tmp_path):
