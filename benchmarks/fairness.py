@@ -56,6 +56,13 @@ def _solved(records: list[TrialRecord]) -> str:
     return f"{k}/{len(records)} ({k / len(records):.0%})"
 
 
+def _row(cells: list[str], header: bool = False) -> None:
+    """One row of a Markdown table (and the rule under it, for a header)."""
+    print("| " + " | ".join(cells) + " |")
+    if header:
+        print("|" + "---|" * len(cells))
+
+
 def _common(by_planner: dict[str, dict[tuple[int, int], list[TrialRecord]]], trials: int) -> set[tuple[int, int]]:
     """The (seed, context) pairs every planner finished all trials of."""
     sets = [{k for k, rs in episodes.items() if len(rs) == trials} for episodes in by_planner.values()]
@@ -98,7 +105,7 @@ def tables(directories: list[Path]) -> None:
                 )
                 if any(row.estimated for row in rows):
                     print(f"\n{planner}: latent estimates it planned with (trials 2 onwards)\n")
-                    print(format_estimates(rows))
+                    print(f"```\n{format_estimates(rows)}\n```")
 
 
 def _task_table(
@@ -117,11 +124,11 @@ def _task_table(
         return [rs[k] for key, rs in sorted(by_planner[planner].items()) if key in keep]
 
     head = [f"regret@{k + 1}" for k in range(trials)]
-    print(" | ".join(["planner", *head, "solved@1", f"solved@{trials}"]))
+    _row(["planner", *head, "solved@1", f"solved@{trials}"], header=True)
     order = [p for _, a, b in REGIMES + HIFI for p in (a, b)] + ["random"]
     for planner in sorted(by_planner, key=lambda p: (order.index(p) if p in order else len(order), p)):
         cells = [_ci([r.regret for r in at(planner, k)]) for k in range(trials)]
-        print(" | ".join([planner, *cells, _solved(at(planner, 0)), _solved(at(planner, trials - 1))]))
+        _row([planner, *cells, _solved(at(planner, 0)), _solved(at(planner, trials - 1))])
     last = trials - 1
 
     def paired(planner: str, reference: str) -> str:
@@ -139,8 +146,22 @@ def _task_table(
     for pairs in blocks:
         header = headers[pairs]
         references = REGIMES[0][1:] if pairs is REGIMES else ("phyplan", "phyplan")
-        print(f"\nmethod | {header.split(' | ')[0]}: planner | regret | solved | Δ", end="")
-        print(f" | {header.split(' | ')[1]}: planner | regret | solved | Δ")
+        first_head, second_head = header.split(" | ")
+        print()
+        _row(
+            [
+                "method",
+                f"{first_head}: planner",
+                "regret",
+                "solved",
+                "Δ",
+                f"{second_head}: planner",
+                "regret",
+                "solved",
+                "Δ",
+            ],
+            header=True,
+        )
         for method, first, second in pairs:
             cells = [method]
             for planner, reference in zip((first, second), references, strict=True):
@@ -149,7 +170,7 @@ def _task_table(
                     continue
                 rs = at(planner, last)
                 cells += [planner, _ci([r.regret for r in rs]), _solved(rs), paired(planner, reference)]
-            print(" | ".join(cells))
+            _row(cells)
 
 
 def estimator(tasks: list[str], contexts: int, seed: int = 0) -> None:

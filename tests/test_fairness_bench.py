@@ -11,7 +11,26 @@ def test_tables_use_the_contexts_every_planner_finished():
     out = _run("benchmarks/fairness.py", "tables", str(ROOT / "tests" / "data" / "smoke-sweep"))
     heads = [line for line in out.splitlines() if line.startswith("## ")]
     assert len(heads) == 4 and all("2 contexts, the same for every planner, 3 trials" in h for h in heads)
-    assert "PhyPlan | phyplan | " in out and "| phyplan-reward | not run" in out  # a planner the sweep lacks
+    assert "| PhyPlan | phyplan | " in out and "| phyplan-reward | not run" in out  # a planner the sweep lacks
+
+
+def test_tables_join_sweeps_on_the_same_contexts(tmp_path):
+    """Two sweeps that split the planners give the tables of the one sweep that ran them all."""
+    import json
+    import shutil
+
+    sweep = ROOT / "tests" / "data" / "smoke-sweep"
+    parts = [tmp_path / "a", tmp_path / "b"]
+    lines = (sweep / "results.jsonl").read_text().splitlines()
+    planners = sorted({json.loads(line)["key"].split("/")[1] for line in lines})
+    assert len(planners) > 1
+    for part, mine in zip(parts, (planners[:1], planners[1:]), strict=True):
+        shutil.copytree(sweep, part)
+        kept = [line for line in lines if json.loads(line)["key"].split("/")[1] in mine]
+        (part / "results.jsonl").write_text("\n".join(kept) + "\n")
+    whole = _run("benchmarks/fairness.py", "tables", str(sweep))
+    assert _run("benchmarks/fairness.py", "tables", *map(str, parts)) == whole
+    assert _run("benchmarks/fairness.py", "tables", str(parts[0])) != whole
 
 
 @pytest.mark.slow
