@@ -17,6 +17,10 @@ produces an estimate and how far that is from the truth, next to the nominal val
     python benchmarks/fairness.py estimator [--contexts 30] [--tasks slide bridge]
     python benchmarks/fairness.py probes [--contexts 30]
 
+``reuse`` compares the landings hifi-mcts searches with (pybullet's reused scene) with full rollouts:
+
+    python benchmarks/fairness.py reuse [--contexts 3] [--actions 20] [--save FILE] [--against FILE]
+
 ``probes`` checks two figures the README quoted: how fast the coarse model sends the struck puck against the fine
 simulator, and how far its Bounce landing is from the fine one.
 """
@@ -244,6 +248,39 @@ def probes(contexts: int, seed: int = 0) -> None:
         fine.close()
 
 
+def reuse(contexts: int, actions: int, save: Path | None, against: Path | None, seed: int = 0) -> None:
+    """pybullet's landings from a reused scene (what hifi-mcts searches with) against full rollouts (the real
+    trials): how far apart they land, per task. ``save`` writes the full rollouts' landings, times and tracks;
+    ``against`` compares them bitwise with a file saved by another checkout (e.g. main)."""
+    fine, reused = make_simulator("pybullet"), make_simulator("pybullet")
+    full: dict[str, np.ndarray] = {}
+    print("task | actions | median |Δ landing| (m) | max |Δ landing| (m)")
+    try:
+        for task_id in ("launch", "bounce", "slide", "bridge"):
+            task = load_task(task_id)
+            off = []
+            for c in range(contexts):
+                context = task.context(seed, c)
+                batch = task.action_space.denormalise(
+                    np.random.default_rng([seed, c]).random((actions, task.action_space.dim))
+                )
+                outcomes = fine.rollout(task, context, batch)
+                landed = np.array([o.landing for o in outcomes])
+                full[f"{task_id}/{c}/landing"] = np.column_stack([landed, [o.time for o in outcomes]])
+                full[f"{task_id}/{c}/track"] = np.concatenate([o.piece.positions for o in outcomes])
+                off += list(np.hypot(*(reused.landings(task, context, batch) - landed)[:, :2].T))
+            print(f"{task_id} | {len(off)} | {np.median(off):.1e} | {max(off):.1e}")
+    finally:
+        fine.close()
+        reused.close()
+    if save is not None:
+        np.savez(save, **full)
+    if against is not None:
+        with np.load(against) as theirs:
+            same = set(theirs.files) == set(full) and all(np.array_equal(theirs[k], full[k]) for k in full)
+        print(f"full rollouts {'bitwise equal to' if same else 'DIFFER from'} {against}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="part", required=True)
@@ -256,9 +293,17 @@ def main() -> None:
     p = sub.add_parser("probes", help="the coarse model against the fine simulator: puck speed, bounce landing")
     p.add_argument("--contexts", type=int, default=30)
     p.add_argument("--seed", type=int, default=0)
+    r = sub.add_parser("reuse", help="landings from a reused pybullet scene against full rollouts")
+    r.add_argument("--contexts", type=int, default=3)
+    r.add_argument("--actions", type=int, default=20)
+    r.add_argument("--seed", type=int, default=0)
+    r.add_argument("--save", type=Path, help="write the full rollouts (.npz), to compare another checkout's with")
+    r.add_argument("--against", type=Path, help="compare the full rollouts bitwise with a saved .npz")
     args = ap.parse_args()
     if args.part == "tables":
         tables(args.dir)
+    elif args.part == "reuse":
+        reuse(args.contexts, args.actions, args.save, args.against, args.seed)
     elif args.part == "probes":
         probes(args.contexts, args.seed)
     else:

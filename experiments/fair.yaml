@@ -1,7 +1,7 @@
 # Equal feedback, equal contexts: every planner on the same seeded contexts, each adaptive planner both on the
 # scalar reward (the baselines' signal) and on the landing point (PhyPlan's signal), and the high-fidelity MCTS with
 # and without PhyPlan's latent estimates. docs/comparisons.md has the tables (benchmarks/fairness.py makes them).
-# 10 contexts fit a shared 2-core machine (busy with other jobs) in about an hour with --workers 2; raise it where time allows.
+# 10 contexts (the earlier sweep); experiments/fair50.yaml and fair50-hifi.yaml run all 50.
 name: fair
 description: >
   Equal-feedback comparison. Landing-point feedback: phyplan, dqn-landing, ppo-landing. Reward-only feedback:

@@ -1,6 +1,7 @@
 # The paper's comparison (Fig. 5 and Table III): PhyPlan against the baselines on the four tasks, every planner on
-# the same 50 seeded contexts. hifi-mcts (every rollout in pybullet) is slow: 15-40 s an episode on a free core,
-# about 1.5 core-hours for each variant's 200 episodes, so run it with --workers (or the ray executor) and --resume.
+# the same 50 seeded contexts. hifi-mcts (every rollout in pybullet, samples 10) is the slow one: 7-15 s an episode
+# under load (Launch, Slide; Bridge about twice that), so run it with --workers (or the ray executor) and --resume.
+# experiments/fair50.yaml + fair50-hifi.yaml are the same comparison without the no-adaptation ablations and the LLM.
 name: paper
 description: >
   PhyPlan and its no-adaptation ablation against DQN, PPO (each with and without GP adaptation), the LLM planner
