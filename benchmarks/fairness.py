@@ -107,9 +107,15 @@ def tables(directories: list[Path]) -> None:
                 rows = summarize_estimates(
                     [r for key, rs in by_planner[planner].items() if key in everyone for r in rs], task
                 )
-                if any(row.estimated for row in rows):
-                    print(f"\n{planner}: latent estimates it planned with (trials 2 onwards)\n")
-                    print(f"```\n{format_estimates(rows)}\n```")
+                if not any(row.estimated for row in rows):
+                    continue
+                if not any(
+                    len({tuple(sorted(r.estimates.items())) for r in rs}) > 1 for rs in by_planner[planner].values()
+                ):
+                    print(f"\n{planner}: plans with the same latents on every trial (no estimate from its trials)")
+                    continue
+                print(f"\n{planner}: latent estimates it planned with (trials 2 onwards)\n")
+                print(f"```\n{format_estimates(rows)}\n```")
 
 
 def _task_table(
