@@ -48,6 +48,8 @@ REGIMES = (
     ("PPO", "ppo-landing", "ppo"),
 )
 HIFI = (("hifi-MCTS", "hifi-mcts", "hifi-mcts-nominal"),)  # (with PhyPlan's latent estimates, nominal latents)
+# (planner, its control: the same search, belief and budget over the composed skills; experiments/fair50-budget.yaml)
+CONTROLS = (("hifi-mcts", "phyplan-point10"),)
 
 
 def _ci(values: list[float]) -> str:
@@ -181,6 +183,10 @@ def _task_table(
                 rs = at(planner, last)
                 cells += [planner, _ci([r.regret for r in rs]), _solved(rs), paired(planner, reference)]
             _row(cells)
+    for planner, control in CONTROLS:
+        if HIFI in blocks and planner in by_planner and control in by_planner:
+            print(f"\n{planner} − {control} (the same search, belief and budget; only the model differs): ", end="")
+            print(f"Δ {paired(planner, control)}")
 
 
 def estimator(tasks: list[str], contexts: int, seed: int = 0) -> None:
