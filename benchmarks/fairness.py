@@ -48,8 +48,13 @@ REGIMES = (
     ("PPO", "ppo-landing", "ppo"),
 )
 HIFI = (("hifi-MCTS", "hifi-mcts", "hifi-mcts-nominal"),)  # (with PhyPlan's latent estimates, nominal latents)
-# (planner, its control: the same search, belief and budget over the composed skills; experiments/fair50-budget.yaml)
-CONTROLS = (("hifi-mcts", "phyplan-point10"),)
+# (planner, reference, what differs): paired differences printed under the every-planner table
+CONTROLS = (
+    ("phyplan", "phyplan-reward", "the feedback: landing point and track against the reward only"),
+    ("hifi-mcts", "hifi-mcts-nominal", "the latents: PhyPlan's estimates against the nominal values"),
+    # experiments/fair50-budget.yaml: PhyPlan with hifi-mcts's point belief and budget, over the composed skills
+    ("hifi-mcts", "phyplan-point10", "the model alone: pybullet against the skills, the same search, belief, budget"),
+)
 
 
 def _ci(values: list[float]) -> str:
@@ -183,10 +188,12 @@ def _task_table(
                 rs = at(planner, last)
                 cells += [planner, _ci([r.regret for r in rs]), _solved(rs), paired(planner, reference)]
             _row(cells)
-    for planner, control in CONTROLS:
-        if HIFI in blocks and planner in by_planner and control in by_planner:
-            print(f"\n{planner} − {control} (the same search, belief and budget; only the model differs): ", end="")
-            print(f"Δ {paired(planner, control)}")
+    pairs = [c for c in CONTROLS if HIFI in blocks and c[0] in by_planner and c[1] in by_planner]
+    if pairs:
+        print()
+        _row(["paired after the last trial", "differs in", "Δ regret"], header=True)
+        for planner, control, what in pairs:
+            _row([f"{planner} − {control}", what, paired(planner, control)])
 
 
 def estimator(tasks: list[str], contexts: int, seed: int = 0) -> None:
