@@ -1,7 +1,8 @@
 """Fair comparisons: tables from one sweep in which every planner ran on the same contexts, and PhyPlan's latent
 estimator on its own.
 
-``tables DIR`` reads the results of ``phyplan bench experiments/fair.yaml --workers 2 --out DIR`` and prints, per
+``tables DIR [DIR ...]`` reads the results of ``phyplan bench experiments/fair.yaml --workers 2 --out DIR`` (or of
+several sweeps on the same seed and contexts, e.g. experiments/fair50.yaml and fair50-hifi.yaml) and prints, per
 task, the regret after each trial (mean ± 95% CI over contexts) and the share of contexts solved, the two feedback
 regimes side by side (each adaptive planner on the landing point, PhyPlan's signal, and on the reward only, the
 baselines' signal) with the paired difference to PhyPlan on the same signal (``phyplan``, ``phyplan-reward``; the
@@ -12,9 +13,13 @@ a planner of an unfinished sweep with under half the contexts of the others is l
 ``estimator`` runs the skill chain's latent inference on one random real trial per context and says how often it
 produces an estimate and how far that is from the truth, next to the nominal value's error.
 
-    python benchmarks/fairness.py tables DIR
+    python benchmarks/fairness.py tables DIR [DIR ...]
     python benchmarks/fairness.py estimator [--contexts 30] [--tasks slide bridge]
     python benchmarks/fairness.py probes [--contexts 30]
+
+``reuse`` compares the landings hifi-mcts searches with (pybullet's reused scene) with full rollouts:
+
+    python benchmarks/fairness.py reuse [--contexts 3] [--actions 20] [--save FILE] [--against FILE]
 
 ``probes`` checks two figures the README quoted: how fast the coarse model sends the struck puck against the fine
 simulator, and how far its Bounce landing is from the fine one.
@@ -43,6 +48,13 @@ REGIMES = (
     ("PPO", "ppo-landing", "ppo"),
 )
 HIFI = (("hifi-MCTS", "hifi-mcts", "hifi-mcts-nominal"),)  # (with PhyPlan's latent estimates, nominal latents)
+# (planner, reference, what differs): paired differences printed under the every-planner table
+CONTROLS = (
+    ("phyplan", "phyplan-reward", "the feedback: landing point and track against the reward only"),
+    ("hifi-mcts", "hifi-mcts-nominal", "the latents: PhyPlan's estimates against the nominal values"),
+    # experiments/fair50-budget.yaml: PhyPlan with hifi-mcts's point belief and budget, over the composed skills
+    ("hifi-mcts", "phyplan-point10", "the model alone: pybullet against the skills, the same search, belief, budget"),
+)
 
 
 def _ci(values: list[float]) -> str:
@@ -55,78 +67,133 @@ def _solved(records: list[TrialRecord]) -> str:
     return f"{k}/{len(records)} ({k / len(records):.0%})"
 
 
+def _row(cells: list[str], header: bool = False) -> None:
+    """One row of a Markdown table (and the rule under it, for a header)."""
+    print("| " + " | ".join(cells) + " |")
+    if header:
+        print("|" + "---|" * len(cells))
+
+
 def _common(by_planner: dict[str, dict[tuple[int, int], list[TrialRecord]]], trials: int) -> set[tuple[int, int]]:
     """The (seed, context) pairs every planner finished all trials of."""
     sets = [{k for k, rs in episodes.items() if len(rs) == trials} for episodes in by_planner.values()]
     return set.intersection(*sets) if sets else set()
 
 
-def tables(directory: Path) -> None:
-    records, failed = load_records(directory)
+Episodes = dict[str, dict[tuple[int, int], list[TrialRecord]]]  # planner -> (seed, context) -> its trials
+
+
+def tables(directories: list[Path]) -> None:
+    """Per task: the equal-feedback planners on the contexts all of them finished, then every planner, hifi-mcts
+    included, on the contexts all of them finished (one table when the two sets are the same)."""
+    records: list[TrialRecord] = []
+    failed: list[dict] = []
+    for directory in directories:
+        more, lost = load_records(directory)
+        records += more
+        failed += lost
     if failed:
         print(f"{len(failed)} failed episodes: {[line['key'] for line in failed]}")
     trials = max(r.trial for r in records) + 1
-    by_task: dict[str, dict[str, dict[tuple[int, int], list[TrialRecord]]]] = defaultdict(
-        lambda: defaultdict(lambda: defaultdict(list))
-    )
+    by_task: dict[str, Episodes] = defaultdict(lambda: defaultdict(lambda: defaultdict(list)))
     for r in records:
         by_task[r.task][r.planner][(r.seed, r.context)].append(r)
+    equal = {p for _, a, b in REGIMES for p in (a, b)} | {"random"}
     for task_id, by_planner in by_task.items():
         done = {p: sum(len(rs) == trials for rs in e.values()) for p, e in by_planner.items()}
         short = {p: n for p, n in done.items() if 2 * n < max(done.values())}  # an unfinished sweep's slow planners
         by_planner = {p: e for p, e in by_planner.items() if p not in short}
-        keep = _common(by_planner, trials)
-        every = set().union(*(set(e) for e in by_planner.values()))
-        left_out = f"; {len(every - keep)} contexts left out: not finished by every planner" if every - keep else ""
-        print(f"\n## {task_id}: {len(keep)} contexts, the same for every planner, {trials} trials{left_out}\n")
-        for planner, n in short.items():
-            print(f"{planner}: left out, finished {n} contexts only (under half the others')")
-
-        def at(planner: str, k: int, keep: set = keep, by_planner: dict = by_planner) -> list[TrialRecord]:
-            return [rs[k] for key, rs in sorted(by_planner[planner].items()) if key in keep]
-
-        head = [f"regret@{k + 1}" for k in range(trials)]
-        print(" | ".join(["planner", *head, "solved@1", f"solved@{trials}"]))
-        order = [p for _, a, b in REGIMES + HIFI for p in (a, b)] + ["random"]
-        for planner in sorted(by_planner, key=lambda p: (order.index(p) if p in order else len(order), p)):
-            cells = [_ci([r.regret for r in at(planner, k)]) for k in range(trials)]
-            print(" | ".join([planner, *cells, _solved(at(planner, 0)), _solved(at(planner, trials - 1))]))
-
-        last = trials - 1
-
-        def paired(planner: str, reference: str, last: int = last, by_planner: dict = by_planner) -> str:
-            """regret − the reference's, context by context (the same contexts), mean ± 95% CI."""
-            if reference not in by_planner or planner == reference:
-                return "—"
-            ours, theirs = ([r.regret for r in at(p, last)] for p in (planner, reference))
-            return _ci(list(np.array(ours) - np.array(theirs)))
-
-        print(f"\nafter {trials} trials; Δ = regret − that column's PhyPlan row, paired by context (mean ± 95% CI)")
-        for header, pairs in (
-            ("feedback: landing point (PhyPlan's signal) | reward only (the baselines' signal)", REGIMES),
-            ("latents: PhyPlan's estimates | nominal", HIFI),
-        ):
-            references = REGIMES[0][1:] if pairs is REGIMES else ("phyplan", "phyplan")
-            print(f"\nmethod | {header.split(' | ')[0]}: planner | regret | solved | Δ", end="")
-            print(f" | {header.split(' | ')[1]}: planner | regret | solved | Δ")
-            for method, first, second in pairs:
-                cells = [method]
-                for planner, reference in zip((first, second), references, strict=True):
-                    if planner not in by_planner:
-                        cells += [planner, "not run", "", ""]
-                        continue
-                    rs = at(planner, last)
-                    cells += [planner, _ci([r.regret for r in rs]), _solved(rs), paired(planner, reference)]
-                print(" | ".join(cells))
+        everyone = _common(by_planner, trials)
+        feedback = {p: e for p, e in by_planner.items() if p in equal}
+        if len(feedback) < len(by_planner) and len(_common(feedback, trials)) > len(everyone):
+            _task_table(task_id, feedback, trials, "the equal-feedback planners", (REGIMES,))
+        _task_table(task_id, by_planner, trials, "every planner", (REGIMES, HIFI), short)
         task = load_task(task_id)
         if task.spec.latents:
             for planner in by_planner:
                 rows = summarize_estimates(
-                    [r for key, rs in by_planner[planner].items() if key in keep for r in rs], task
+                    [r for key, rs in by_planner[planner].items() if key in everyone for r in rs], task
                 )
-                if any(row.estimated for row in rows):
-                    print(f"\n{planner}: latent estimates it planned with (trials 2 onwards)\n")
-                    print(format_estimates(rows))
+                if not any(row.estimated for row in rows):
+                    continue
+                if not any(
+                    len({tuple(sorted(r.estimates.items())) for r in rs}) > 1 for rs in by_planner[planner].values()
+                ):
+                    print(f"\n{planner}: plans with the same latents on every trial (no estimate from its trials)")
+                    continue
+                print(f"\n{planner}: latent estimates it planned with (trials 2 onwards)\n")
+                print(f"```\n{format_estimates(rows)}\n```")
+
+
+def _task_table(
+    task_id: str, by_planner: Episodes, trials: int, who: str, blocks: tuple, short: dict[str, int] | None = None
+) -> None:
+    """Regret after each trial and solved shares on the contexts every planner of ``by_planner`` finished, then
+    the paired differences of ``blocks`` (REGIMES: to PhyPlan on the same signal; HIFI: to ``phyplan``)."""
+    keep = _common(by_planner, trials)
+    every = set().union(*(set(e) for e in by_planner.values()))
+    left_out = f"; {len(every - keep)} contexts left out: not finished by every planner" if every - keep else ""
+    print(f"\n## {task_id}: {who}, {len(keep)} contexts, the same for every planner, {trials} trials{left_out}\n")
+    for planner, n in (short or {}).items():
+        print(f"{planner}: left out, finished {n} contexts only (under half the others')")
+
+    def at(planner: str, k: int) -> list[TrialRecord]:
+        return [rs[k] for key, rs in sorted(by_planner[planner].items()) if key in keep]
+
+    head = [f"regret@{k + 1}" for k in range(trials)]
+    _row(["planner", *head, "solved@1", f"solved@{trials}"], header=True)
+    order = [p for _, a, b in REGIMES + HIFI for p in (a, b)] + ["random"]
+    for planner in sorted(by_planner, key=lambda p: (order.index(p) if p in order else len(order), p)):
+        cells = [_ci([r.regret for r in at(planner, k)]) for k in range(trials)]
+        _row([planner, *cells, _solved(at(planner, 0)), _solved(at(planner, trials - 1))])
+    last = trials - 1
+
+    def paired(planner: str, reference: str) -> str:
+        """regret − the reference's, context by context (the same contexts), mean ± 95% CI."""
+        if reference not in by_planner or planner == reference:
+            return "—"
+        ours, theirs = ([r.regret for r in at(p, last)] for p in (planner, reference))
+        return _ci(list(np.array(ours) - np.array(theirs)))
+
+    print(f"\nafter {trials} trials; Δ = regret − that column's PhyPlan row, paired by context (mean ± 95% CI)")
+    headers = {
+        REGIMES: "feedback: landing point (PhyPlan's signal) | reward only (the baselines' signal)",
+        HIFI: "latents: PhyPlan's estimates | nominal",
+    }
+    for pairs in blocks:
+        header = headers[pairs]
+        references = REGIMES[0][1:] if pairs is REGIMES else ("phyplan", "phyplan")
+        first_head, second_head = header.split(" | ")
+        print()
+        _row(
+            [
+                "method",
+                f"{first_head}: planner",
+                "regret",
+                "solved",
+                "Δ",
+                f"{second_head}: planner",
+                "regret",
+                "solved",
+                "Δ",
+            ],
+            header=True,
+        )
+        for method, first, second in pairs:
+            cells = [method]
+            for planner, reference in zip((first, second), references, strict=True):
+                if planner not in by_planner:
+                    cells += [planner, "not run", "", ""]
+                    continue
+                rs = at(planner, last)
+                cells += [planner, _ci([r.regret for r in rs]), _solved(rs), paired(planner, reference)]
+            _row(cells)
+    pairs = [c for c in CONTROLS if HIFI in blocks and c[0] in by_planner and c[1] in by_planner]
+    if pairs:
+        print()
+        _row(["paired after the last trial", "differs in", "Δ regret"], header=True)
+        for planner, control, what in pairs:
+            _row([f"{planner} − {control}", what, paired(planner, control)])
 
 
 def estimator(tasks: list[str], contexts: int, seed: int = 0) -> None:
@@ -200,11 +267,44 @@ def probes(contexts: int, seed: int = 0) -> None:
         fine.close()
 
 
+def reuse(contexts: int, actions: int, save: Path | None, against: Path | None, seed: int = 0) -> None:
+    """pybullet's landings from a reused scene (what hifi-mcts searches with) against full rollouts (the real
+    trials): how far apart they land, per task. ``save`` writes the full rollouts' landings, times and tracks;
+    ``against`` compares them bitwise with a file saved by another checkout (e.g. main)."""
+    fine, reused = make_simulator("pybullet"), make_simulator("pybullet")
+    full: dict[str, np.ndarray] = {}
+    print("task | actions | median |Δ landing| (m) | max |Δ landing| (m)")
+    try:
+        for task_id in ("launch", "bounce", "slide", "bridge"):
+            task = load_task(task_id)
+            off = []
+            for c in range(contexts):
+                context = task.context(seed, c)
+                batch = task.action_space.denormalise(
+                    np.random.default_rng([seed, c]).random((actions, task.action_space.dim))
+                )
+                outcomes = fine.rollout(task, context, batch)
+                landed = np.array([o.landing for o in outcomes])
+                full[f"{task_id}/{c}/landing"] = np.column_stack([landed, [o.time for o in outcomes]])
+                full[f"{task_id}/{c}/track"] = np.concatenate([o.piece.positions for o in outcomes])
+                off += list(np.hypot(*(reused.landings(task, context, batch) - landed)[:, :2].T))
+            print(f"{task_id} | {len(off)} | {np.median(off):.1e} | {max(off):.1e}")
+    finally:
+        fine.close()
+        reused.close()
+    if save is not None:
+        np.savez(save, **full)
+    if against is not None:
+        with np.load(against) as theirs:
+            same = set(theirs.files) == set(full) and all(np.array_equal(theirs[k], full[k]) for k in full)
+        print(f"full rollouts {'bitwise equal to' if same else 'DIFFER from'} {against}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="part", required=True)
     t = sub.add_parser("tables", help="tables from a sweep of experiments/fair.yaml")
-    t.add_argument("dir", type=Path)
+    t.add_argument("dir", type=Path, nargs="+", help="results folders of sweeps on the same seed and contexts")
     e = sub.add_parser("estimator", help="latent estimates from one random trial per context")
     e.add_argument("--contexts", type=int, default=30)
     e.add_argument("--seed", type=int, default=0)
@@ -212,9 +312,17 @@ def main() -> None:
     p = sub.add_parser("probes", help="the coarse model against the fine simulator: puck speed, bounce landing")
     p.add_argument("--contexts", type=int, default=30)
     p.add_argument("--seed", type=int, default=0)
+    r = sub.add_parser("reuse", help="landings from a reused pybullet scene against full rollouts")
+    r.add_argument("--contexts", type=int, default=3)
+    r.add_argument("--actions", type=int, default=20)
+    r.add_argument("--seed", type=int, default=0)
+    r.add_argument("--save", type=Path, help="write the full rollouts (.npz), to compare another checkout's with")
+    r.add_argument("--against", type=Path, help="compare the full rollouts bitwise with a saved .npz")
     args = ap.parse_args()
     if args.part == "tables":
         tables(args.dir)
+    elif args.part == "reuse":
+        reuse(args.contexts, args.actions, args.save, args.against, args.seed)
     elif args.part == "probes":
         probes(args.contexts, args.seed)
     else:
