@@ -38,9 +38,9 @@ def estimates(task: Task, coarse, sim, truths, actions) -> np.ndarray:
     return np.array(out)
 
 
-# the 45° bound was 0.08 before the bounce skill was retrained at e = 1, μ = 0 (docs/planning.md); the worst case
-# there is now 0.102 (e = 0.6, one action); the 5% is not met on either incline
-@pytest.mark.parametrize("incline,tol", [(math.pi / 3, 0.06), (math.pi / 4, 0.11)])
+# the 5%: met since the fine simulator's impacts stopped depending on the step phase and bounce was retrained
+# on that data (the bounds were 0.06 / 0.11 before; worst now 0.015 / 0.017)
+@pytest.mark.parametrize("incline,tol", [(math.pi / 3, 0.05), (math.pi / 4, 0.05)])
 @pytest.mark.slow
 def test_bounce_recovers_the_wedge_restitution(coarse, sim, incline, tol):
     lat = {"name": "wedge_e", "object": "wedge", "property": "restitution", "low": 0.5, "high": 1.0}
@@ -53,6 +53,7 @@ def test_hit_estimates_the_piece_mass(coarse, sim):
     lat = {"name": "ball_mass", "object": "ball", "property": "mass", "low": 0.001, "high": 0.05}
     task = with_latent("launch", lat, **{"3.bob_mass": 0.1})
     err = estimates(task, coarse, sim, (0.02, 0.045), ([0.5, 0.7], [1.0, 1.3]))
-    # one speed measures the mass ratio weakly (v ∝ 1/(1 + m/M)): a few percent of speed is tens of percent of mass
-    assert np.median(np.abs(err)) < 0.15, err
+    # one speed measures the mass ratio weakly (v ∝ 1/(1 + m/M)): 0.1% of speed is ~1% of mass here; with impacts
+    # that do not depend on the step phase the estimate is within 5% (the bound was a 15% median before; worst now 1.2%)
+    assert np.abs(err).max() < 0.05, err
     assert ("sphere", "mass") in coarse.skill("hit").infers

@@ -71,8 +71,8 @@ def test_the_accuracy_check_fails_without_the_learning(skill_id, held_out):
 
 def test_zeroing_leaves_the_formula():
     hit = REG.load("skill", "hit")()
-    x = torch.tensor([[2.0, 0.5, 0.1, 0.8]])  # u, m_bob, m_piece, e
-    u, mb, mp, e = x[0].tolist()
+    x = torch.tensor([[2.0, 0.5, 0.1, 0.8, 1.0]])  # u, m_bob, m_piece, e, flat
+    u, mb, mp, e, _ = x[0].tolist()
     ideal = [(1 + e) * mb / (mb + mp) * u, (mb - e * mp) / (mb + mp) * u]
     assert zeroed(hit)._forward(x)[0].tolist() == pytest.approx(ideal, rel=1e-6)
     assert hit._forward(x)[0].tolist() != pytest.approx(ideal, rel=1e-6)  # the shipped network does correct it
@@ -120,4 +120,5 @@ def test_skills_eval_has_a_formula_row_and_says_where_the_network_does_not_beat_
         for variant in SHIPPED_VARIANTS:
             for where, mine, theirs in zip(("inside", "outside"), rows[(skill_id, variant)], formula, strict=True):
                 said = any(n.startswith(f"note: {skill_id} {variant} does not beat its formula {where}") for n in notes)
-                assert said == (mine >= theirs), (skill_id, variant, where)
+                if mine != theirs:  # equal as printed (3 digits): the note follows digits the table does not show
+                    assert said == (mine > theirs), (skill_id, variant, where)

@@ -106,10 +106,13 @@ def test_the_task_pendulum_reaches_the_bottom_at_the_energy_speed():
 def test_hit_is_close_to_an_elastic_impact(variant):
     skill = make_skill("hit", variant=variant)
     x = _grid(skill, 2000)
-    u, mb, mp, e = x.unbind(dim=1)
+    x[:, 4] = torch.arange(len(x)) % 2  # a ball on a pillar, a puck on a table
+    u, mb, mp, e, _ = x.unbind(dim=1)
     ideal = (1 + e) * mb / (mb + mp) * u
-    vp = skill.forward(x)[:, 0]
-    assert ((vp - ideal) / ideal).abs().median() < 0.04
+    off = (skill.forward(x)[:, 0] - ideal) / ideal
+    assert off.abs().median() < 0.01
+    # the ball's is a point impact; the puck's side meets the bob's face along a line, a little faster (pybullet)
+    assert off[::2].abs().median() < 0.003 < off[1::2].median()
 
 
 def test_bounce_reflects_off_a_frictionless_incline():

@@ -2,13 +2,16 @@
 
 Data-driven, with an optional physics prior for the pinn variant: momentum, m_b·u = m_b·v_b + m_p·v_p, and
 restitution, v_p - v_b = e·u (an idealised point impact; the fine simulator's box bob departs from it by a few
-percent, so the prior is weighted lightly). The ansatz is that ideal impact plus a learned correction scaled by u
-(so nothing moves when u = 0), for every variant.
+percent on a flat-sided piece, so the prior is weighted lightly). The ansatz is that ideal impact plus a learned
+correction scaled by u (so nothing moves when u = 0), for every variant.
 
-Training data: the Launch arrangement (a ball at rest on a frictionless pillar, the bob's lowest point touching
-it) in the pybullet fine simulator, over bob speed u at impact, bob mass, piece mass and restitution e (the
-product of the two bodies' values, as pybullet combines them). Speeds are measured from the tracks (see
-:func:`_strike` for a camera's).
+Training data, in the pybullet fine simulator, over bob speed u at impact, bob mass, piece mass, restitution e
+(the product of the two bodies' values, as pybullet combines them) and the piece's shape, ``flat``: half the
+rollouts strike a ball at rest on a frictionless pillar (Launch, ``flat`` = 0), half a puck at rest on a table
+(Slide, Bridge: a cylinder, whose side meets the bob's face along a line, ``flat`` = 1; a box piece is queried as
+flat too). The bob's lowest point touches the piece; above 2.4 m/s the data's pendulum is longer than 0.3 m, so
+that u up to 5.5 m/s (a 1.5 m pendulum released at 90°) is reached from a release of at most 90°. Speeds are
+measured from the tracks (see :func:`_strike` for a camera's).
 """
 
 from __future__ import annotations
@@ -28,18 +31,19 @@ from phyplan.pinn import Dataset, NetworkSkill
 from phyplan.pinn.data import data_task, observed, rollouts
 
 G = 9.8
-LENGTH = 0.3
-BALL_Z = 0.32
+LENGTH = 0.3  # the data pendulum's length up to the speed it reaches from 90°; longer beyond
+PIECE_Z = 0.32  # the piece's centre in the data scenes (the top of the pillar / table plus its half height)
 
 
-def _strike(ball: Track, bob: Track | None, seen: bool) -> tuple[float, float, float] | None:
+def _strike(ball: Track, bob: Track | None, seen: bool, bottom: float = PIECE_Z) -> tuple[float, float, float] | None:
     """The bob's speed as it strikes, the ball's speed after and the bob's velocity after; None if no strike shows.
 
     From the simulator's state at every step: the steps either side of the first that moves the ball. From a
     camera (``seen``): the strike lies before the first of two frames in a row that show the ball moved (by 5 mm);
     the ball's speed is the slope of a line through its frames from there on (it flies with constant horizontal
     velocity), and the bob's speeds at the lowest point of its arc follow by energy conservation from its last
-    frame before and its first after the strike whose central differences do not straddle it."""
+    frame before and its first after the strike whose central differences do not straddle it (``bottom``: the
+    height of the bob's centre there)."""
     if bob is None:
         return None
     if not seen:
@@ -69,26 +73,89 @@ def _strike(ball: Track, bob: Track | None, seen: bool) -> tuple[float, float, f
     j, i = int(pre[-1]), int(post[0])
 
     def at_bottom(n: int) -> float:
-        return float(np.sqrt(max(bob.velocities[n] @ bob.velocities[n] + 2 * G * (bob.positions[n, 2] - BALL_Z), 0)))
+        return float(np.sqrt(max(bob.velocities[n] @ bob.velocities[n] + 2 * G * (bob.positions[n, 2] - bottom), 0)))
 
     return at_bottom(j), v_piece, float(np.sign(-bob.velocities[i, 0])) * at_bottom(i)
 
 
+def flatness(piece: Any) -> float:
+    """The ``flat`` input of a piece: 0 for a sphere, 1 for a piece with upright sides."""
+    return 0.0 if piece.type == "sphere" else 1.0
+
+
+def _scene(mb: float, mp: float, e: float, flat: int, length: float) -> Any:
+    """A training scene: the bob's lowest point touching a ball on a pillar, or a puck on a table (``flat``)."""
+    if flat:
+        support = {
+            "name": "table",
+            "type": "box",
+            "size": [1.0, 1.0, PIECE_Z - 0.005],
+            "position": [-0.4, 0, (PIECE_Z - 0.005) / 2],
+            "fixed": True,
+            "friction": 0.3,
+            "restitution": 0.0,
+        }
+        piece = {
+            "name": "piece",
+            "type": "cylinder",
+            "radius": 0.02,
+            "height": 0.01,
+            "inertia": [1, 1, 1],
+            "friction": 1.0,
+        }
+    else:
+        support = {
+            "name": "table",
+            "type": "box",
+            "size": [0.05, 0.05, PIECE_Z - 0.02],
+            "position": [0, 0, (PIECE_Z - 0.02) / 2],
+            "fixed": True,
+            "friction": 0.0,
+            "restitution": 1.0,
+        }
+        piece = {"name": "piece", "type": "sphere", "radius": 0.02, "friction": 0.0}
+    bob = {
+        "name": "pendulum",
+        "type": "pendulum",
+        "pivot": [0.035, 0, PIECE_Z + length],
+        "length": length,
+        "bob_size": 0.03,
+        "bob_mass": mb,
+        "restitution": 1.0,
+    }
+    release = {"name": "theta", "object": "pendulum", "mode": "release_angle", "low": 0, "high": 3.2, "unit": "rad"}
+    return data_task(
+        "hit_data",
+        [
+            {"name": "floor", "type": "plane"},
+            support,
+            {**piece, "mass": mp, "position": [0, 0, PIECE_Z], "restitution": e},
+            bob,
+        ],
+        "piece",
+        [release],
+        landing=["floor"],
+        max_time=0.4 + 0.6 * math.sqrt(length),  # past the strike: a quarter period is about 0.59·√L s
+        ignore=[("pendulum", "table")] if flat else [],
+    )
+
+
 class Hit(NetworkSkill):
     id = "hit"
-    inputs = ("u", "m_bob", "m_piece", "e")
+    inputs = ("u", "m_bob", "m_piece", "e", "flat")
     outputs = ("v_piece", "v_bob")
     follows = ("swing",)
     infers = (("sphere", "mass"), ("cylinder", "mass"), ("box", "mass"))  # the piece's
     input_ranges: ClassVar[dict[str, tuple[float, float]]] = {
-        "u": (0.3, 3.0),
+        "u": (0.3, 5.5),
         "m_bob": (0.1, 2.0),
         "m_piece": (1e-5, 0.05),
         "e": (0.5, 1.0),
+        "flat": (0.0, 1.0),  # 0: a sphere, 1: a piece with upright sides (cylinder, box); drawn as 0 or 1 only
     }
-    extrapolation_ranges: ClassVar[dict[str, tuple[float, float]]] = {"u": (3.0, 3.3), "m_piece": (0.05, 0.08)}
+    extrapolation_ranges: ClassVar[dict[str, tuple[float, float]]] = {"u": (5.5, 6.0), "m_piece": (0.05, 0.08)}
     weights_dir = Path(__file__).parent / "weights"
-    default_rollouts = 250
+    default_rollouts = 500
     eps = 0.1
 
     def features(self, x: torch.Tensor) -> torch.Tensor:
@@ -99,12 +166,12 @@ class Hit(NetworkSkill):
 
     def ansatz(self, x: torch.Tensor, n: torch.Tensor) -> torch.Tensor:
         # the ideal point impact plus a learned correction scaled by u, for every variant
-        u, mb, mp, e = x.unbind(dim=1)
+        u, mb, mp, e = x[:, :4].unbind(dim=1)
         ideal = torch.stack([(1 + e) * mb / (mb + mp), (mb - e * mp) / (mb + mp)], dim=1)
         return u[:, None] * (ideal + n)
 
     def physics(self, x: torch.Tensor, y: torch.Tensor, dy: torch.Tensor | None) -> torch.Tensor:
-        u, mb, mp, e = x.unbind(dim=1)
+        u, mb, mp, e = x[:, :4].unbind(dim=1)
         vp, vb = y.unbind(dim=1)
         return torch.stack([(mb * (u - vb) - mp * vp) / (mb * u), (vp - vb - e * u) / u], dim=1)
 
@@ -113,62 +180,19 @@ class Hit(NetworkSkill):
         cls, rollouts_: int, rng: np.random.Generator, r: Mapping[str, tuple[float, float]], seed: int, simulator: Any
     ) -> Dataset:
         rows, outs = [], []
-        for _ in range(rollouts_):
+        for i in range(rollouts_):
             u = rng.uniform(*r["u"])
             mb, mp = (float(np.exp(rng.uniform(np.log(r[k][0]), np.log(r[k][1])))) for k in ("m_bob", "m_piece"))
             e = rng.uniform(*r["e"])
-            theta = math.acos(max(-1.0, 1 - u * u / (2 * G * LENGTH)))
-            task = data_task(
-                "hit_data",
-                [
-                    {"name": "floor", "type": "plane"},
-                    {
-                        "name": "pillar",
-                        "type": "box",
-                        "size": [0.05, 0.05, 0.3],
-                        "position": [0, 0, 0.15],
-                        "fixed": True,
-                        "friction": 0.0,
-                        "restitution": 1.0,
-                    },
-                    {
-                        "name": "ball",
-                        "type": "sphere",
-                        "radius": 0.02,
-                        "mass": mp,
-                        "position": [0, 0, BALL_Z],
-                        "friction": 0.0,
-                        "restitution": e,
-                    },
-                    {
-                        "name": "pendulum",
-                        "type": "pendulum",
-                        "pivot": [0.035, 0, BALL_Z + LENGTH],
-                        "length": LENGTH,
-                        "bob_size": 0.03,
-                        "bob_mass": mb,
-                        "restitution": 1.0,
-                    },
-                ],
-                "ball",
-                [
-                    {
-                        "name": "theta",
-                        "object": "pendulum",
-                        "mode": "release_angle",
-                        "low": 0,
-                        "high": 3.2,
-                        "unit": "rad",
-                    }
-                ],
-                landing=["floor"],
-                max_time=2.0,
-            )
-            (o,) = rollouts(task, np.array([[theta]]), simulator=simulator)
-            measured = None if o is None else _strike(o.piece, o.tracks.get("pendulum"), observed(simulator))
+            flat = i % 2  # alternate: a ball on a pillar, a puck on a table
+            length = max(LENGTH, 1.02 * u * u / (2 * G))  # u is reached from a release below 90°
+            theta = math.acos(max(-1.0, 1 - u * u / (2 * G * length)))
+            (o,) = rollouts(_scene(mb, mp, e, flat, length), np.array([[theta]]), simulator=simulator)
+            seen = observed(simulator)
+            measured = None if o is None else _strike(o.piece, o.tracks.get("pendulum"), seen)
             if measured is None:
                 continue
-            rows.append([measured[0], mb, mp, e])
+            rows.append([measured[0], mb, mp, e, flat])
             outs.append(list(measured[1:]))
         # the measured inputs can stray past the range's edge: keep only rows inside it
         return Dataset.of([np.array(rows)], [np.array(outs)], [np.arange(len(rows))], rollouts_, seed, r, cls.inputs)
@@ -179,6 +203,7 @@ class Hit(NetworkSkill):
         for bob, on, u, direction in strikes(self, world, batch, rows):
             e = np.full(len(on), piece.restitution * bob.restitution)
             x = np.stack([u, np.full(len(on), bob.bob_mass), np.full(len(on), piece.mass), e], 1)
+            x = np.concatenate([x, np.full((len(on), 1), flatness(piece))], axis=1)
             moving, v_piece = u > 1e-9, np.zeros(len(on))
             if moving.any():
                 v_piece[moving] = batch.query(self, on[moving], x[moving])[:, 0]
@@ -201,6 +226,6 @@ class Hit(NetworkSkill):
         length, theta, omega = body.spec.length, float(body.angle[0]), float(body.spin[0])
         u = math.sqrt((length * omega) ** 2 + 2 * world.gravity * length * (1 - math.cos(theta)))
         piece = world.piece.spec
-        x = torch.tensor([[u, body.spec.bob_mass, 0.0, piece.restitution * body.spec.restitution]])
+        x = torch.tensor([[u, body.spec.bob_mass, 0.0, piece.restitution * body.spec.restitution, flatness(piece)]])
         est = self.estimate_latents(x, {"v_piece": torch.tensor([v_piece])}, {"m_piece": (1e-5, 0.1)})
         return {(world.task.spec.piece, "mass"): est["m_piece"]}

@@ -5,7 +5,8 @@ every length in the training range. Hard initial conditions: θ = θ0 + τ·ω̃
 ω̃ = ω·√(L/g).
 
 Training data: a hinged bob released at θ0 with angular velocity ω0 in the pybullet fine simulator, for
-L in [0.2, 1.0] m; the bob's angle and angular velocity are read off its track at 20 random times per rollout.
+L in [0.2, 1.5] m (the long pendulums of composed tasks); the bob's angle and angular velocity are read off its
+track at 20 random times per rollout.
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ from phyplan.pinn import Dataset, NetworkSkill
 from phyplan.pinn.data import data_task, rollouts, uniform
 
 SAMPLES = 20  # times sampled per rollout
-PIVOT = (0.0, 0.0, 1.5)
+PIVOT = (0.0, 0.0, 2.0)  # high enough for the longest pendulum to clear the floor
 
 
 class Swing(NetworkSkill):
@@ -37,7 +38,7 @@ class Swing(NetworkSkill):
         "t": (0.0, 0.6),
         "theta0": (-math.pi / 2, math.pi / 2),
         "omega0": (-2.0, 2.0),
-        "length": (0.2, 1.0),
+        "length": (0.2, 1.5),
     }
     extrapolation_ranges: ClassVar[dict[str, tuple[float, float]]] = {
         "theta0": (math.pi / 2, 1.8),

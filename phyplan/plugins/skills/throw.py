@@ -28,8 +28,9 @@ class Throw(NetworkSkill):
     inputs = ("t", "vh0", "vz0")
     outputs = ("dh", "dz", "vh", "vz")
     time_input = "t"
-    input_ranges: ClassVar[dict[str, tuple[float, float]]] = {"t": (0.0, 1.0), "vh0": (0.0, 6.0), "vz0": (-6.0, 6.0)}
-    extrapolation_ranges: ClassVar[dict[str, tuple[float, float]]] = {"vh0": (6.0, 7.0), "vz0": (6.0, 7.0)}
+    input_ranges: ClassVar[dict[str, tuple[float, float]]] = {"t": (0.0, 1.0), "vh0": (0.0, 11.0), "vz0": (-6.0, 6.0)}
+    # vh0 up to 11 m/s: a light piece struck by a 1.5 m pendulum released at 90° (the widest hit range)
+    extrapolation_ranges: ClassVar[dict[str, tuple[float, float]]] = {"vh0": (11.0, 12.0), "vz0": (6.0, 7.0)}
     weights_dir = Path(__file__).parent / "weights"
     source = Rollouts(
         {
@@ -39,7 +40,7 @@ class Throw(NetworkSkill):
             ],
             "piece": "ball",
             "actions": [
-                {"name": "vh0", "object": "ball", "mode": "vx", "low": -10, "high": 10, "unit": "m/s"},
+                {"name": "vh0", "object": "ball", "mode": "vx", "low": -13, "high": 13, "unit": "m/s"},
                 {"name": "vz0", "object": "ball", "mode": "vz", "low": -10, "high": 10, "unit": "m/s"},
             ],
             "landing": ["floor"],

@@ -28,6 +28,16 @@ Vec = tuple[float, float, float]
 
 PYBULLET_ANGULAR_CAP = 100.0  # rad/s: pybullet's own default; a task that keeps it is built untouched
 
+#: The contact model of every scene (docs/explanation/tasks.md, departures). With pybullet's defaults an impact's
+#: outcome depends on where within the time step the contact begins: contacts are processed while the bodies are
+#: still apart (``contactProcessingThreshold``, a speculative margin that takes the gap off the rebound) and a
+#: penetration is pushed out by adding velocity (``contactERP``), so a struck piece left at 1.79-2.09x the bob's
+#: speed and a ball left a wedge 2-5% faster than it arrived. Contacts processed only once the bodies touch, and
+#: penetration left to the velocity solve, make impacts restitution-only: a ball struck off a pillar leaves at
+#: 2.000-2.005x the bob's speed (ideal 2.000), whatever the phase (``benchmarks/contact_phase.py``).
+CONTACT_ENGINE = {"contactERP": 0.0}
+CONTACT_BODY = {"contactProcessingThreshold": 1e-5}
+
 
 # -- the pieces every builder uses ------------------------------------------------------------------------------
 def set_dynamics(client: int, body: int, link: int, spec: Any) -> None:
@@ -57,6 +67,7 @@ def make_body(client: int, placed: Placed, shape: int, mass: float, visual: int 
         physicsClientId=client,
     )
     set_dynamics(client, body, -1, spec)
+    pb.changeDynamics(body, -1, **CONTACT_BODY, physicsClientId=client)
     if getattr(spec, "inertia", None) is not None and mass > 0:
         pb.changeDynamics(body, -1, localInertiaDiagonal=list(spec.inertia), physicsClientId=client)
     if mass > 0 and any(placed.velocity):
@@ -180,12 +191,14 @@ def _pendulum(client: int, placed: Placed, drawn: bool) -> int:
     pb.setJointMotorControl2(body, 0, pb.VELOCITY_CONTROL, force=0, physicsClientId=client)
     pb.changeDynamics(body, 0, jointDamping=0.0, physicsClientId=client)
     set_dynamics(client, body, 0, spec)
+    pb.changeDynamics(body, 0, **CONTACT_BODY, physicsClientId=client)
     pb.resetJointState(body, 0, placed.angle, placed.spin, physicsClientId=client)
     return body
 
 
 def _bob_state(client: int, body: int) -> tuple[Vec, Vec]:
-    state = pb.getLinkState(body, 0, computeLinkVelocity=1, physicsClientId=client)
+    # forward kinematics: without it the link state is the one of the step before
+    state = pb.getLinkState(body, 0, computeLinkVelocity=1, computeForwardKinematics=1, physicsClientId=client)
     return state[0], state[6]
 
 
@@ -238,6 +251,7 @@ def build_scene(
     pb.resetSimulation(physicsClientId=client)
     pb.setGravity(0, 0, -spec.physics.gravity, physicsClientId=client)
     pb.setTimeStep(spec.physics.timestep, physicsClientId=client)
+    pb.setPhysicsEngineParameter(**CONTACT_ENGINE, physicsClientId=client)
     if placed is None:
         placed = place(task, context, action, need_latents=action is not None)
     bodies = {name: build(client, p, drawn=drawn) for name, p in placed.items()}
