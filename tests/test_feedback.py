@@ -123,8 +123,9 @@ def test_pybullet_landings_from_a_reused_scene_match_full_rollouts(tasks, task_i
             fast = reused.landings(task, context, actions)
             assert np.array_equal(fast, again.landings(task, context, actions))  # the same calls, the same landings
             off = np.hypot(*(fast - full)[:, :2].T)
-            # float rounding only, except where a chaotic contact chain (the bridge's plank) amplifies it
-            assert np.median(off) < 1e-5 and off.max() < 0.03, off
+            # float rounding only, except where a chaotic contact chain (the bridge's plank) amplifies it: with the
+            # phase-free contact model (engine.CONTACT_BODY) the bridge's median is ~13 um, far below a goal's size
+            assert np.median(off) < 1e-4 and off.max() < 0.03, off
             a, b = reused.rollout(task, context, actions[:1])[0], fresh.rollout(task, context, actions[:1])[0]
             assert a.landing == b.landing and np.array_equal(a.piece.positions, b.piece.positions)
     finally:
