@@ -66,13 +66,13 @@ def test_a_latent_no_skill_infers_is_named(tmp_path, capsys):
 def test_queries_outside_a_training_range_are_reported_with_the_cover_command(tmp_path, capsys):
     data = builtin("launch")
     pend = data["objects"][3]
-    pend["length"], pend["pivot"] = 1.3, [0.035, 0, 0.42 + 1.3]
+    pend["length"], pend["pivot"] = 1.8, [0.035, 0, 0.42 + 1.8]
     path = write(tmp_path, data)
     assert main(["check", path]) == 0
     out = capsys.readouterr().out
-    assert "skill 'swing' is queried at length = 1.3..1.3, outside its training range 0.2..1" in out
+    assert "skill 'swing' is queried at length = 1.8..1.8, outside its training range 0.2..1.5" in out
     assert f"phyplan skills train --cover {path}" in out
-    assert "length 1.3..1.3 [0.2..1] 100% OUTSIDE" in out
+    assert "length 1.8..1.8 [0.2..1.5] 100% OUTSIDE" in out
 
 
 @pytest.mark.slow
@@ -112,7 +112,7 @@ def test_schema_errors_still_come_first(tmp_path, capsys, field):
 def long_pendulum(tmp_path) -> str:
     data = builtin("launch")
     pend = data["objects"][3]
-    pend["length"], pend["pivot"] = 1.3, [0.035, 0, 0.42 + 1.3]
+    pend["length"], pend["pivot"] = 1.8, [0.035, 0, 0.42 + 1.8]
     return write(tmp_path, data, "long.yaml")
 
 
@@ -122,7 +122,7 @@ def test_cover_ranges_widen_what_the_task_queries_outside_the_training_range(tmp
 
     ranges = cover_ranges(load_task(long_pendulum(tmp_path)))
     lo, hi = ranges["swing"]["length"]
-    assert lo == 0.2 and hi > 1.3
+    assert lo == 0.2 and hi > 1.8
     assert "t" not in ranges["swing"]  # long swings are chained piecewise, never trained longer
 
 
@@ -137,7 +137,7 @@ def test_skills_train_cover_writes_weights_that_a_run_of_the_task_uses(tmp_path,
     assert (tmp_path / "long.skills" / "swing-pinn.pt").is_file()
     task = load_task(path)
     swing = SkillsSimulator().skill("swing", task)
-    assert swing.trained_ranges["length"][1] > 1.3 and swing.input_ranges["length"] == (0.2, 1.0)
+    assert swing.trained_ranges["length"][1] > 1.8 and swing.input_ranges["length"] == (0.2, 1.5)
     report = analyse(task, samples=64)
     assert not any(r.skill == "swing" and r.input == "length" and r.outside for r in report.ranges)
 
