@@ -8,6 +8,7 @@ to test the friction rule.
     python benchmarks/mujoco_contact.py --calibrate  # the damping ratio -> restitution table (contact.BOUNCE)
     python benchmarks/mujoco_contact.py --engines    # the tasks' contacts in both engines, side by side
     python benchmarks/mujoco_contact.py --inelastic  # an inelastic contact's spring at the task step
+    python benchmarks/mujoco_contact.py --hop        # a fast slide's hop against the friction's pull on the slip
 
 ``--engines`` measures, in the tasks' own scenes and in both fine simulators, the three contacts the tasks turn on:
 the strike (the piece's speed three task steps after the bob hits it, over the bob's speed before, and the
@@ -66,7 +67,11 @@ def main() -> None:
     ap.add_argument("--calibrate", action="store_true", help="measure the damping ratio -> restitution table")
     ap.add_argument("--engines", action="store_true", help="the tasks' contacts in pybullet and MuJoCo")
     ap.add_argument("--inelastic", action="store_true", help="an inelastic contact's spring at the task step")
+    ap.add_argument("--hop", action="store_true", help="a fast slide's hop against the friction's pull on the slip")
     args = ap.parse_args()
+    if args.hop:
+        hop()
+        return
     if args.engines:
         engines()
         return
@@ -157,6 +162,41 @@ def inelastic() -> None:
     ):
         cells = [land(step, spring, v) for v in speeds]
         print(f"{label:<40}" + "".join(f"{f'{e:.3f}, {sink:.2f}':>22}" for e, sink in cells))
+
+
+def hop(pulls: tuple[float, ...] = (0.5, 0.2, 0.1, 0.05)) -> None:
+    """A puck sent over a table (the physics test's slide): how high it rises above where it started (mm) and how far
+    it slides over v²/(2μg), for friction pulls on the slip (b·dt of an inelastic pair's ``solreffriction``)."""
+    import tempfile
+    from pathlib import Path
+
+    from phyplan.core import make_simulator
+    from phyplan.plugins.simulators.mujoco import contact
+    from phyplan.taskfile.task import load_task
+    from tests.test_physics import SLIDE as SLIDE_TASK
+
+    cases = ((0.15, 2.0), (0.3, 1.0), (0.3, 3.0), (0.45, 2.0), (0.45, 4.0))
+    print(f"{'friction b*dt':<16}" + "".join(f"{f'mu {mu}, {v0} m/s':>20}" for mu, v0 in cases))
+    chosen = contact.FRICTION_DAMPING
+    with tempfile.TemporaryDirectory() as folder:
+        tasks = []
+        for mu, v0 in cases:
+            path = Path(folder) / f"slide_{mu}_{v0}.yaml"
+            path.write_text(SLIDE_TASK.format(mu=mu, v0=v0))
+            tasks.append(load_task(path))
+        try:
+            for pull in pulls:
+                contact.FRICTION_DAMPING = pull
+                cells = []
+                with make_simulator("mujoco") as sim:
+                    for (mu, v0), task in zip(cases, tasks, strict=True):
+                        o = sim.rollout(task, task.context(0, 0), [0.0])[0]
+                        rise = (o.piece.positions[:, 2].max() - o.piece.positions[0, 2]) * 1e3
+                        cells.append(f"{rise:.1f} mm, {(o.landing[0] + 2) / (v0**2 / (2 * mu * G)):.3f}")
+                label = f"{pull}" + (" (chosen)" if pull == chosen else "")
+                print(f"{label:<16}" + "".join(f"{c:>20}" for c in cells))
+        finally:
+            contact.FRICTION_DAMPING = chosen
 
 
 def engines() -> None:

@@ -68,6 +68,15 @@ def test_puck_sliding_distance(tmp_path, fine, mu, v0):
     assert abs(outcome.landing[1]) < 1e-3, "the puck slides straight"
 
 
+@pytest.mark.parametrize(("mu", "v0"), [(0.3, 3.0), (0.45, 4.0)])
+def test_a_fast_sliding_puck_stays_on_the_table(tmp_path, fine, mu, v0):
+    """A slide does not throw the puck up (MuJoCo's convex contact pushes a slipping body off the surface in
+    proportion to its friction's pull on the slip; with the pull of ``contact.FRICTION_DAMPING`` it stays down)."""
+    task = load_task(write_task(tmp_path, SLIDE.format(mu=mu, v0=v0)))
+    puck = fine.rollout(task, task.context(0, 0), [0.0])[0].piece
+    assert puck.positions[:, 2].max() - puck.positions[0, 2] < 2e-3
+
+
 THROW = """\
 name: throw_check
 physics: {max_time: 2.0}

@@ -141,6 +141,11 @@ class Scene:
         return ET.tostring(root, encoding="unicode")
 
 
+def _lands(piece: str, surfaces: tuple[str, ...], a: str, b: str) -> bool:
+    """Whether ``a`` and ``b`` are the piece and one of its landing surfaces."""
+    return (a == piece and b in surfaces) or (b == piece and a in surfaces)
+
+
 def scene(task: Task, placed: dict[str, Placed], known: dict | None = None) -> Scene:
     """The MJCF of ``task``'s scene as ``placed`` puts it.
 
@@ -181,12 +186,12 @@ def scene(task: Task, placed: dict[str, Placed], known: dict | None = None) -> S
     contact = ET.SubElement(root, "contact")
     names = list(built)
     surfaces = tuple(s for s in spec.scoring.landing_surfaces if s in built and s != spec.piece)
-    watched = []  # elastic pairs, and every pair of the piece (a landing is timed to the substep)
+    watched = []  # elastic pairs, and the piece's pairs with its landing surfaces (a landing is timed to the substep)
     for i, a in enumerate(names):
         for other in names[i + 1 :]:
             if not (built[a].moves or built[other].moves) or frozenset((a, other)) in ignored:
                 continue
-            if elastic(placed[a].spec, placed[other].spec) or spec.piece in (a, other):
+            if elastic(placed[a].spec, placed[other].spec) or _lands(spec.piece, surfaces, a, other):
                 watched.append((a, other))
             attributes = pair_attributes(placed[a].spec, placed[other].spec, substep, step, spec.physics.gravity)
             for ga in built[a].body.iter("geom"):

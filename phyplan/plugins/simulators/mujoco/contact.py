@@ -30,6 +30,10 @@ LOOKAHEAD = 0.15
 SINK = 1e-3
 #: b·dt of the most damped contact: more damping per step turns the damping term itself unstable
 DAMPING = 0.9
+#: b·dt of an inelastic contact's friction (its pull on the slip per task step). MuJoCo's convex contact lets a slip
+#: push the bodies apart in proportion to this pull: at 0.5 a puck sliding at 4 m/s on a table (μ 0.45) hops 31 mm;
+#: at 0.1 it stays within 2 mm and still stops within 0.3 % of v²/(2μg) (``benchmarks/mujoco_contact.py --hop``)
+FRICTION_DAMPING = 0.1
 #: the damping ratio of an inelastic contact (ω·dt = DAMPING / (2 ζ) = 0.3)
 INELASTIC_ZETA = 1.5
 #: ω·dt of the contact spring: stiffer is unstable at this step, softer lets a ball sink further into what it hits
@@ -104,7 +108,7 @@ def resting(step: float, gravity: float) -> tuple[float, float, float, float, fl
     ``spring`` form (solref, margin, solreffriction)."""
     omega = DAMPING / (2 * INELASTIC_ZETA * step)
     k = -omega * omega
-    return k, -DAMPING / step, (1 - _IMPEDANCE) / _IMPEDANCE * gravity / -k, k, -0.5 / step
+    return k, -DAMPING / step, (1 - _IMPEDANCE) / _IMPEDANCE * gravity / -k, k, -FRICTION_DAMPING / step
 
 
 def pair_attributes(

@@ -6,13 +6,16 @@ depends on (task, context, action) alone and the same inputs give bitwise identi
 order.
 
 The rollout runs in MuJoCo's C rollout loop, in chunks, at one of two steps. It takes the task's step (as pybullet
-does) while no *watched* pair needs more: watched are the elastic pairs and every pair of the piece, each with a
-distance and a relative-velocity sensor. When such a pair is in contact and moving, or closing fast
-enough to touch within :data:`REACH` task steps, the rollout splits task steps into substeps
+does) while no *watched* pair needs more: watched are the elastic pairs and the piece's pairs with its landing
+surfaces, each with a distance and a relative-velocity sensor (an inelastic contact of the piece that is not a
+landing, such as a puck sliding on a table, stays at the task step: its spring is stable there). When such a
+pair is in contact and moving, or closing fast enough to touch within :data:`REACH` task steps, the rollout splits
+task steps into substeps
 (:func:`~.contact.substeps`) and the elastic pairs get their stiff springs, so that a bounce is as clean as at
 1/1200 s throughout; every other contact, and every contact at the task step, is the critically damped spring of
 :func:`~.contact.resting`. A task step that takes a watched pair inside its surface is redone in substeps. Tracks
-are sampled at the task's step; a landing contact is found at the substep where it happens.
+are sampled at the task's step; a landing contact is found at the substep where it happens. A chunk at the task
+step is longer while the piece slows down steadily (sized to reach its rest), so a slide costs fewer C calls.
 """
 
 from __future__ import annotations
@@ -36,39 +39,46 @@ _FULL = mujoco.mjtState.mjSTATE_FULLPHYSICS
 #: task steps in each chunk of a rollout, taken in substeps and at the task step (a landing or a change of step ends a
 #: chunk early: what is simulated past it is wasted; a chunk is one C call, so a longer one costs less Python)
 _FINE, _COARSE = 4, 24
+#: the longest chunk at the task step: taken while the piece slows down steadily, sized to reach its rest in one
+#: chunk, or at most three times as long as a plain one (a longer one is mostly wasted when the piece falls off an edge)
+_LONG = 72
 #: how many task steps ahead (at the pair's present relative speed) a watched pair switches the rollout to substeps
 REACH = 3
+_NONE = np.empty(0, dtype=np.intp)
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``a`` × ``b`` for a vector ``a`` and a vector or rows of vectors ``b`` (np.cross costs ~30 µs a call)."""
+    x, y, z = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a[1] * z - a[2] * y, a[2] * x - a[0] * z, a[0] * y - a[1] * x], axis=-1)
 
 
 class Engine:
     """Compiled models by scene template (the latest few), and the rollout loop."""
 
     def __init__(self, cache: int = 16):
-        self._models: OrderedDict[str, tuple[mujoco.MjModel, mujoco.MjData, tuple[np.ndarray, np.ndarray]]] = (
-            OrderedDict()
-        )
+        self._models: OrderedDict[str, tuple] = OrderedDict()
         self._size = cache
         self.templates: dict = {}  # scene templates made so far (see builders.scene)
         self._roll = mj_rollout.Rollout(nthread=0)  # MuJoCo's rollout loop, on this thread
 
-    def model(self, sc: Scene, step: float) -> tuple[mujoco.MjModel, mujoco.MjData, tuple[np.ndarray, np.ndarray]]:
-        """The model of ``sc``'s template with ``sc``'s poses, a data reset to its initial state, and its pairs'
-        contact parameters at the substep and at the task ``step`` (see :meth:`_at`)."""
+    def model(self, sc: Scene, step: float) -> tuple[mujoco.MjModel, mujoco.MjData, tuple[np.ndarray, ...], dict]:
+        """The model of ``sc``'s template with ``sc``'s poses, a data reset to its initial state, its pairs'
+        contact parameters at the substep and at the task ``step`` (see :meth:`_at`), and its body ids by name."""
         hit = self._models.pop(sc.template, None)
         if hit is None:
             m = mujoco.MjModel.from_xml_string(sc.template)
             fine = np.hstack([m.pair_solref, m.pair_margin[:, None], m.pair_solreffriction])
             coarse = np.tile(resting(step, -float(m.opt.gravity[2])), (len(fine), 1))
-            hit = (m, mujoco.MjData(m), (fine, coarse))
+            hit = (m, mujoco.MjData(m), (fine, coarse), {m.body(i).name: i for i in range(m.nbody)})
         self._models[sc.template] = hit
         while len(self._models) > self._size:
             self._models.popitem(last=False)
-        m, d, params = hit
+        m, d, params, ids = hit
         for name, (pos, quat) in sc.poses.items():
-            body = m.body(name).id
-            m.body_pos[body], m.body_quat[body] = pos, quat
+            m.body_pos[ids[name]], m.body_quat[ids[name]] = pos, quat
         mujoco.mj_resetData(m, d)
-        return m, d, params
+        return m, d, params, ids
 
     @staticmethod
     def _at(m: mujoco.MjModel, timestep: float, params: np.ndarray) -> None:
@@ -96,14 +106,28 @@ class Engine:
         moving = (speed > slow) & ((bouncy & (dist < 0)) | (fast & (dist < REACH * step * closing)))
         return moving.any(axis=1), (moving & (dist < 0)).any(axis=1)
 
+    @staticmethod
+    def _to_rest(v: np.ndarray, slow: float, need_rest: int) -> int:
+        """The next chunk's length at the task step, after a chunk whose piece velocities were ``v``: if the piece
+        slowed down over it, the steps until its speed reaches ``slow`` at that rate and stays there ``need_rest``
+        steps (between :data:`_COARSE` and :data:`_LONG`); otherwise :data:`_COARSE`. It only sizes the chunk: a
+        step that needs substeps or lands still ends the chunk where it happens."""
+        if len(v) < 2:
+            return _COARSE
+        first, last = float(np.linalg.norm(v[0])), float(np.linalg.norm(v[-1]))
+        if not last < first or last <= slow:
+            return _COARSE
+        steps = (last - slow) / ((first - last) / (len(v) - 1)) + need_rest + 1
+        return int(min(max(steps, _COARSE), _LONG))
+
     def rollout(self, task: Task, placed: dict[str, Placed]) -> Outcome:
         """Step the scene as ``placed`` puts it until the piece touches a landing surface, comes to rest, or the
         time runs out."""
         spec = task.spec
         phys, scoring = spec.physics, spec.scoring
         sc = scene(task, placed, self.templates)
-        m, d, (fine_at, coarse_at) = self.model(sc, spec.physics.timestep)
-        joints = [int(m.body(name).jntadr[0]) for name in sc.movers]
+        m, d, (fine_at, coarse_at), ids = self.model(sc, spec.physics.timestep)
+        joints = [int(m.body_jntadr[ids[name]]) for name in sc.movers]
         for name, j in zip(sc.movers, joints, strict=True):  # the initial state
             p, q, v = placed[name], m.jnt_qposadr[j], m.jnt_dofadr[j]
             if m.jnt_type[j] == _HINGE:
@@ -122,21 +146,26 @@ class Engine:
         need_rest = max(1, int(np.ceil(scoring.rest_time / step - 1e-9)))
         v_piece = 1 + m.nq + m.jnt_dofadr[joints[0]]  # in a state: time, qpos, qvel, ...
         n_land, watched, slow = len(sc.surfaces), np.array(sc.watched, dtype=bool), scoring.rest_speed
-        rows = [state]  # the state at every task step
+        rows = [state[None]]  # the states at every task step, in chunks
+        n_rows = 1
         last_fast = -1  # the last task step at which the piece moved faster than the rest speed
         event, landing, surface = LandingEvent.TIMEOUT, None, None
         fine = False
         if len(watched):  # does the initial state need the substep?
             mujoco.mj_forward(m, d)
             fine = bool(self._busy(d.sensordata[None], n_land, watched, slow, step, step)[0][0])
-        while len(rows) <= n_max:
-            done = len(rows) - 1
-            k = min(_FINE if fine else _COARSE, n_max - done)
+        mode = None  # the step the model is set for (True: the substep)
+        coarse = _COARSE  # the next chunk's length at the task step
+        while n_rows <= n_max:
+            done = n_rows - 1
+            k = min(_FINE if fine else coarse, n_max - done)
             n = k * n_sub if fine else k
             # one step more than the chunk: its sensors say which step the chunk's last state needs
-            self._at(m, step / n_sub if fine else step, fine_at if fine else coarse_at)
+            if mode is not fine:
+                self._at(m, step / n_sub if fine else step, fine_at if fine else coarse_at)
+                mode = fine
             out, sensed = np.empty((1, n + 1, len(state))), np.empty((1, n + 1, m.nsensordata))
-            self._roll.rollout([m], [d], np.ascontiguousarray(rows[-1][None]), nstep=n + 1, skip_checks=True,
+            self._roll.rollout([m], [d], np.ascontiguousarray(rows[-1][-1:]), nstep=n + 1, skip_checks=True,
                                state=out, sensordata=sensed)  # fmt: skip
             out, sensed = out[0], sensed[0]  # sensed[i]: the sensors at the state before step i
             was = fine
@@ -152,30 +181,40 @@ class Engine:
                         n, fine = int(close[0]) + 1, True
                         if inside[n]:  # it came inside in one task step: redo that step in substeps
                             n -= 1
-            touched = np.flatnonzero(sensed[:n, :n_land].any(axis=1))
+            landed = sensed[:n, :n_land]
+            touched = np.flatnonzero(landed.any(axis=1)) if landed.any() else _NONE
             taken = out[n_sub - 1 : n : n_sub] if was else out[:n]  # the new task steps
             v = taken[:, v_piece : v_piece + 3]
-            index = np.arange(done + 1, done + 1 + len(taken))  # their task steps (1-based)
-            fast = np.maximum.accumulate(np.where(np.einsum("ij,ij->i", v, v) > slow * slow, index, last_fast))
-            still = np.flatnonzero((fast >= 0) & (index - fast >= need_rest))
-            rest = int(index[still[0]]) if len(still) else None
+            moving = np.einsum("ij,ij->i", v, v) > slow * slow
+            rest = None
+            if moving.all():  # the common case: the piece moved at every new step
+                last = done + len(taken) if len(taken) else last_fast
+            else:
+                index = np.arange(done + 1, done + 1 + len(taken))  # their task steps (1-based)
+                fast = np.maximum.accumulate(np.where(moving, index, last_fast))
+                still = np.flatnonzero((fast >= 0) & (index - fast >= need_rest))
+                rest = int(index[still[0]]) if len(still) else None
+                last = int(fast[-1])
             if len(touched):  # the landing: the state after the step at which the contact was found
                 at = int(touched[0])
                 contact = done + (at // n_sub + 1 if was else at + 1)  # its task step (1-based, rounded up)
                 if rest is None or contact <= rest:
                     event, surface = LandingEvent.CONTACT, sc.surfaces[int(np.argmax(sensed[at, :n_land] > 0))]
-                    rows.extend(taken[: contact - done - 1])
+                    rows.append(taken[: contact - done - 1])
                     landing = (out[at], done + ((at + 1) / n_sub if was else at + 1))
                     break
             if rest is not None:
                 event = LandingEvent.REST
-                rows.extend(taken[: rest - done])
+                rows.append(taken[: rest - done])
                 break
-            rows.extend(taken)
-            last_fast = int(fast[-1]) if len(fast) else last_fast
+            if len(taken):  # none when the chunk's first step is redone in substeps
+                rows.append(taken)
+                n_rows += len(taken)
+            last_fast = last
+            coarse = _COARSE if was or fine else self._to_rest(v, slow, need_rest)
 
-        sampled = np.array(rows)
-        times = np.arange(len(rows)) * step
+        sampled = np.concatenate(rows)
+        times = np.arange(len(sampled)) * step
         if landing is not None:  # the landing's state, between two task steps or at one
             sampled = np.concatenate([sampled, landing[0][None]])
             times = np.append(times, landing[1] * step)
@@ -185,9 +224,9 @@ class Engine:
                 anchor, axis, r0 = hinges[j]
                 angle = sampled[:, 1 + m.jnt_qposadr[j]] - placed[name].angle
                 c, s = np.cos(angle)[:, None], np.sin(angle)[:, None]
-                r = r0 * c + np.cross(axis, r0) * s + axis * (axis @ r0) * (1 - c)  # Rodrigues
+                r = r0 * c + _cross(axis, r0) * s + axis * (axis @ r0) * (1 - c)  # Rodrigues
                 spin = sampled[:, 1 + m.nq + m.jnt_dofadr[j], None]
-                tracks[name] = Track(times, anchor + r, spin * np.cross(axis, r))
+                tracks[name] = Track(times, anchor + r, spin * _cross(axis, r))
             else:
                 q, v = 1 + m.jnt_qposadr[j], 1 + m.nq + m.jnt_dofadr[j]
                 tracks[name] = Track(times, sampled[:, q : q + 3].copy(), sampled[:, v : v + 3].copy())
