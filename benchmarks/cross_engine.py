@@ -13,6 +13,11 @@ and direction, cross-engine minus same-engine solved within the last trial, in p
 
     python benchmarks/cross_engine.py [--contexts 50] [--trials 5] [--tasks launch slide ...] [--seed 0]
                                       [--mujoco-skills DIR] [--directions forward reverse]
+    python benchmarks/cross_engine.py --reach 400 [--contexts 50] [--tasks bounce ...]
+
+``--reach N`` prints, instead, a ceiling for every row: per task and fine simulator, the share of the contexts that
+some action solves, found by rolling out N seeded random actions in each context and N/4 more around its best four
+(the same actions in both engines). A planner in that engine cannot solve more.
 """
 
 from __future__ import annotations
@@ -90,6 +95,23 @@ def episode_rows(task: Task, planner_id: str, fine: str, contexts: int, trials: 
     return records, error
 
 
+def reachable(task: Task, fine: str, contexts: int, n: int, seed: int) -> float:
+    """The share of ``contexts`` that one of ``n`` random actions (and ``n // 4`` around the best four) solves."""
+    space, rng = task.action_space, np.random.default_rng(seed)
+    units = rng.random((n, space.dim))
+    jitter = rng.normal(0.0, 0.02, (4, max(1, n // 16), space.dim))
+    solved = 0
+    with single_threaded(), make_simulator(fine) as simulator:
+        for c in range(contexts):
+            ctx = task.context(seed, c)
+            scores = [task.score(ctx, o) for o in simulator.rollout(task, ctx, space.denormalise(units))]
+            best = np.argsort([-s.reward for s in scores])[:4]
+            around = np.clip(units[best][:, None, :] + jitter, 0.0, 1.0).reshape(-1, space.dim)
+            scores += [task.score(ctx, o) for o in simulator.rollout(task, ctx, space.denormalise(around))]
+            solved += any(s.success for s in scores)
+    return solved / contexts
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--contexts", type=int, default=50)
@@ -99,7 +121,15 @@ def main() -> None:
     ap.add_argument("--directions", nargs="+", choices=list(ROWS), default=["forward"])
     ap.add_argument("--mujoco-skills", type=Path, help="weights folder of skills trained on MuJoCo (for reverse)")
     ap.add_argument("--no-ablations", action="store_true", help="only the same-engine and cross-engine rows")
+    ap.add_argument("--reach", type=int, metavar="N", help="print the share of contexts some action solves instead")
     args = ap.parse_args()
+    if args.reach:
+        print(" | ".join(["task", "C", *(f"reachable ({fine})" for fine in ("pybullet", "mujoco"))]), flush=True)
+        for name in args.tasks:
+            task = load_task(name)
+            shares = [reachable(task, fine, args.contexts, args.reach, args.seed) for fine in ("pybullet", "mujoco")]
+            print(" | ".join([name, str(args.contexts), *(f"{s:.0%}" for s in shares)]), flush=True)
+        return
     if "reverse" in args.directions and args.mujoco_skills is None:
         ap.error("--directions reverse needs --mujoco-skills DIR")
     k, mid = args.trials, min(3, args.trials)
