@@ -333,6 +333,18 @@ def test_the_engine_benchmarks_run():
     assert done.returncode != 0 and "no weights for" in done.stderr
 
 
+@pytest.mark.slow
+def test_the_reach_ceiling_runs():
+    from pathlib import Path
+
+    args = ["benchmarks/cross_engine.py", "--reach", "8", "--contexts", "2", "--tasks", "launch"]
+    done = subprocess.run([sys.executable, *args], cwd=Path(__file__).resolve().parents[1], capture_output=True,
+                          text=True, timeout=300)  # fmt: skip
+    assert done.returncode == 0, done.stderr[-2000:]
+    (reach,) = [r.split(" | ") for r in done.stdout.splitlines() if r.startswith("launch |")]
+    assert reach[1] == "2" and all(cell in ("0%", "50%", "100%") for cell in reach[2:]), "a share of 2 contexts"
+
+
 def test_rolling_friction_slows_a_rolling_ball_as_much_as_in_pybullet():
     # a 2 cm ball launched along a 40 m table slips, then rolls; the table's rolling resistance takes speed off in
     # both engines alike (MuJoCo solves it in condim-6 pairs, pybullet with its rollingFriction)
