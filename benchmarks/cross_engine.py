@@ -121,6 +121,7 @@ def main() -> None:
     ap.add_argument("--directions", nargs="+", choices=list(ROWS), default=["forward"])
     ap.add_argument("--mujoco-skills", type=Path, help="weights folder of skills trained on MuJoCo (for reverse)")
     ap.add_argument("--no-ablations", action="store_true", help="only the same-engine and cross-engine rows")
+    ap.add_argument("--rows", nargs="+", type=int, help="only these rows of each direction (0: same engine, 1: cross)")
     ap.add_argument("--reach", type=int, metavar="N", help="print the share of contexts some action solves instead")
     args = ap.parse_args()
     if args.reach:
@@ -144,7 +145,7 @@ def main() -> None:
                     task = with_skills(task, args.mujoco_skills, Path(scratch))
                 solved = {}
                 for i, (label, planner, fine) in enumerate(ROWS[direction]):
-                    if args.no_ablations and i > 1:
+                    if (args.no_ablations and i > 1) or (args.rows is not None and i not in args.rows):
                         continue
                     t0 = time.perf_counter()
                     records, error = episode_rows(task, planner, fine, args.contexts, args.trials, args.seed)
@@ -160,11 +161,12 @@ def main() -> None:
                         mean, ci = mean_ci(errs) if errs else (float("nan"), float("nan"))
                         cells.append(f"{mean:.3f} ± {ci:.3f}")
                     print(" | ".join([*cells, f"{time.perf_counter() - t0:.0f}"]), flush=True)
-                gaps[name, direction] = 100 * (solved[1] - solved[0])
+                if 0 in solved and 1 in solved:
+                    gaps[name, direction] = 100 * (solved[1] - solved[0])
     print(f"\ncross minus same engine, solved@{k} (points)")
     print(" | ".join(["task", *args.directions]))
     for name in args.tasks:
-        print(" | ".join([name, *(f"{gaps[name, d]:+.0f}" for d in args.directions)]))
+        print(" | ".join([name, *(f"{gaps[name, d]:+.0f}" if (name, d) in gaps else "-" for d in args.directions)]))
 
 
 if __name__ == "__main__":
