@@ -15,9 +15,10 @@ and direction, cross-engine minus same-engine solved within the last trial, in p
                                       [--mujoco-skills DIR] [--directions forward reverse]
     python benchmarks/cross_engine.py --reach 400 [--contexts 50] [--tasks bounce ...]
 
-``--reach N`` prints, instead, a ceiling for every row: per task and fine simulator, the share of the contexts that
-some action solves, found by rolling out N seeded random actions in each context and N/4 more around its best four
-(the same actions in both engines). A planner in that engine cannot solve more.
+``--reach N`` prints, instead, per task and fine simulator, the share of the contexts that some action solves, found
+by rolling out N seeded random actions in each context, then up to three rounds of N/4 around the best four so far
+(spreads 0.1, 0.03, 0.01 of each parameter's range). It is a search, so a lower bound on what is reachable; a
+context it does not solve is one the planner's five trials are unlikely to solve either.
 """
 
 from __future__ import annotations
@@ -96,18 +97,23 @@ def episode_rows(task: Task, planner_id: str, fine: str, contexts: int, trials: 
 
 
 def reachable(task: Task, fine: str, contexts: int, n: int, seed: int) -> float:
-    """The share of ``contexts`` that one of ``n`` random actions (and ``n // 4`` around the best four) solves."""
+    """The share of ``contexts`` that one of ``n`` random actions solves, or one of ``n // 4`` drawn around the best
+    four so far in each of three rounds of shrinking spread."""
     space, rng = task.action_space, np.random.default_rng(seed)
     units = rng.random((n, space.dim))
-    jitter = rng.normal(0.0, 0.02, (4, max(1, n // 16), space.dim))
+    rounds = [rng.normal(0.0, spread, (4, max(1, n // 16), space.dim)) for spread in (0.1, 0.03, 0.01)]
     solved = 0
     with single_threaded(), make_simulator(fine) as simulator:
         for c in range(contexts):
             ctx = task.context(seed, c)
-            scores = [task.score(ctx, o) for o in simulator.rollout(task, ctx, space.denormalise(units))]
-            best = np.argsort([-s.reward for s in scores])[:4]
-            around = np.clip(units[best][:, None, :] + jitter, 0.0, 1.0).reshape(-1, space.dim)
-            scores += [task.score(ctx, o) for o in simulator.rollout(task, ctx, space.denormalise(around))]
+            tried, scores = units, [task.score(ctx, o) for o in simulator.rollout(task, ctx, space.denormalise(units))]
+            for jitter in rounds:
+                if any(s.success for s in scores):
+                    break
+                best = np.argsort([-s.reward for s in scores], kind="stable")[:4]
+                around = np.clip(tried[best][:, None, :] + jitter, 0.0, 1.0).reshape(-1, space.dim)
+                tried = np.concatenate([tried, around])
+                scores += [task.score(ctx, o) for o in simulator.rollout(task, ctx, space.denormalise(around))]
             solved += any(s.success for s in scores)
     return solved / contexts
 
