@@ -13,6 +13,12 @@ and direction, cross-engine minus same-engine solved within the last trial, in p
 
     python benchmarks/cross_engine.py [--contexts 50] [--trials 5] [--tasks launch slide ...] [--seed 0]
                                       [--mujoco-skills DIR] [--directions forward reverse]
+    python benchmarks/cross_engine.py --reach 400 [--contexts 50] [--tasks bounce ...]
+
+``--reach N`` prints, instead, per task and fine simulator, the share of the contexts that some action solves, found
+by rolling out N seeded random actions in each context, then up to three rounds of N/4 around the best four so far
+(spreads 0.1, 0.03, 0.01 of each parameter's range). It is a search, so a lower bound on what is reachable; a
+context it does not solve is one the planner's five trials are unlikely to solve either.
 """
 
 from __future__ import annotations
@@ -90,6 +96,28 @@ def episode_rows(task: Task, planner_id: str, fine: str, contexts: int, trials: 
     return records, error
 
 
+def reachable(task: Task, fine: str, contexts: int, n: int, seed: int) -> float:
+    """The share of ``contexts`` that one of ``n`` random actions solves, or one of ``n // 4`` drawn around the best
+    four so far in each of three rounds of shrinking spread."""
+    space, rng = task.action_space, np.random.default_rng(seed)
+    units = rng.random((n, space.dim))
+    rounds = [rng.normal(0.0, spread, (4, max(1, n // 16), space.dim)) for spread in (0.1, 0.03, 0.01)]
+    solved = 0
+    with single_threaded(), make_simulator(fine) as simulator:
+        for c in range(contexts):
+            ctx = task.context(seed, c)
+            tried, scores = units, [task.score(ctx, o) for o in simulator.rollout(task, ctx, space.denormalise(units))]
+            for jitter in rounds:
+                if any(s.success for s in scores):
+                    break
+                best = np.argsort([-s.reward for s in scores], kind="stable")[:4]
+                around = np.clip(tried[best][:, None, :] + jitter, 0.0, 1.0).reshape(-1, space.dim)
+                tried = np.concatenate([tried, around])
+                scores += [task.score(ctx, o) for o in simulator.rollout(task, ctx, space.denormalise(around))]
+            solved += any(s.success for s in scores)
+    return solved / contexts
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--contexts", type=int, default=50)
@@ -99,7 +127,16 @@ def main() -> None:
     ap.add_argument("--directions", nargs="+", choices=list(ROWS), default=["forward"])
     ap.add_argument("--mujoco-skills", type=Path, help="weights folder of skills trained on MuJoCo (for reverse)")
     ap.add_argument("--no-ablations", action="store_true", help="only the same-engine and cross-engine rows")
+    ap.add_argument("--rows", nargs="+", type=int, help="only these rows of each direction (0: same engine, 1: cross)")
+    ap.add_argument("--reach", type=int, metavar="N", help="print the share of contexts some action solves instead")
     args = ap.parse_args()
+    if args.reach:
+        print(" | ".join(["task", "C", *(f"reachable ({fine})" for fine in ("pybullet", "mujoco"))]), flush=True)
+        for name in args.tasks:
+            task = load_task(name)
+            shares = [reachable(task, fine, args.contexts, args.reach, args.seed) for fine in ("pybullet", "mujoco")]
+            print(" | ".join([name, str(args.contexts), *(f"{s:.0%}" for s in shares)]), flush=True)
+        return
     if "reverse" in args.directions and args.mujoco_skills is None:
         ap.error("--directions reverse needs --mujoco-skills DIR")
     k, mid = args.trials, min(3, args.trials)
@@ -114,7 +151,7 @@ def main() -> None:
                     task = with_skills(task, args.mujoco_skills, Path(scratch))
                 solved = {}
                 for i, (label, planner, fine) in enumerate(ROWS[direction]):
-                    if args.no_ablations and i > 1:
+                    if (args.no_ablations and i > 1) or (args.rows is not None and i not in args.rows):
                         continue
                     t0 = time.perf_counter()
                     records, error = episode_rows(task, planner, fine, args.contexts, args.trials, args.seed)
@@ -130,11 +167,12 @@ def main() -> None:
                         mean, ci = mean_ci(errs) if errs else (float("nan"), float("nan"))
                         cells.append(f"{mean:.3f} ± {ci:.3f}")
                     print(" | ".join([*cells, f"{time.perf_counter() - t0:.0f}"]), flush=True)
-                gaps[name, direction] = 100 * (solved[1] - solved[0])
+                if 0 in solved and 1 in solved:
+                    gaps[name, direction] = 100 * (solved[1] - solved[0])
     print(f"\ncross minus same engine, solved@{k} (points)")
     print(" | ".join(["task", *args.directions]))
     for name in args.tasks:
-        print(" | ".join([name, *(f"{gaps[name, d]:+.0f}" for d in args.directions)]))
+        print(" | ".join([name, *(f"{gaps[name, d]:+.0f}" if (name, d) in gaps else "-" for d in args.directions)]))
 
 
 if __name__ == "__main__":
