@@ -1,8 +1,10 @@
 """A Gaussian process of the reward discrepancy η(A) = r_real − r_sim over normalised actions.
 
 Hyperparameters (ARD RBF lengthscales, output scale, noise) are fitted by gpytorch once per real trial, with
-priors that keep a handful of points well posed; predictions for whole batches of candidate actions then use
-the cached closed form in numpy, which is what a tree search's inner loop can afford.
+priors that keep a handful of points well posed (the output scale's prior centred on the discrepancy's expected
+size, ``scale``, where the caller knows it: a landing error of a few centimetres, not a reward's tenths);
+predictions for whole batches of candidate actions then use the cached closed form in numpy, which is what a tree
+search's inner loop can afford.
 """
 
 from __future__ import annotations
@@ -13,13 +15,14 @@ import numpy as np
 class DiscrepancyGP:
     """Zero-mean GP over [0, 1]^dim. ``predict`` returns (mean, std); both are 0 before any observation."""
 
-    def __init__(self, dim: int, *, fit_steps: int = 30):
+    def __init__(self, dim: int, *, fit_steps: int = 30, scale: float | None = None):
         self.dim = dim
         self.fit_steps = fit_steps
+        self.scale = scale  # the discrepancy's prior std; None: the reward's (outputscale prior mean 0.5)
         self.x = np.zeros((0, dim))
         self.y = np.zeros(0)
         self.lengthscale = np.full(dim, 0.3)
-        self.outputscale = 0.1
+        self.outputscale = 0.1 if scale is None else scale**2
         self.noise = 1e-3
         self._chol: np.ndarray | None = None
         self._alpha: np.ndarray | None = None
@@ -29,7 +32,7 @@ class DiscrepancyGP:
 
     def reset(self) -> None:
         """Forget the observations and the fitted hyperparameters (a new context)."""
-        self.__init__(self.dim, fit_steps=self.fit_steps)  # type: ignore[misc]
+        self.__init__(self.dim, fit_steps=self.fit_steps, scale=self.scale)  # type: ignore[misc]
 
     def set_data(self, x: np.ndarray, y: np.ndarray) -> None:
         """Replace the observations and refit."""
@@ -51,10 +54,11 @@ class DiscrepancyGP:
             noise_prior=gpytorch.priors.GammaPrior(1.1, 1000.0),  # the fine simulator is deterministic
             noise_constraint=gpytorch.constraints.GreaterThan(1e-5),
         ).double()
-        model = _ExactGP(x, y, likelihood, self.dim).double()
+        model = _ExactGP(x, y, likelihood, self.dim, self.scale).double()
         warm = self._chol is not None  # start from the previous fit: a few steps then suffice
         likelihood.noise = self.noise if warm else 1e-3
-        model.covar_module.outputscale = self.outputscale if warm else max(float(np.var(self.y)), 1e-3)
+        start = max(float(np.var(self.y)), 1e-3) if self.scale is None else self.scale**2
+        model.covar_module.outputscale = self.outputscale if warm else start
         model.covar_module.base_kernel.lengthscale = torch.tensor(self.lengthscale if warm else [0.3] * self.dim)
         model.train()
         likelihood.train()
@@ -90,8 +94,11 @@ class DiscrepancyGP:
         return mean, np.sqrt(var)
 
 
-def _ExactGP(x, y, likelihood, dim):
+def _ExactGP(x, y, likelihood, dim, scale):
     import gpytorch
+
+    # the outputscale's prior: mean 0.5 (rewards), or mean scale² with the same shape (a known error scale)
+    outputscale_prior = gpytorch.priors.GammaPrior(2.0, 4.0 if scale is None else 2.0 / scale**2)
 
     class Model(gpytorch.models.ExactGP):
         def __init__(self):
@@ -99,7 +106,7 @@ def _ExactGP(x, y, likelihood, dim):
             self.mean_module = gpytorch.means.ZeroMean()
             self.covar_module = gpytorch.kernels.ScaleKernel(
                 gpytorch.kernels.RBFKernel(ard_num_dims=dim, lengthscale_prior=gpytorch.priors.GammaPrior(3.0, 10.0)),
-                outputscale_prior=gpytorch.priors.GammaPrior(2.0, 4.0),
+                outputscale_prior=outputscale_prior,
             )
 
         def forward(self, z):

@@ -65,3 +65,18 @@ def test_a_real_trial_moves_the_planners_belief_to_the_true_friction():
     assert point.report is not None and point.report.scalars["latent_settings"] == 1
     with pytest.raises(PluginLoadError, match="'belief': Input should be 'posterior' or 'point'"):
         make_planner("phyplan", task, belief="median")
+
+
+def test_a_landing_gp_keeps_the_landing_errors_scale():
+    """One observed landing error of 3 cm: with the landing scale as its prior, the GP's std far from the trial is
+    centimetres (what the chance of success is computed with), not the reward prior's tenths of a metre."""
+    from phyplan.gp import DiscrepancyGP
+
+    stds = {}
+    for scale in (0.025, None):
+        gp = DiscrepancyGP(2, scale=scale)
+        gp.set_data(np.array([[0.5, 0.5]]), np.array([0.03]))
+        mean, std = gp.predict(np.array([[0.5, 0.5], [0.0, 1.0]]))
+        assert 0.015 < mean[0] < 0.031  # at the trial, most of the error is learned
+        stds[scale] = std[1]
+    assert 0.01 < stds[0.025] < 0.05 and stds[None] > 0.2

@@ -58,7 +58,7 @@ def test_plugins_options_lists_types_defaults_ranges_and_docs(capsys):
     out = capsys.readouterr().out
     table = out.split("planner phyplan options:\n", 1)[1].split("\nplanner ", 1)[0]
     [row] = [line.split() for line in table.splitlines() if line.split()[0] == "iterations"]
-    assert row[:5] == ["iterations", "int", "20", ">=", "1"] and "tree descents" in " ".join(row)
+    assert row[:5] == ["iterations", "int", "12", ">=", "1"] and "tree descents" in " ".join(row)
     assert "planner phyplan-paper: the options of planner phyplan, with correct='reward', refine=0.0" in out
     assert "planner dqn train options" in out and "epochs" in out
     assert "simulator pybullet options:" in out and "workers" in out

@@ -179,3 +179,47 @@ def test_planning_smoke_per_task(tmp_path, name):
         rr.chunk.RrdReader(out / "recordings" / "context-000" / "trial-01.rrd").store().schema().entity_paths()
     )
     assert {"/world/plan/candidates", "/world/plan/predicted", "/metrics/gp_std"} <= entities
+
+
+def test_an_aim_step_puts_an_affine_landing_on_the_goal():
+    from phyplan.plugins.planners.phyplan_planner import _aim_step
+
+    rng = np.random.default_rng(0)
+    jac, l0, goal = np.array([[0.8, -0.2, 0.1], [0.3, 0.5, -0.4]]), np.array([0.2, -0.1]), np.array([0.25, -0.05])
+    offsets = rng.normal(0.0, 0.02, (12, 3))
+    step = _aim_step(offsets, l0 + offsets @ jac.T, goal, trust=1.0)
+    assert l0 + jac @ step == pytest.approx(goal, abs=1e-6)
+    short = _aim_step(offsets, l0 + offsets @ jac.T, goal, trust=0.01)
+    assert np.linalg.norm(short) == pytest.approx(0.01) and short @ step > 0  # same way, cut to the trust region
+
+
+def test_the_chance_of_success_is_the_boxs_gaussian_mass():
+    from phyplan.plugins.planners.phyplan_planner import _in_box
+
+    half, sigma = np.array([0.05, 0.05]), np.full((3, 2), 0.025)
+    offsets = np.array([[0.0, 0.0], [0.045, 0.0], [0.045, 0.045]])
+    p = _in_box(offsets, half, sigma)
+    draws = offsets[:, None, :] + np.random.default_rng(1).normal(0.0, 0.025, (3, 200_000, 2))
+    mc = np.all(np.abs(draws) <= half, axis=2).mean(axis=1)
+    assert p == pytest.approx(mc, abs=0.005)
+    assert p[0] > 0.9 > p[1] > p[2]  # a landing well inside the goal beats one at its edge, and its corner
+
+
+def test_aiming_puts_the_models_landing_on_the_goal():
+    """After the tree search, the aim rounds bring the model's landing onto the goal; without them it stays off."""
+    task = load_task("bounce")
+
+    def misses(**options):
+        planner = make_planner("phyplan", task, **options)
+        out = []
+        for index in range(6):
+            context = task.context(0, index)
+            planner.start(context.public())
+            planner.propose(planner_rng(0, index, 0))
+            r = planner.report
+            assert r is not None
+            out.append(math.hypot(*(r.landings[r.chosen][:2] - np.asarray(context.goal[:2]))))
+        return np.median(out)
+
+    assert misses() < 0.02
+    assert misses(aim=0) > 0.04

@@ -56,6 +56,28 @@ if TYPE_CHECKING:
     from phyplan.perception.perceiver import Seen
 
 
+def _in_box(offset: np.ndarray, half: np.ndarray, sigma: np.ndarray) -> np.ndarray:
+    """P(|offset + ε| ≤ half per axis) for ε ~ N(0, sigma²) per axis: rows of (B, 2) arrays."""
+    import torch
+
+    def ndtr(z: np.ndarray) -> np.ndarray:
+        return torch.special.ndtr(torch.from_numpy(np.asarray(z, dtype=np.float64))).numpy()
+
+    return np.prod(ndtr((half - offset) / sigma) - ndtr((-half - offset) / sigma), axis=1)
+
+
+def _aim_step(offsets: np.ndarray, landings: np.ndarray, goal: np.ndarray, trust: float) -> np.ndarray:
+    """The action step that puts the landing on ``goal`` by an affine fit landing ≈ l0 + J·offset over the cloud
+    (least squares, ridge-damped), shortened to at most ``trust`` (normalised units)."""
+    design = np.column_stack([np.ones(len(offsets)), offsets])
+    coef, *_ = np.linalg.lstsq(design, landings, rcond=None)
+    l0, jac = coef[0], coef[1:].T  # (2,), (2, dim)
+    ridge = 1e-6 * np.trace(jac @ jac.T) + 1e-12
+    step = jac.T @ np.linalg.solve(jac @ jac.T + ridge * np.eye(len(l0)), goal - l0)  # the least-norm step
+    norm = float(np.linalg.norm(step))
+    return step * (trust / norm) if norm > trust else step
+
+
 class _Node:
     __slots__ = ("children", "n", "v", "values")
 
@@ -75,7 +97,7 @@ class PhyPlanPlanner(Planner):
         """PhyPlan's search, correction, latent inference and perception (see the module docstring)."""
 
         samples: int = Field(20, ge=2, description="values drawn per tree level (D), and the refine batch's size")
-        iterations: int = Field(20, ge=1, description="tree descents per trial (K)")
+        iterations: int = Field(12, ge=1, description="tree descents per trial (K)")
         ucb: float = Field(0.5, ge=0, description="UCB exploration weight on rewards clipped to [-1, 1]")
         beta: float = Field(0.25, ge=0, description="exploration bonus: sqrt(beta) times the GP's std")
         refine: float = Field(0.03, ge=0, description="spread of the local batch around the best (normalised; 0: off)")
@@ -99,6 +121,10 @@ class PhyPlanPlanner(Planner):
         rescore: int = Field(30, ge=1, description="best search candidates rescored over the belief")
         estimate_std: float = Field(0.07, gt=0, description="likelihood std of an estimate (fraction of the range)")
         landing_std: float = Field(0.08, gt=0, description="likelihood std of the observed landing point (m)")
+        aim: int = Field(6, ge=0, description="local rounds after the search that aim the landing at the goal")
+        landing_spread: float = Field(
+            0.025, ge=0, description="prior std (m, per axis) of the model's landing error, for P(success)"
+        )
 
     def __init__(self, task: Task, **options: Any):
         super().__init__(task)
@@ -108,14 +134,15 @@ class PhyPlanPlanner(Planner):
         )  # fmt: skip
         self.adapt, self.correct, self.infer = o.adapt, o.correct, o.infer_latents
         belief = o.belief or ("posterior" if o.simulator == "skills" else "point")  # a fine model is too slow for it
-        self.particles, self.rescore = o.particles, o.rescore
+        self.particles, self.rescore, self.aim, self.landing_spread = o.particles, o.rescore, o.aim, o.landing_spread
         self.estimate_std, self.landing_std = o.estimate_std, o.landing_std
         self.belief = LatentBelief(task.spec.latents if belief == "posterior" else [])
         skill_data = o.skill_data or ("perception" if o.perception else "truth")  # as the paper pairs them
         coarse: dict[str, Any] = {"variant": o.skills, "data": skill_data} if o.simulator == "skills" else {}
         self.model = make_simulator(o.simulator, **coarse)
         dim = task.action_space.dim
-        self.gps = [DiscrepancyGP(dim)] if o.correct == "reward" else [DiscrepancyGP(dim), DiscrepancyGP(dim)]
+        spread = o.landing_spread if o.landing_spread > 0 else None  # the landing error's prior scale (m)
+        self.gps = [DiscrepancyGP(dim)] if o.correct == "reward" else [DiscrepancyGP(dim, scale=spread) for _ in "xy"]
         self.latents: dict[str, float] = {}
         self._estimates: dict[str, list[float]] = {}
         self.perceiver = None
@@ -123,6 +150,7 @@ class PhyPlanPlanner(Planner):
             from phyplan.perception import Perceiver
 
             self.perceiver = Perceiver(task, "color" if o.perception is True else str(o.perception))
+        self._calls = 0  # model evaluations of the current propose()
         self._world: Context | None = None  # what the camera films (perception); the planner reads only the frames
         self._seen: Seen | None = None
 
@@ -195,20 +223,35 @@ class PhyPlanPlanner(Planner):
                 self.latents = {k: float(np.mean(v)) for k, v in self._estimates.items()}
         self._refit()
 
-    def _expected(
+    def _final(
         self, unit: np.ndarray, settings: list[dict[str, float]], weights: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(value, coarse reward, landing) of each candidate as expectations over the latent ``settings``: the GP's
-        correction is the one learned under the posterior mean, its exploration bonus is added once."""
+        """(value, coarse reward, corrected landing) of each candidate for the final choice, as expectations over
+        the latent ``settings``: value = P(success) + reward, where the corrected landing's error is Gaussian per
+        axis with std sqrt(``landing_spread``² + σ_GP²) (``landing_spread`` alone before any real trial); the
+        chance of success prefers landings well inside the goal to ones at its edge."""
         assert self.context is not None
         space, ctx = self.task.action_space, self._model_context()
         actions, d0, goal = space.denormalise(unit), ctx.init_distance, ctx.goal
+        half = np.asarray(self.task.goal_size, dtype=np.float64)[:2] / 2
         value, sim, landing = np.zeros(len(unit)), np.zeros(len(unit)), np.zeros((len(unit), 3))
+        predictions = [gp.predict(unit) for gp in self.gps] if self.correct == "landing" else []
+        self._calls += len(unit) * len(settings)
         for latents, w in zip(settings, weights, strict=True):
             at = self.model.landings(self.task, ctx.with_latents({**ctx.latents, **latents}), actions)
             r = 1.0 - np.hypot(at[:, 0] - goal[0], at[:, 1] - goal[1]) / d0
-            v, _, _ = self._corrected(unit, r, at)
-            value, sim, landing = value + w * v, sim + w * r, landing + w * at
+            if self.correct == "landing":
+                (mx, sx), (my, sy) = predictions
+                corrected = at[:, :2] + np.stack([mx, my], axis=1)
+                v = 1.0 - np.hypot(*(corrected - np.asarray(goal[:2])).T) / d0
+                v = np.clip(v, -1.0, 1.0) + math.sqrt(self.beta) * np.hypot(sx, sy) / d0
+                sigma = np.sqrt(self.landing_spread**2 + np.stack([sx, sy], axis=1) ** 2)
+                p = _in_box(corrected - np.asarray(goal[:2]), half, sigma) if self.landing_spread > 0 else 0.0
+            else:  # the paper's value: the corrected reward
+                v, _, _ = self._corrected(unit, r, at)
+                corrected, p = at[:, :2], 0.0
+            value = value + w * (p + v)
+            sim, landing = sim + w * r, landing + w * np.column_stack([corrected, at[:, 2]])
         return value, sim, landing
 
     def _refit(self) -> None:
@@ -237,6 +280,31 @@ class PhyPlanPlanner(Planner):
         std = np.hypot(sx, sy) / d0
         return np.clip(corrected, -1.0, 1.0) + math.sqrt(self.beta) * std, corrected - sim, std
 
+    def _aim(self, start: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """``aim`` local rounds on the posterior-mean model from ``start``: each scores a cloud around the best so
+        far (with the point the last round's affine fit of landing on action put on the goal, and the point
+        half-way to it) and sizes the cloud to the length of the step still to go (``refine``/5 to 4·``refine``;
+        the step is trusted up to three times the cloud's size). Returns the best
+        ``samples`` points it scored (by the final value under the posterior mean)."""
+        assert self.context is not None
+        dim, d, goal = self.task.action_space.dim, self.samples, np.asarray(self.context.goal[:2])
+        best_u, best_v, spread, aimed = start, -math.inf, self.refine, start
+        seen_u, seen_v = [], []
+        for _ in range(self.aim):
+            cloud = best_u + rng.normal(0.0, spread, (d, dim))
+            cloud[0], cloud[1] = aimed, 0.5 * (best_u + aimed)
+            cloud = np.clip(cloud, 0.0, 1.0)
+            v, _, landing = self._final(cloud, [{}], np.ones(1))
+            seen_u.append(cloud)
+            seen_v.append(v)
+            step = _aim_step(cloud[2:] - best_u, landing[2:, :2], goal, 3.0 * spread)
+            aimed = np.clip(best_u + step, 0.0, 1.0)
+            if v.max() > best_v:
+                best_u, best_v = cloud[int(np.argmax(v))], float(v.max())
+            spread = float(np.clip(np.linalg.norm(step), 0.2 * self.refine, 4.0 * self.refine))
+        units, values = np.concatenate(seen_u), np.concatenate(seen_v)
+        return units[np.argsort(-values, kind="stable")[:d]]
+
     # -- the search -------------------------------------------------------------------------------------
     def _propose(self, rng: np.random.Generator) -> np.ndarray:
         dim, d = self.task.action_space.dim, self.samples
@@ -245,7 +313,10 @@ class PhyPlanPlanner(Planner):
         seen_r: list[np.ndarray] = []
         seen_l: list[np.ndarray] = []
 
+        self._calls = 0
+
         def evaluate(unit: np.ndarray) -> np.ndarray:
+            self._calls += len(unit)
             sim, landing = self._rewards(unit)
             value, _, _ = self._corrected(unit, sim, landing)
             seen_a.append(unit)
@@ -286,30 +357,22 @@ class PhyPlanPlanner(Planner):
                 n.v[j] = (n.v[j] * n.n[j] + value) / (n.n[j] + 1)
                 n.n[j] += 1
 
-        if self.refine > 0:
-            units, values = np.concatenate(seen_a), np.concatenate(seen_v)
-            around = units[int(np.argmax(values))] + rng.normal(0.0, self.refine, (d, dim))
-            evaluate(np.clip(around, 0.0, 1.0))
         units, values = np.concatenate(seen_a), np.concatenate(seen_v)
-        best, evaluations = int(np.argmax(values)), len(values)
+        _, first = np.unique(units, axis=0, return_index=True)
+        top = units[first[np.argsort(-values[first], kind="stable")][: self.rescore]]
+        pool = [top, self._aim(top[0], rng)] if self.aim > 0 and self.refine > 0 else [top]
+        # the final choice, among the search's best distinct candidates and the aimed ones: the best expected
+        # value (chance of success and reward) over latent settings that stand for the belief
         settings, weights = self.belief.particles(self.particles) if self.belief else ([], np.zeros(0))
-        if len(settings) > 1:  # score the best candidates by their expected value over the belief
-            _, first = np.unique(units, axis=0, return_index=True)
-            top = first[np.argsort(-values[first], kind="stable")][: self.rescore]
-            ev, er, el = self._expected(units[top], settings, weights)
-            batches = [(units[top], ev, er, el)]
-            if self.refine > 0:
-                around = np.clip(units[top][int(np.argmax(ev))] + rng.normal(0.0, self.refine, (d, dim)), 0.0, 1.0)
-                batches.append((around, *self._expected(around, settings, weights)))
-            for a, v, r, landing in batches:
-                seen_a.append(a)
-                seen_v.append(v)
-                seen_r.append(r)
-                seen_l.append(landing)
-            expected = np.concatenate([b[1] for b in batches])
-            units, values = np.concatenate(seen_a), np.concatenate(seen_v)
-            best = len(units) - len(expected) + int(np.argmax(expected))
-            evaluations += len(expected) * len(settings)
+        candidates = np.concatenate(pool)
+        v, r, landing = self._final(candidates, settings or [{}], weights if settings else np.ones(1))
+        seen_a.append(candidates)
+        seen_v.append(v)
+        seen_r.append(r)
+        seen_l.append(landing)
+        units, values = np.concatenate(seen_a), np.concatenate(seen_v)
+        best = len(units) - len(v) + int(np.argmax(v))
+        evaluations = self._calls
         space = self.task.action_space
         sims = np.concatenate(seen_r)
         _, mean, std = self._corrected(
