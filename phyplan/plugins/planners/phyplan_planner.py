@@ -9,9 +9,19 @@ Algorithm 1 of the paper, with these deliberate choices (each an option):
 * selection by UCB, v + ``ucb``·sqrt(log N / n), on rewards clipped to [-1, 1] (the reference used unbounded
   rewards, which let one bad rollout swamp the exploration term); plain mean backup (no softmax backup);
 * leaf value = coarse reward + μ_GP(A) + sqrt(``beta``)·σ_GP(A); values of complete actions are cached;
-* ``iterations`` (K) descents, no early stop; then (``refine``, not in the paper) one batch of ``samples`` points
-  drawn around the best candidate so far with a spread of ``refine`` in normalised units; the action executed is
-  the best-valued one the search evaluated;
+* ``iterations`` (K, 12) descents, no early stop; then (``aim``, not in the paper) local rounds from the best
+  candidate: each scores a cloud of ``samples`` points around the best so far, fits the corrected landing point
+  as an affine function of the action over the cloud and puts the next round's first point where that fit lands
+  on the goal (a least-norm, ridge-damped step within a trust region), the cloud shrinking to the step still to go
+  (from ``refine``/5 to 4·``refine``). The tree finds the basin; aiming finds the goal's centre in it, which a
+  tree's uniform samples reach only to a few centimetres. With ``correct="reward"`` (no landing to aim) one batch
+  around the best with spread ``refine`` is scored instead;
+* the executed action is the best by the final value among the search's ``rescore`` best distinct candidates and
+  the aimed ones: P(success) + reward, as expectations over the latent settings that stand for the belief. The
+  chance of success is the goal footprint's mass under a Gaussian landing error per axis with std
+  sqrt(``landing_spread``² + σ_GP²): before any trial ``landing_spread`` (2.5 cm, the order of the coarse model's
+  landing error over random actions, ``benchmarks/fidelity.py``), after it the GP's posterior std added; it
+  prefers landings well inside the goal to ones at its edge, the reward keeps a gradient where the chance is 0;
 * after each real trial, the discrepancy trains a GP over normalised actions (``adapt``), and the latent parameters
   are estimated from the observed trajectory (``infer_latents``); the model is then conditioned on the estimates
   and the discrepancy is recomputed for every past trial under the updated model. With ``correct="reward"`` the GP
@@ -22,11 +32,13 @@ Algorithm 1 of the paper, with these deliberate choices (each an option):
   :class:`phyplan.belief.LatentBelief` holds each latent's prior (the task file's range) and, after each real trial,
   its posterior: the inverse models' estimates (``estimate_std``, a fraction of the prior range) and the observed
   landing point under the coarse model's prediction (``landing_std``, metres) are its likelihoods. The tree search
-  runs on the posterior mean; then its ``rescore`` best candidates, and a ``refine`` batch around the best of
-  them, are scored by their expected value over ``particles`` latent settings drawn from the belief, and the
-  best expected value is executed. With "point" (the paper's way, and the ablation) the model is conditioned on
-  the mean of the estimates so far (the task file's nominal values before any). Without ``infer_latents`` the
-  belief stays at the prior;
+  and the aim rounds run on the posterior mean; the final choice is scored over ``particles`` latent settings
+  drawn from the belief. With "point" (the paper's way, and the ablation) the model is conditioned on the mean of
+  the estimates so far (the task file's nominal values before any). Without ``infer_latents`` the belief stays at
+  the prior;
+* the landing GPs' output scale has a prior centred on ``landing_spread``² (a landing error of centimetres): with
+  the reward GP's prior (mean 0.5) one observed trial made σ_GP tens of centimetres everywhere else, and the
+  exploration bonus and the chance of success then followed the GP's prior, not the data;
 * with ``perception`` (the paper's "PhyPlan"; off: "PhyPlan – No Perception"), the planner sees the world only
   through the task's camera: the goal and the piece come from a frame of the scene, and each real trial's landing
   point and the track used for latent inference from frames of the rollout (:class:`phyplan.perception.Perceiver`),
@@ -121,7 +133,9 @@ class PhyPlanPlanner(Planner):
         rescore: int = Field(30, ge=1, description="best search candidates rescored over the belief")
         estimate_std: float = Field(0.07, gt=0, description="likelihood std of an estimate (fraction of the range)")
         landing_std: float = Field(0.08, gt=0, description="likelihood std of the observed landing point (m)")
-        aim: int = Field(6, ge=0, description="local rounds after the search that aim the landing at the goal")
+        aim: int = Field(
+            6, ge=0, description="local rounds after the search that aim the corrected landing at the goal"
+        )
         landing_spread: float = Field(
             0.025, ge=0, description="prior std (m, per axis) of the model's landing error, for P(success)"
         )
@@ -360,7 +374,13 @@ class PhyPlanPlanner(Planner):
         units, values = np.concatenate(seen_a), np.concatenate(seen_v)
         _, first = np.unique(units, axis=0, return_index=True)
         top = units[first[np.argsort(-values[first], kind="stable")][: self.rescore]]
-        pool = [top, self._aim(top[0], rng)] if self.aim > 0 and self.refine > 0 else [top]
+        # aiming needs the corrected landing: a reward correction cannot say where the landing goes
+        aims = self.aim > 0 and self.refine > 0 and self.correct == "landing"
+        pool = [top]
+        if aims:
+            pool.append(self._aim(top[0], rng))
+        elif self.refine > 0:  # one local batch around the best (the reward correction's refinement)
+            pool.append(np.clip(top[0] + rng.normal(0.0, self.refine, (d, dim)), 0.0, 1.0))
         # the final choice, among the search's best distinct candidates and the aimed ones: the best expected
         # value (chance of success and reward) over latent settings that stand for the belief
         settings, weights = self.belief.particles(self.particles) if self.belief else ([], np.zeros(0))
