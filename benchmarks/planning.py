@@ -16,6 +16,7 @@ actions per context, each scored by its mean reward over ``--bound-settings`` la
 prior; the best one's regret in the fine simulator with the true latents).
 
     python benchmarks/planning.py [--contexts 50] [--hifi-contexts 5] [--trials 5] [--tasks launch slide ...]
+    python benchmarks/planning.py --diagnose --contexts 12 --trials 2 --tasks slide   # why trials miss
 """
 
 from __future__ import annotations
@@ -87,6 +88,45 @@ def planning_cpu(task_name: str, options: dict, contexts: int, trials: int, seed
     planner.close()
     fine.close()
     return statistics.median(spent)
+
+
+def diagnose(task_name: str, contexts: int, trials: int, seed: int = 0) -> None:
+    """Why a trial misses, per trial number (medians over contexts, cm): the search's miss (the model's corrected
+    landing of the chosen action from the goal), the model's error at that action with the true latents (the skills
+    alone), the real miss, the latent estimates' |error| the trial was planned with, and the fraction solved."""
+    import torch
+
+    from phyplan.core import make_planner
+    from phyplan.core.types import Observation
+    from phyplan.run.runner import planner_rng
+
+    torch.set_num_threads(1)
+    task = load_task(task_name)
+    fine, planner = make_simulator("pybullet"), make_planner("phyplan", task)
+    rows: dict[int, list[tuple[float, float, float, float, bool]]] = {k: [] for k in range(trials)}
+    for ctx in task.contexts(seed, contexts):
+        planner.start(ctx.public())
+        for k in range(trials):
+            action = planner.propose(planner_rng(seed, ctx.index, k))
+            report, goal = planner.report, np.asarray(ctx.goal[:2])
+            assert report is not None
+            truth = planner.model.landings(task, ctx, action[None])[0, :2]  # the model with the true latents
+            outcome = fine.rollout(task, ctx, action)[0]
+            real, score = np.asarray(outcome.landing[:2]), task.score(ctx, outcome)
+            latent = max((abs(report.latents.get(n, v) - v) for n, v in ctx.latents.items()), default=0.0)
+            search = float(np.hypot(*(report.landings[report.chosen][:2] - goal)))
+            rows[k].append((search, float(np.hypot(*(real - truth))), float(np.hypot(*(real - goal))), latent,
+                            score.success))  # fmt: skip
+            planner.observe(Observation(action, outcome, score))
+    planner.close()
+    fine.close()
+    print(f"{task_name} (seed {seed}, {contexts} contexts): trial | search miss cm | model error at true latents cm "
+          "| real miss cm | latent |error| | success at this trial")  # fmt: skip
+    for k, r in rows.items():
+        a = np.array(r, dtype=np.float64)
+        med = np.median(a[:, :4], axis=0)
+        print(f"  {k + 1} | {100 * med[0]:.1f} | {100 * med[1]:.1f} | {100 * med[2]:.1f} | {med[3]:.3f} | "
+              f"{a[:, 4].mean():.0%}", flush=True)  # fmt: skip
 
 
 def compare(
@@ -166,7 +206,12 @@ def main() -> None:
     ap.add_argument("--bound-actions", type=int, default=1500, help="0: skip the prior bound")
     ap.add_argument("--bound-settings", type=int, default=9)
     ap.add_argument("--timing", type=int, default=5, help="contexts for the planning CPU time (0: skip)")
+    ap.add_argument("--diagnose", action="store_true", help="only why trials miss (search, model, latents)")
     args = ap.parse_args()
+    if args.diagnose:
+        for task in args.tasks:
+            diagnose(task, args.contexts, args.trials, args.seed)
+        return
     compare(
         args.tasks,
         args.planners,
