@@ -3,6 +3,7 @@ is out of reach in (nearly) every sampled context, naming the YAML path that lim
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 import yaml
 
@@ -75,13 +76,28 @@ def test_a_reachable_goal_says_nothing_and_both_simulators_reach_it(tmp_path):
 
 
 def test_a_modelling_error_is_not_taken_for_unreachability(tmp_path):
-    """Where the chain misses the goal, the fine simulator's tries still count: a context is unreachable only when
-    both miss."""
+    """Where the chain misses the goal but the fine simulator's tries reach it, the goal is reachable: a context is
+    unreachable only when both miss."""
+    from phyplan.compose.chain import coarse_simulator
+
+    class Off:  # a chain whose every landing is 1 m long: it never reaches the goal itself
+        def __init__(self) -> None:
+            self.sim = coarse_simulator()
+
+        def landings(self, task, context, actions):
+            out = np.array(self.sim.landings(task, context, actions), dtype=float)
+            out[:, 0] += 1.0
+            return out
+
     task = load_task(throw_task(tmp_path, (0.3, 0.7)))
-    reach = reachability(task, contexts=3, actions=16, confirm=0)  # no fine confirmation: the chain alone decides
-    assert all(c.reached == c.coarse_hit for c in reach.contexts)
-    confirmed = reachability(task, contexts=3, actions=16, confirm=2)
-    assert all(c.reached == (c.coarse_hit or c.fine_hit) for c in confirmed.contexts)
+    reach = reachability(task, contexts=3, confirm=3, coarse=Off())
+    assert not any(c.coarse_hit for c in reach.contexts)
+    assert all(c.fine_hit and c.reached for c in reach.contexts) and not reach.unreachable
+    assert not any(level == "error" for level, _, _ in findings(task, reach))
+    alone = reachability(task, contexts=3, actions=32, confirm=0, coarse=Off())  # no fine confirmation
+    assert len(alone.unreachable) == 3
+    assert not any("where the fine simulator's" in m for _, _, m in findings(task, alone))  # no tries, no claim
+    assert all("the fine simulator was not run" in m for lv, _, m in findings(task, alone) if lv == "error")
 
 
 def test_the_refusal_share_is_an_option(tmp_path, capsys):

@@ -118,15 +118,23 @@ def _spread(unit: np.ndarray, order: np.ndarray, k: int, apart: float = 0.05) ->
 
 
 def reachability(
-    task: Task, *, contexts: int = 12, actions: int = 192, confirm: int = 3, seed: int = 0, fine: Any = None
+    task: Task,
+    *,
+    contexts: int = 12,
+    actions: int = 192,
+    confirm: int = 3,
+    seed: int = 0,
+    fine: Any = None,
+    coarse: Any = None,
 ) -> Reachability:
     """Search ``contexts`` sampled contexts (true latents) for actions that land the piece in the goal: ``actions``
     coarse actions each, then ``confirm`` fine rollouts (plus one bias-corrected one where those all miss).
-    ``fine`` is a fine simulator instance (default: a pybullet simulator, closed after use)."""
+    ``fine`` is a fine simulator instance (default: a pybullet simulator, closed after use); ``coarse`` the model
+    searched (default: the skill chain)."""
     from phyplan.compose.chain import coarse_simulator
     from phyplan.core.factory import make_simulator
 
-    coarse = coarse_simulator()
+    coarse = coarse_simulator() if coarse is None else coarse
     own = fine is None
     fine = make_simulator("pybullet") if own else fine
     rng = np.random.default_rng([seed, 0x12EAC])
@@ -237,9 +245,10 @@ def findings(
         fine = float(np.median([c.fine_distance for c in lost]))
         reward = float(np.median([c.reward(min(c.coarse_distance, c.fine_distance)) for c in lost]))
         half = max(task.goal_size) / 2
+        in_fine = "the fine simulator was not run" if np.isnan(fine) else f"{fine:.3f} m in the fine simulator"
         what = (
-            f"the closest landing is {coarse:.3f} m from the goal's centre in the chain, {fine:.3f} m in the fine "
-            f"simulator (median over those contexts; the goal's footprint reaches {half:.3f} m), best reward "
+            f"the closest landing is {coarse:.3f} m from the goal's centre in the chain, {in_fine} (median over "
+            f"those contexts; the goal's footprint reaches {half:.3f} m), best reward "
             f"{reward:.2f}"
         )
         path, where = _goal_place(task, reach)
@@ -251,7 +260,7 @@ def findings(
             out.append(("error", path, f"{share}, refused from {refuse_share:.0%}: {what}; {where}"))
         else:
             out.append(("warning", path, f"{share}: {what}; {where}"))
-    wrong = [c for c in reach.contexts if c.coarse_hit and not c.fine_hit]
+    wrong = [c for c in reach.contexts if c.coarse_hit and not c.fine_hit] if reach.confirm > 0 else []
     if wrong:
         out.append((
             "warning",

@@ -220,12 +220,20 @@ def check_contexts(records: list[TrialRecord], where: str) -> None:
                 raise _bad(where, f"context {c} trial {r.trial}: solved is {r.solved}, but the successes say {solved}")
 
 
+def execution_failure(outcome: Outcome) -> str:
+    """Why the simulator could not carry the action out (its execution record's ``failure``: robots that found no
+    path), or "". Such a trial is scored as its outcome says (the piece where it started) and recorded with the
+    reason; the planner is not shown it, since no physics was observed to learn from."""
+    return str(getattr(outcome.execution, "failure", "") or "")
+
+
 def check_replay(record: TrialRecord, context: Context, outcome: Outcome, score: Score, where: str) -> None:
     """A resumed record against its replay through the (deterministic) simulator: what it says happened must."""
 
     def close(a: float, b: float) -> bool:
         return math.isclose(a, b, rel_tol=_TOL, abs_tol=1e-12)
 
+    failure = execution_failure(outcome) or None
     checks = [
         ("goal", list(context.goal), record.goal, all(map(close, context.goal, record.goal))),
         ("reward", score.reward, record.reward, close(score.reward, record.reward)),
@@ -233,6 +241,7 @@ def check_replay(record: TrialRecord, context: Context, outcome: Outcome, score:
         ("success", score.success, record.success, score.success == record.success),
         ("landing", list(outcome.landing), record.landing, all(map(close, outcome.landing, record.landing))),
         ("event", outcome.event.value, record.event, outcome.event.value == record.event),
+        ("execution error", failure, record.execution_error, failure == record.execution_error),
     ]
     for name, replayed, saved, ok in checks:
         if not ok:

@@ -24,7 +24,7 @@ from phyplan.core.types import Context, Observation, Outcome, PlanReport, Score
 from phyplan.guard import plugin_call
 from phyplan.run.provenance import collect_weights
 from phyplan.run.recording import TrialRecorder, recording_ok, recording_path
-from phyplan.run.results import OutputLock, ResultsStore, TrialRecord, check_out_dir, check_replay
+from phyplan.run.results import OutputLock, ResultsStore, TrialRecord, check_out_dir, check_replay, execution_failure
 from phyplan.taskfile.task import load_task
 
 log = logging.getLogger(__name__)
@@ -86,13 +86,6 @@ def _carried_out(action: np.ndarray, outcome: Outcome) -> np.ndarray:
     return action if outcome.realised is None else np.asarray(outcome.realised, dtype=np.float64)
 
 
-def _failure(outcome: Outcome) -> str:
-    """Why the simulator could not carry the action out (its execution record's ``failure``: robots that found no
-    path), or "". Such a trial is scored as its outcome says (the piece where it started) and recorded with the
-    reason; the planner is not shown it, since no physics was observed to learn from."""
-    return str(getattr(outcome.execution, "failure", "") or "")
-
-
 def execution_failures(records: Sequence[TrialRecord]) -> str:
     """A line for a run's summary: how many trials the simulator could not carry out, or "" if none."""
     failed = [r for r in records if r.execution_error]
@@ -106,8 +99,8 @@ def execution_failures(records: Sequence[TrialRecord]) -> str:
 
 
 def _observe(planner: Planner, who: str, action: np.ndarray, outcome: Outcome, score: Score) -> None:
-    if _failure(outcome):
-        log.warning("the trial's action was not carried out: %s", _failure(outcome))
+    if execution_failure(outcome):
+        log.warning("the trial's action was not carried out: %s", execution_failure(outcome))
         return
     plugin_call(who, "observe", planner.observe, Observation(_carried_out(action, outcome), outcome, score))
 
@@ -198,7 +191,7 @@ def play(
             estimates=dict(planner.report.latents) if planner.report is not None else {},
             max_penetration_m=getattr(outcome.execution, "max_penetration_m", None),
             min_clearance_m=getattr(outcome.execution, "min_clearance_m", None),
-            execution_error=_failure(outcome) or None,
+            execution_error=execution_failure(outcome) or None,
             predicted=predicted,
         )
         log.debug(

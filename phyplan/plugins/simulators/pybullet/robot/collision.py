@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import collections
 import math
-import time
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 
@@ -28,8 +27,7 @@ QUERY = 0.05  # m: distances are measured up to this; a larger clearance reads a
 MARGIN = 0.005  # m: a planned waypoint keeps this far from every obstacle
 EDGE_STEP = 0.04  # rad: the largest joint change between two checked configurations of a joint path
 RRT_STEP = 0.3  # rad: how far one RRT-Connect extension reaches
-RRT_BUDGET = 3000  # RRT-Connect extensions before giving up
-RRT_SECONDS = 5.0  # and the wall-clock limit, s
+RRT_BUDGET = 3000  # RRT-Connect extensions before giving up (no wall-clock limit: a trial must replay alike)
 SHORTCUTS = 40  # attempts to shorten a found path
 CARRIED = -3  # the "link" of a carried tool in a Nearest
 
@@ -185,7 +183,6 @@ def rrt_connect(
     if edge_free(start, goal, free):
         return [start, goal]
     trees = [([start], [-1]), ([goal], [-1])]
-    deadline = time.perf_counter() + RRT_SECONDS
 
     def extend(tree: tuple[list, list], target: np.ndarray) -> tuple[int, bool]:
         """Step from the nearest node toward ``target``; the new node's index (or -1) and whether it got there."""
@@ -210,8 +207,6 @@ def rrt_connect(
         return out
 
     for k in range(RRT_BUDGET):
-        if time.perf_counter() > deadline:
-            break
         grow, other = trees[k % 2], trees[1 - k % 2]
         i, _ = extend(grow, rng.uniform(lower, upper))
         if i < 0:

@@ -63,7 +63,6 @@ from phyplan.plugins.simulators.pybullet.robot.collision import (
     HAND_LINKS,
     MARGIN,
     RRT_BUDGET,
-    RRT_SECONDS,
     Clearance,
     Nearest,
     NoPathError,
@@ -1093,7 +1092,7 @@ class Executor:
         tail = {
             "follow": "this motion must follow its path (it moves the object as the action says)",
             "end": "that is where the motion ends, so no detour helps",
-            "search": f"RRT-Connect found no way round within its budget ({RRT_BUDGET} extensions, {RRT_SECONDS:g} s)",
+            "search": f"RRT-Connect found no way round within its budget ({RRT_BUDGET} extensions)",
             "grasp": "no point of its rod, either way round, is clear for every sampled action",
         }[reason]
         return NoPathError(
