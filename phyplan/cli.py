@@ -296,8 +296,13 @@ def cmd_replay(args: argparse.Namespace) -> int:
 
 def _replay_web(files: list[Path], port: int) -> int:
     """Serve ``files`` with Rerun's web viewer on the loopback interface until Ctrl-C."""
+    import signal
+
     from phyplan import viewer
 
+    # a shell starts a background job with SIGINT ignored, and Python then installs no handler: Ctrl-C (or a
+    # SIGINT from the script that started us) must still stop the viewer
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     process = viewer.serve(files, port)
     print(f"Rerun web viewer for {len(files)} file(s), on this machine only: {viewer.url(port)}")
     print(f"from another machine, tunnel both ports first: {viewer.tunnel_hint(port)}")

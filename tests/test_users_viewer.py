@@ -132,7 +132,7 @@ def test_the_replay_command_prints_the_address_and_a_tunnel_and_stops_on_ctrl_c(
         else:
             pytest.fail("the web viewer did not answer in 30 s")
         cli.send_signal(signal.SIGINT)
-        assert cli.wait(timeout=60) == 0  # Rerun's server can take a while to stop on a loaded 2-core machine
+        assert cli.wait(timeout=30) == 0
     finally:
         if cli.poll() is None:
             cli.kill()
