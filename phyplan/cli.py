@@ -507,6 +507,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
             workers=args.workers,
             resume=args.resume,
             progress=progress,
+            tasks=args.task,
             **options,
         )
     print(
@@ -704,6 +705,11 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=int, help="worker processes, at least 1 (default: one per core)")
     p.add_argument("--address", help="ray: the address of an existing cluster (default: start a local one)")
     p.add_argument("--resume", action="store_true", help="skip the episodes already finished in --out")
+    p.add_argument(
+        "--task",
+        action="append",
+        help="run only this task's episodes (repeatable); `--resume` without it runs the rest into the same --out",
+    )
     p.set_defaults(func=cmd_bench)
 
     p = sub.add_parser("report", help="write DIR/report.md and plots (PNG, PDF) from a results folder")

@@ -105,6 +105,21 @@ def test_resume_after_a_kill_loses_and_duplicates_nothing(tmp_path):
     assert without_timings(cut) == without_timings(whole)
 
 
+def test_a_sweep_of_some_tasks_resumes_into_the_whole_experiment(tmp_path):
+    experiment = load_experiment(experiment_file(tmp_path))
+    whole = tmp_path / "whole"
+    sweep(experiment, whole, executor="inline")
+    part = tmp_path / "part"
+    first = sweep(experiment, part, executor="inline", tasks=["bridge"])
+    assert first["episodes"] == 8 and first["tasks"] == ["bridge"]
+    assert {json.loads(x)["key"].split("/")[0] for x in (part / RESULTS_FILE).read_text().splitlines()} == {"bridge"}
+    rest = sweep(experiment, part, executor="inline", resume=True)
+    assert rest["skipped"] == 8 and rest["episodes"] == 8
+    assert without_timings(part) == without_timings(whole)
+    with pytest.raises(ResultsError, match="'slide' is not one of experiment 'tiny'"):
+        sweep(experiment, tmp_path / "other", executor="inline", tasks=["slide"])
+
+
 @pytest.mark.slow
 def test_a_changed_experiment_does_not_resume(tmp_path):
     out = tmp_path / "out"

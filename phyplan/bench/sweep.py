@@ -16,7 +16,7 @@ import logging
 import os
 import time
 import traceback
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -177,13 +177,22 @@ def sweep(
     workers: int | None = None,
     resume: bool = False,
     progress: Callable[[int, int], None] | None = None,
+    tasks: Sequence[str] | None = None,
     **executor_options: Any,
 ) -> dict[str, Any]:
-    """Run every unfinished episode; return a summary (episodes run, failed, wall seconds)."""
+    """Run every unfinished episode (of ``tasks`` only, when given: a later ``resume`` runs the rest into the same
+    folder); return a summary (episodes run, failed, wall seconds)."""
     check_workers(workers)
     out = check_out_dir(out)
+    if tasks is not None:
+        unknown = sorted(set(tasks) - set(experiment.tasks))
+        if unknown:
+            raise ResultsError(
+                f"task {unknown[0]!r} is not one of experiment {experiment.name!r}'s tasks; expected one of "
+                f"{', '.join(experiment.tasks)}"
+            )
     with OutputLock(out):
-        return _sweep(experiment, out, executor, workers, resume, progress, executor_options)
+        return _sweep(experiment, out, executor, workers, resume, progress, executor_options, tasks)
 
 
 def _sweep(
@@ -194,9 +203,10 @@ def _sweep(
     resume: bool,
     progress: Callable[[int, int], None] | None,
     executor_options: dict[str, Any],
+    tasks: Sequence[str] | None = None,
 ) -> dict[str, Any]:
     log = _prepare(experiment, out, resume)
-    every = episodes(experiment)
+    every = [e for e in episodes(experiment) if tasks is None or e.task in tasks]
     done = log.finished()
     todo = [e for e in every if e.key not in done]
     if isinstance(executor, str):
@@ -225,6 +235,7 @@ def _sweep(
         "experiment": experiment.name,
         "executor": runner.name,
         "workers": runner.workers,
+        "tasks": list(tasks) if tasks is not None else list(experiment.tasks),
         "episodes": len(todo),
         "skipped": len(every) - len(todo),
         "failed": failed,
