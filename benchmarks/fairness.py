@@ -116,9 +116,7 @@ def tables(directories: list[Path]) -> None:
                 )
                 if not any(row.estimated for row in rows):
                     continue
-                if not any(
-                    len({tuple(sorted(r.estimates.items())) for r in rs}) > 1 for rs in by_planner[planner].values()
-                ):
+                if all(row.fixed for row in rows if row.estimated):
                     print(f"\n{planner}: plans with the same latents on every trial (no estimate from its trials)")
                     continue
                 print(f"\n{planner}: latent estimates it planned with (trials 2 onwards)\n")

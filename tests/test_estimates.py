@@ -44,6 +44,17 @@ def test_a_planner_without_estimates_is_reported_as_such(tasks):
     assert summarize_estimates([_record(0, 1, {})], tasks["launch"]) == []
 
 
+def test_a_value_that_never_changes_is_reported_as_fixed_not_as_an_estimate(tasks):
+    task = tasks["slide"]
+    prior = [_record(c, t, {"table_friction": 0.3}) for c in range(2) for t in range(3)]
+    (row,) = summarize_estimates(prior, task)
+    assert row.fixed and row.estimated == 4
+    assert "fixed (not inferred)" in format_estimates([row])
+    moved = [*prior[:2], _record(0, 2, {"table_friction": 0.31}), *prior[3:]]
+    (row,) = summarize_estimates(moved, task)
+    assert not row.fixed and "fixed" not in format_estimates([row])
+
+
 @pytest.mark.slow
 def test_run_prints_the_estimates_phyplan_planned_with(tmp_path, capsys):
     from phyplan.cli import main

@@ -3,7 +3,8 @@
 Each trial record holds the estimates the planner planned that trial with (``TrialRecord.estimates``); the truth
 is the context's own draw, ``task.context(seed, index).latents``, which planners never see. Only trials after the
 first count (before any real trial there is nothing to estimate from). The nominal value's error on the same trials
-is printed next to the estimate's: inference helps only where it is the smaller.
+is printed next to the estimate's: inference helps only where it is the smaller. A planner that plans every trial of
+a context with one unchanged value (a prior's mean it never updates) is reported as fixed, not as estimating.
 """
 
 from __future__ import annotations
@@ -27,10 +28,12 @@ class LatentSummary:
     error_mean: float  # |estimate - truth| over the estimated trials
     error_ci: float
     nominal_error: float  # |nominal - truth| over the same trials
+    fixed: bool = False  # the value planned with never changed within a context: not inferred from the trials
 
 
 def summarize_estimates(records: Iterable[TrialRecord], task: Task) -> list[LatentSummary]:
     """One row per latent parameter of ``task``; empty for a task without latents."""
+    records = list(records)
     later = [r for r in records if r.trial > 0]
     nominal = task.nominal_latents()
     truths: dict[tuple[int, int], dict[str, float]] = {}
@@ -47,6 +50,10 @@ def summarize_estimates(records: Iterable[TrialRecord], task: Task) -> list[Late
             errors.append(abs(r.estimates[lat.name] - truth))
             nominal_errors.append(abs(nominal[lat.name] - truth))
         mean, ci = mean_ci(errors)
+        planned: dict[tuple[int, int], set[float]] = {}
+        for r in records:
+            if lat.name in r.estimates:
+                planned.setdefault((r.seed, r.context), set()).add(r.estimates[lat.name])
         rows.append(
             LatentSummary(
                 lat.name,
@@ -55,6 +62,7 @@ def summarize_estimates(records: Iterable[TrialRecord], task: Task) -> list[Late
                 mean,
                 ci,
                 float(sum(nominal_errors) / len(errors)) if errors else math.nan,
+                fixed=bool(errors) and all(len(values) == 1 for values in planned.values()),
             )
         )
     return rows
@@ -65,7 +73,9 @@ def format_estimates(rows: list[LatentSummary]) -> str:
     lines = [f"{'latent':<18} {'estimated':>14}  {'|error| (mean ± 95% CI)':>24}  {'nominal |error|':>15}"]
     for r in rows:
         share = f"{r.estimated}/{r.trials}" + (f" ({r.estimated / r.trials:.0%})" if r.trials else "")
-        if r.estimated:
+        if r.fixed:
+            error, nominal = f"{'fixed (not inferred)':>24}", f"{'':>15}"
+        elif r.estimated:
             ci = "   n/a" if math.isnan(r.error_ci) else f"{r.error_ci:6.3f}"
             error, nominal = f"{r.error_mean:>15.3f} ± {ci}", f"{r.nominal_error:>15.3f}"
         else:
