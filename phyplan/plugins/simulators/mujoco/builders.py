@@ -33,8 +33,21 @@ class Built:
     assets: list[ET.Element] = field(default_factory=list)
 
 
-def _body(name: str, position: tuple[float, float, float], yaw: float) -> ET.Element:
-    return ET.Element("body", name=name, pos=_num(*position), quat=_num(math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)))
+def _frame(placed: Placed) -> tuple[tuple[float, ...], float]:
+    """A body's frame: its object's position and yaw, or what :data:`FRAMES` says for its type."""
+    frame = FRAMES.get(placed.spec.type)
+    return frame(placed) if frame is not None else (placed.position, placed.yaw)
+
+
+def _pose(placed: Placed) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """The body's pose (position, quaternion w x y z) as its MJCF states it."""
+    position, yaw = _frame(placed)
+    return tuple(float(v) for v in position), (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
+
+
+def _body(name: str, placed: Placed) -> ET.Element:
+    position, quat = _pose(placed)
+    return ET.Element("body", name=name, pos=_num(*position), quat=_num(*quat))
 
 
 def _geom(body: ET.Element, kind: str, **attributes: str) -> ET.Element:
@@ -61,7 +74,7 @@ def _shape(kind: str, size: Callable[[Any], tuple[float, ...]]) -> Callable[[Pla
     """A builder for a primitive geom centred on the body frame (a sphere, cylinder or box)."""
 
     def build(placed: Placed, name: str) -> Built:
-        body = _body(name, placed.position, placed.yaw)
+        body = _body(name, placed)
         moves = _loose(body, placed.spec)
         _geom(body, kind, size=_num(*size(placed.spec)), **_mass(placed.spec))
         return Built(body, moves)
@@ -70,7 +83,7 @@ def _shape(kind: str, size: Callable[[Any], tuple[float, ...]]) -> Callable[[Pla
 
 
 def _plane(placed: Placed, name: str) -> Built:
-    body = _body(name, placed.position, 0.0)
+    body = _body(name, placed)
     _geom(body, "plane", size="0 0 1")
     return Built(body, False)
 
@@ -78,7 +91,7 @@ def _plane(placed: Placed, name: str) -> Built:
 def _wedge(placed: Placed, name: str) -> Built:
     spec = placed.spec
     mesh = ET.Element("mesh", name=f"{name}/mesh", vertex=_num(*wedge_vertices(spec.size, spec.incline).ravel()))
-    body = _body(name, placed.position, placed.yaw)
+    body = _body(name, placed)
     moves = _loose(body, spec)
     _geom(body, "mesh", mesh=f"{name}/mesh", **_mass(spec))
     return Built(body, moves, [mesh])
@@ -88,7 +101,7 @@ def _goal(placed: Placed, name: str) -> Built | None:
     spec = placed.spec
     if not spec.collide:
         return None
-    body = _body(name, placed.position, 0.0)
+    body = _body(name, placed)
     for centre, half in goal_boxes(spec.size, spec.thickness, spec.wall_height):
         _geom(body, "box", pos=_num(*centre), size=_num(*half))
     return Built(body, False)
@@ -99,14 +112,24 @@ def _pendulum(placed: Placed, name: str) -> Built:
 
     The hinge turns about the swing plane's -y axis, so a positive angle puts the bob on the +x side of its plane."""
     spec = placed.spec
-    px, py, pz = placed.position
-    body = _body(name, (px, py, pz - spec.length), placed.yaw)
+    body = _body(name, placed)
     ET.SubElement(body, "joint", name=f"{name}/hinge", type="hinge", pos=_num(0, 0, spec.length), axis="0 -1 0")
     half = spec.bob_size / 2
     _geom(body, "box", size=_num(half, half, half), mass=_num(spec.bob_mass))
     return Built(body, True)
 
 
+def _bob(placed: Placed) -> tuple[tuple[float, ...], float]:
+    px, py, pz = placed.position
+    return (px, py, pz - placed.spec.length), placed.yaw
+
+
+#: object type -> its body's frame (position, yaw) where it is not the object's own position and yaw
+FRAMES: dict[str, Callable[[Placed], tuple[tuple[float, ...], float]]] = {
+    "plane": lambda p: (p.position, 0.0),
+    "goal": lambda p: (p.position, 0.0),
+    "pendulum": _bob,
+}
 #: object type -> its MJCF builder
 BUILDERS: dict[str, Callable[[Placed, str], Built | None]] = {
     "plane": _plane,
@@ -152,6 +175,10 @@ def scene(task: Task, placed: dict[str, Placed], known: dict | None = None) -> S
     ``known`` keeps the templates already made (by task and object specs): a placement that only moves bodies reuses
     its template, with only the poses new."""
     spec = task.spec
+    key = (id(task), tuple(p.spec for p in placed.values()))
+    if known is not None and key in known and known[key][0] is task:  # the template is made: only the poses are new
+        _, names, template, *found = known[key]
+        return Scene(template, {name: _pose(placed[name]) for name in names}, *found)
     built: dict[str, Built] = {}
     for name, p in placed.items():
         builder = BUILDERS.get(p.spec.type)
@@ -160,15 +187,9 @@ def scene(task: Task, placed: dict[str, Placed], known: dict | None = None) -> S
         made = builder(p, name)
         if made is not None:
             built[name] = made
-    poses = {}
-    for name, made in built.items():  # the poses come out of the template, which then serves every placement
-        poses[name] = (
-            tuple(float(v) for v in made.body.attrib.pop("pos").split()),
-            tuple(float(v) for v in made.body.attrib.pop("quat").split()),
-        )
-    key = (id(task), tuple(p.spec for p in placed.values()))
-    if known is not None and key in known and known[key][0] is task:
-        return Scene(known[key][1], poses, *known[key][2:])
+    poses = {name: _pose(placed[name]) for name in built}
+    for made in built.values():  # the poses come out of the template, which then serves every placement
+        del made.body.attrib["pos"], made.body.attrib["quat"]
 
     step = spec.physics.timestep
     substep = step / substeps(step)
@@ -213,5 +234,5 @@ def scene(task: Task, placed: dict[str, Placed], known: dict | None = None) -> S
     if known is not None:
         if len(known) >= 64:
             known.pop(next(iter(known)))
-        known[key] = (task, template, movers, surfaces, bouncy)
+        known[key] = (task, tuple(built), template, movers, surfaces, bouncy)
     return Scene(template, poses, movers, surfaces, bouncy)

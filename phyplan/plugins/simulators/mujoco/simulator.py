@@ -20,6 +20,7 @@ step is longer while the piece slows down steadily (sized to reach its rest), so
 
 from __future__ import annotations
 
+import math
 from collections import OrderedDict
 
 import mujoco
@@ -45,6 +46,7 @@ _LONG = 72
 #: how many task steps ahead (at the pair's present relative speed) a watched pair switches the rollout to substeps
 REACH = 3
 _NONE = np.empty(0, dtype=np.intp)
+_any = np.logical_or.reduce  # ndarray.any without its Python wrapper
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -87,24 +89,28 @@ class Engine:
         m.pair_solref[:], m.pair_margin[:], m.pair_solreffriction[:] = params[:, :2], params[:, 2], params[:, 3:]
 
     @staticmethod
-    def _busy(sensed: np.ndarray, n_land: int, bouncy: np.ndarray, slow: float, step: float, h: float) -> tuple:
+    def _busy(sensed: np.ndarray, n_land: int, bouncy: np.ndarray, slow: float, limit: np.ndarray, reach: float,
+              h: float) -> tuple:  # fmt: skip
         """Per sensed row (one every ``h`` s): whether a watched pair needs the substep, and whether such a pair
         is inside its surface.
 
         A pair needs it when its bodies move relative to each other faster than ``slow`` and it is closing so fast
-        that it would touch (or sink deeper) within :data:`REACH` task steps (``step``), an elastic (``bouncy``) pair
-        faster than ``slow``, an inelastic one faster than :func:`~.contact.gentle`; or, for an elastic pair, when
-        it is in contact: its bounce takes the stiff spring from start to end. The closing speed is the distance's
-        change since the row before (the first row: the relative speed). Rows hold the landing contact sensors,
-        then a distance and a relative velocity per watched pair."""
+        that it would touch (or sink deeper) within ``reach`` s (:data:`REACH` task steps), faster than its
+        ``limit`` (an elastic (``bouncy``) pair's is ``slow``, an inelastic one's :func:`~.contact.gentle`); or, for
+        an elastic pair, when it is in contact: its bounce takes the stiff spring from start to end. The closing
+        speed is the distance's change since the row before (the first row: the relative speed). Rows hold the
+        landing contact sensors, then a distance and a relative velocity per watched pair."""
         watched = len(bouncy)
         dist = sensed[:, n_land : n_land + watched]
         v = sensed[:, n_land + watched :].reshape(len(sensed), watched, 3)
         speed = np.sqrt(np.einsum("ijk,ijk->ij", v, v))
-        closing = np.vstack([speed[:1], (dist[:-1] - dist[1:]) / h])
-        fast = closing > np.where(bouncy, slow, gentle(step))
-        moving = (speed > slow) & ((bouncy & (dist < 0)) | (fast & (dist < REACH * step * closing)))
-        return moving.any(axis=1), (moving & (dist < 0)).any(axis=1)
+        closing = np.empty_like(speed)  # the same arithmetic as stacking the first speed on the differences over h
+        closing[0] = speed[0]
+        np.subtract(dist[:-1], dist[1:], out=closing[1:])
+        closing[1:] /= h
+        inside = dist < 0
+        moving = (speed > slow) & ((bouncy & inside) | ((closing > limit) & (dist < reach * closing)))
+        return _any(moving, axis=1), _any(moving & inside, axis=1)
 
     @staticmethod
     def _to_rest(v: np.ndarray, slow: float, need_rest: int) -> int:
@@ -114,7 +120,7 @@ class Engine:
         step that needs substeps or lands still ends the chunk where it happens."""
         if len(v) < 2:
             return _COARSE
-        first, last = float(np.linalg.norm(v[0])), float(np.linalg.norm(v[-1]))
+        first, last = math.sqrt(v[0].dot(v[0])), math.sqrt(v[-1].dot(v[-1]))  # as np.linalg.norm, without its checks
         if not last < first or last <= slow:
             return _COARSE
         steps = (last - slow) / ((first - last) / (len(v) - 1)) + need_rest + 1
@@ -146,6 +152,7 @@ class Engine:
         need_rest = max(1, int(np.ceil(scoring.rest_time / step - 1e-9)))
         v_piece = 1 + m.nq + m.jnt_dofadr[joints[0]]  # in a state: time, qpos, qvel, ...
         n_land, watched, slow = len(sc.surfaces), np.array(sc.watched, dtype=bool), scoring.rest_speed
+        limit, reach = np.where(watched, slow, gentle(step)), REACH * step  # a watched pair's closing speeds
         rows = [state[None]]  # the states at every task step, in chunks
         n_rows = 1
         last_fast = -1  # the last task step at which the piece moved faster than the rest speed
@@ -153,7 +160,7 @@ class Engine:
         fine = False
         if len(watched):  # does the initial state need the substep?
             mujoco.mj_forward(m, d)
-            fine = bool(self._busy(d.sensordata[None], n_land, watched, slow, step, step)[0][0])
+            fine = bool(self._busy(d.sensordata[None], n_land, watched, slow, limit, reach, step)[0][0])
         mode = None  # the step the model is set for (True: the substep)
         coarse = _COARSE  # the next chunk's length at the task step
         while n_rows <= n_max:
@@ -170,7 +177,7 @@ class Engine:
             out, sensed = out[0], sensed[0]  # sensed[i]: the sensors at the state before step i
             was = fine
             if len(watched):
-                busy, inside = self._busy(sensed, n_land, watched, slow, step, m.opt.timestep)
+                busy, inside = self._busy(sensed, n_land, watched, slow, limit, reach, m.opt.timestep)
                 if fine:  # back to task steps at the first task step after which no watched pair needs substeps
                     free = np.flatnonzero(~busy[n_sub::n_sub])
                     if len(free):
@@ -182,7 +189,7 @@ class Engine:
                         if inside[n]:  # it came inside in one task step: redo that step in substeps
                             n -= 1
             landed = sensed[:n, :n_land]
-            touched = np.flatnonzero(landed.any(axis=1)) if landed.any() else _NONE
+            touched = np.flatnonzero(_any(landed, axis=1)) if _any(landed, axis=None) else _NONE
             taken = out[n_sub - 1 : n : n_sub] if was else out[:n]  # the new task steps
             v = taken[:, v_piece : v_piece + 3]
             moving = np.einsum("ij,ij->i", v, v) > slow * slow
