@@ -66,7 +66,8 @@ def with_skills(task: Task, folder: Path, out: Path) -> Task:
     names = {getattr(entry, "skill", entry) for entry in task.spec.skills}
     missing = [s for s in sorted(map(str, names)) if not (folder / f"{s}-pinn.pt").is_file()]
     if missing:
-        train = f"python -m phyplan skills train --variant pinn --simulator mujoco --out {folder}"
+        skills = " ".join(f"--skill {s}" for s in missing)
+        train = f"python -m phyplan skills train --variant pinn --simulator mujoco {skills} --out {folder}"
         raise SystemExit(f"--mujoco-skills {folder}: no weights for {missing} (task {task.id}); train them: {train}")
     if copy.context(0, 0).goal != task.context(0, 0).goal:
         raise SystemExit(f"{path}: the copy of task {task.id} draws other contexts")

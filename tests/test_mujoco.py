@@ -201,6 +201,25 @@ def test_a_reused_model_gives_the_outcome_of_a_fresh_one_bitwise(tasks, mj):
         assert np.array_equal(a.piece.positions, b.piece.positions)
 
 
+@pytest.mark.parametrize("name", ["launch", "bridge"])
+def test_a_known_scene_template_gets_its_poses_without_building_its_mjcf(tasks, monkeypatch, name):
+    # a placement whose template is made takes only its poses (a pendulum's body framed at its bob), the same as a
+    # scene built from scratch gives them
+    from phyplan.plugins.simulators.mujoco import builders
+    from phyplan.taskfile.scene import place
+
+    task = tasks[name]
+    ctx = task.context(1, 0)
+    first, second = (place(task, ctx, a) for a in task.action_space.sample(np.random.default_rng(4), 2))
+    known: dict = {}
+    made = builders.scene(task, first, known)
+    fresh = builders.scene(task, second)
+    monkeypatch.setattr(builders, "BUILDERS", {})  # building a body now fails
+    reused = builders.scene(task, second, known)
+    assert reused.template == fresh.template == made.template and reused.poses == fresh.poses
+    assert reused.poses != made.poses and reused.xml() == fresh.xml()
+
+
 SCRIPT = """
 import numpy as np
 from phyplan.core import make_simulator
@@ -331,6 +350,7 @@ def test_the_engine_benchmarks_run():
     args = ["benchmarks/cross_engine.py", "--tasks", "launch", "--directions", "reverse", "--mujoco-skills", "nowhere"]
     done = subprocess.run([sys.executable, *args], cwd=root, capture_output=True, text=True)
     assert done.returncode != 0 and "no weights for" in done.stderr
+    assert "--skill hit --skill swing --skill throw --out nowhere" in done.stderr, "the command that trains them"
 
 
 @pytest.mark.slow
