@@ -19,22 +19,13 @@ import numpy as np
 
 from phyplan.core.task import Task
 from phyplan.core.types import Context, LandingEvent
-from phyplan.taskfile.scene import place
+from phyplan.taskfile.scene import PlacedRows, place_rows
 
 SURFACE_TYPES = ("plane", "box", "cylinder", "wedge", "goal")
 STOPPED = 1e-3  # m/s: a piece this slow is at rest
 
-
-@dataclass
-class Body:
-    """One object across the batch: its (latent-applied) spec and, per row, position, yaw, angle and spin."""
-
-    spec: Any
-    position: np.ndarray  # (B, 3)
-    yaw: np.ndarray  # (B,)
-    velocity: np.ndarray  # (B, 3) initial velocity (the file's ``velocity`` or a vx/vy/vz action)
-    angle: np.ndarray  # (B,) a pendulum's release angle
-    spin: np.ndarray  # (B,) a pendulum's release angular velocity
+#: one object across the batch: its (latent-applied) spec and, per row, position, yaw, velocity, angle and spin
+Body = PlacedRows
 
 
 class World:
@@ -42,19 +33,8 @@ class World:
 
     def __init__(self, task: Task, context: Context, actions: np.ndarray):
         self.task = task
-        rows = [place(task, context, a, need_latents=False) for a in actions]
         self.size = len(actions)
-        self.bodies: dict[str, Body] = {}
-        for name in rows[0]:
-            placed = [r[name] for r in rows]
-            self.bodies[name] = Body(
-                spec=placed[0].spec,
-                position=np.array([p.position for p in placed], dtype=np.float64),
-                yaw=np.array([p.yaw for p in placed]),
-                velocity=np.array([p.velocity for p in placed], dtype=np.float64).reshape(len(placed), 3),
-                angle=np.array([p.angle for p in placed]),
-                spin=np.array([p.spin for p in placed]),
-            )
+        self.bodies: dict[str, Body] = place_rows(task, context, actions, need_latents=False)
         self.piece = self.bodies[task.spec.piece]
         self.gravity = task.spec.physics.gravity
         self.max_time = task.spec.physics.max_time

@@ -37,11 +37,43 @@ class Placed:
     spin: float = 0.0
 
 
+@dataclass
+class PlacedRows:
+    """One object placed for a batch of actions: its spec (latents applied) and, per row, position, yaw, initial
+    velocity, and a pendulum's release angle and angular velocity."""
+
+    spec: Any
+    position: np.ndarray  # (B, 3)
+    yaw: np.ndarray  # (B,)
+    velocity: np.ndarray  # (B, 3) the file's ``velocity`` or a vx/vy/vz action
+    angle: np.ndarray  # (B,)
+    spin: np.ndarray  # (B,)
+
+
 def place(task: Task, context: Context, action: np.ndarray | None, *, need_latents: bool = True) -> dict[str, Placed]:
     """Place every object of ``task`` for ``context`` and one (checked) ``action`` vector.
 
     With ``action=None`` every object stays where the task file puts it: the scene before the robot acts.
     """
+    rows = place_rows(task, context, None if action is None else np.asarray(action)[None], need_latents=need_latents)
+    return {
+        name: Placed(
+            spec=r.spec,
+            position=tuple(float(v) for v in r.position[0]),  # type: ignore[arg-type]
+            yaw=float(r.yaw[0]),
+            velocity=tuple(float(v) for v in r.velocity[0]),  # type: ignore[arg-type]
+            angle=float(r.angle[0]),
+            spin=float(r.spin[0]),
+        )
+        for name, r in rows.items()
+    }
+
+
+def place_rows(
+    task: Task, context: Context, actions: np.ndarray | None, *, need_latents: bool = True
+) -> dict[str, PlacedRows]:
+    """:func:`place` for every row of ``actions`` (B, n) at once (one row where ``actions`` is None), with the
+    same arithmetic per row: the latents are applied once and each action parameter acts on a column."""
     spec = task.spec
     missing = [lat.name for lat in spec.latents if lat.name not in context.latents]
     if missing and need_latents:
@@ -54,36 +86,37 @@ def place(task: Task, context: Context, action: np.ndarray | None, *, need_laten
         if lat.name in context.latents:
             updates.setdefault(lat.object, {})[lat.property] = float(context.latents[lat.name])
 
+    n = 1 if actions is None else len(actions)
     state: dict[str, dict[str, Any]] = {}
     for obj in spec.objects:
         pos = list(obj.anchor)
         if obj.name == spec.goal:
             pos[:2] = context.goal[:2]
         state[obj.name] = {
-            "position": [float(v) for v in pos],
-            "yaw": float(getattr(obj, "yaw", 0.0)),
-            "velocity": [float(v) for v in getattr(obj, "velocity", (0.0, 0.0, 0.0))],
-            "angle": 0.0,
-            "spin": 0.0,
+            "position": [np.full(n, float(v)) for v in pos],
+            "yaw": np.full(n, float(getattr(obj, "yaw", 0.0))),
+            "velocity": [np.full(n, float(v)) for v in getattr(obj, "velocity", (0.0, 0.0, 0.0))],
+            "angle": np.zeros(n),
+            "spin": np.zeros(n),
         }
 
-    params = task.action_space.params if action is not None else ()
-    values = np.asarray(action, dtype=np.float64) if action is not None else ()
-    for param, value in zip(params, values, strict=True):
-        s = state[param.object]
-        value = float(value)
+    params = task.action_space.params if actions is not None else ()
+    values = np.asarray(actions, dtype=np.float64).reshape(n, len(params)).T if actions is not None else ()
+    for param, column in zip(params, values, strict=True):
+        s, value = state[param.object], column.copy()
         if param.mode in ("x", "y", "z"):
             s["position"]["xyz".index(param.mode)] = value
         elif param.mode in ("vx", "vy", "vz"):
             s["velocity"]["xyz".index(param.mode[1])] = value
         elif param.mode == "yaw":
             pivot = spec.actions[task.action_space.names.index(param.name)].pivot
-            px, py = pivot if pivot is not None else s["position"][:2]
+            px, py = (float(v) for v in pivot) if pivot is not None else s["position"][:2]
             dx, dy = s["position"][0] - px, s["position"][1] - py
-            c, sn = math.cos(value), math.sin(value)
+            c = np.array([math.cos(v) for v in value.tolist()], dtype=np.float64)
+            sn = np.array([math.sin(v) for v in value.tolist()], dtype=np.float64)
             s["position"][0] = px + c * dx - sn * dy
             s["position"][1] = py + sn * dx + c * dy
-            s["yaw"] += value
+            s["yaw"] = s["yaw"] + value
         elif param.mode == "release_angle":
             s["angle"] = value
         elif param.mode == "release_velocity":
@@ -92,11 +125,11 @@ def place(task: Task, context: Context, action: np.ndarray | None, *, need_laten
             raise SimulationError(f"task {task.id!r}: unknown action mode {param.mode!r}")
 
     return {
-        obj.name: Placed(
+        obj.name: PlacedRows(
             spec=obj.model_copy(update=updates[obj.name]) if obj.name in updates else obj,
-            position=tuple(state[obj.name]["position"]),  # type: ignore[arg-type]
+            position=np.stack(state[obj.name]["position"], axis=1),
             yaw=state[obj.name]["yaw"],
-            velocity=tuple(state[obj.name]["velocity"]),  # type: ignore[arg-type]
+            velocity=np.stack(state[obj.name]["velocity"], axis=1),
             angle=state[obj.name]["angle"],
             spin=state[obj.name]["spin"],
         )
