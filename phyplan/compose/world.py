@@ -23,6 +23,8 @@ from phyplan.taskfile.scene import PlacedRows, place_rows
 
 SURFACE_TYPES = ("plane", "box", "cylinder", "wedge", "goal")
 STOPPED = 1e-3  # m/s: a piece this slow is at rest
+#: how far past a support's edge :func:`glide` looks for the next support, in the piece's reach
+GAPS = np.array([0.05, 0.25, 0.5, 0.75, 1.0])
 
 #: one object across the batch: its (latent-applied) spec and, per row, position, yaw, velocity, angle and spin
 Body = PlacedRows
@@ -44,6 +46,7 @@ class World:
             for n, b in self.bodies.items()
             if n != task.spec.piece and b.spec.type in SURFACE_TYPES and getattr(b.spec, "collide", True)
         ]
+        self._trig: dict[str, tuple[np.ndarray, np.ndarray]] = {}
 
     def of_type(self, kind: str) -> list[str]:
         return [n for n, b in self.bodies.items() if b.spec.type == kind]
@@ -81,19 +84,26 @@ class World:
         s = self.piece.spec
         return float(s.radius if s.type in ("sphere", "cylinder") else min(s.size[:2]) / 2)
 
+    def _turn(self, name: str) -> tuple[np.ndarray, np.ndarray]:
+        """Cosine and sine of the object's yaw per row (B,), computed once per world."""
+        if name not in self._trig:
+            yaw = self.bodies[name].yaw
+            self._trig[name] = (np.cos(yaw), np.sin(yaw))
+        return self._trig[name]
+
+    def _local_xy(self, name: str, xy: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The two coordinates (R, ...) of points ``xy`` (R, ..., 2) in the object's own frame."""
+        b = self.bodies[name]
+        cos, sin = self._turn(name)
+        shape = (-1,) + (1,) * (xy.ndim - 2)
+        c, s = cos[rows].reshape(shape), sin[rows].reshape(shape)
+        at = b.position[rows]
+        dx, dy = xy[..., 0] - at[:, 0].reshape(shape), xy[..., 1] - at[:, 1].reshape(shape)
+        return c * dx + s * dy, -s * dx + c * dy
+
     def _local(self, name: str, xy: np.ndarray, rows: np.ndarray) -> np.ndarray:
         """Points (R, ..., 2) in the object's own frame."""
-        b = self.bodies[name]
-        c, s = np.cos(b.yaw[rows]), np.sin(b.yaw[rows])
-        shape = (-1,) + (1,) * (xy.ndim - 2)
-        d = xy - b.position[rows, :2].reshape(*shape, 2)
-        return np.stack(
-            [
-                c.reshape(shape) * d[..., 0] + s.reshape(shape) * d[..., 1],
-                -s.reshape(shape) * d[..., 0] + c.reshape(shape) * d[..., 1],
-            ],
-            axis=-1,
-        )
+        return np.stack(self._local_xy(name, xy, rows), axis=-1)
 
     def contact_height(self, name: str, xy: np.ndarray, rows: np.ndarray, radius: float) -> np.ndarray:
         """Height of the piece's centre when it touches the object's top at ``xy`` (NaN off the footprint)."""
@@ -103,32 +113,32 @@ class World:
         base = b.position[rows, 2].reshape(shape)
         if kind == "plane":
             return np.broadcast_to(base + radius, xy.shape[:-1]).copy()
-        local = self._local(name, xy, rows)
+        lx, ly = self._local_xy(name, xy, rows)
         if kind == "cylinder":
-            inside = np.hypot(local[..., 0], local[..., 1]) <= spec.radius
+            inside = np.hypot(lx, ly) <= spec.radius
             top = base + spec.height / 2
         else:
             hx, hy = (spec.size[0] / 2, spec.size[1] / 2)
-            inside = (np.abs(local[..., 0]) <= hx) & (np.abs(local[..., 1]) <= hy)
+            inside = (np.abs(lx) <= hx) & (np.abs(ly) <= hy)
             if kind == "box":
                 top = base + spec.size[2] / 2
             elif kind == "goal":
                 top = base + spec.thickness
                 if spec.wall_height > 0:  # its walls: a piece that clips one touches the goal there
                     floor = np.where(inside, top + radius, np.nan)
-                    return np.fmax(floor, self._rim_height(spec, local, base, radius))
+                    return np.fmax(floor, self._rim_height(spec, lx, ly, base, radius))
             else:  # wedge: the incline rises toward +y from the base
-                top = base + (local[..., 1] + hy) * math.tan(spec.incline) + radius / math.cos(spec.incline) - radius
+                top = base + (ly + hy) * math.tan(spec.incline) + radius / math.cos(spec.incline) - radius
         return np.where(inside, top + radius, np.nan)
 
     @staticmethod
-    def _rim_height(spec: Any, local: np.ndarray, base: np.ndarray, radius: float) -> np.ndarray:
+    def _rim_height(spec: Any, lx: np.ndarray, ly: np.ndarray, base: np.ndarray, radius: float) -> np.ndarray:
         """Height of a round piece's centre when it touches the top edge of a goal's walls (NaN beyond reach):
         the walls (``goal_boxes``) fill the band between the footprint's edge and ``wall`` inside it."""
         from phyplan.taskfile.scene import goal_boxes
 
         (_, (hx, hy, _)), (_, (_, hw, _)) = goal_boxes(spec.size, spec.thickness, spec.wall_height)[:2]
-        ax, ay = np.abs(local[..., 0]), np.abs(local[..., 1])
+        ax, ay = np.abs(lx), np.abs(ly)
         outside = np.hypot(np.maximum(ax - hx, 0.0), np.maximum(ay - hy, 0.0))
         inner = np.minimum(hx - 2 * hw - ax, hy - 2 * hw - ay)  # > 0 inside the walls
         gap = np.where(inner > 0, inner, outside)  # horizontal distance from the centre to the nearest wall top
@@ -137,15 +147,19 @@ class World:
             return np.where(gap <= radius, top + np.sqrt(np.maximum(radius * radius - gap * gap, 0.0)), np.nan)
 
     def support(self, xy: np.ndarray, z: np.ndarray, rows: np.ndarray, radius: float, tol: float = 5e-3) -> np.ndarray:
-        """The flat object each piece rests on (its centre ``radius`` above the top), or '' (object array)."""
-        out = np.full(len(rows), "", dtype=object)
+        """The flat object each piece rests on (its centre ``radius`` above the top), or '' (object array): at one
+        point per row (``xy`` (R, 2), ``z`` (R,)) or at several (``xy`` (R, ..., 2), ``z`` (R, ...))."""
+        one = xy.ndim == 2
+        points, heights = (xy[:, None, :], z[:, None]) if one else (xy, z)
+        out = np.full(points.shape[:-1], "", dtype=object)
+        free = np.ones(points.shape[:-1], dtype=bool)
         for name in self.surfaces:
             if self.bodies[name].spec.type == "wedge":
                 continue
-            h = self.contact_height(name, xy[:, None, :], rows, radius)[:, 0]
-            hit = (out == "") & (np.abs(h - z) < tol)
+            hit = free & (np.abs(self.contact_height(name, points, rows, radius) - heights) < tol)
             out[hit] = name
-        return out
+            free &= ~hit
+        return out[:, 0] if one else out
 
     def exit_distance(self, name: str, xy: np.ndarray, heading: np.ndarray, rows: np.ndarray) -> np.ndarray:
         """Distance along ``heading`` (unit, (R, 2)) from ``xy`` to the edge of the object's footprint."""
@@ -154,7 +168,8 @@ class World:
         if spec.type == "plane":
             return np.full(len(rows), np.inf)
         p = self._local(name, xy[:, None, :], rows)[:, 0]
-        c, s = np.cos(b.yaw[rows]), np.sin(b.yaw[rows])
+        cos, sin = self._turn(name)
+        c, s = cos[rows], sin[rows]
         h = np.stack([c * heading[:, 0] + s * heading[:, 1], -s * heading[:, 0] + c * heading[:, 1]], axis=1)
         if spec.type == "cylinder":
             bq = (p * h).sum(axis=1)
@@ -426,13 +441,14 @@ def glide(
         batch.velocity[moving] = np.concatenate(
             [v_end[~stopped, None] * heading[~stopped], np.zeros((len(moving), 1))], axis=1
         )
-        # onto another support of the same height just past the edge, or off into the air
-        current = batch.support[moving].copy()
+        # onto another support of the same height just past the edge, or off into the air; a piece bridges a gap
+        # narrower than itself
+        current = batch.support[moving]
+        look = end[~stopped]
+        ahead = look[:, None, :2] + (GAPS * reach)[None, :, None] * heading[~stopped][:, None, :]
+        found = world.support(ahead, np.broadcast_to(look[:, 2:], ahead.shape[:2]), moving, radius)
         nxt = np.full(len(moving), "", dtype=object)
-        for gap in (0.05, 0.25, 0.5, 0.75, 1.0):  # a piece bridges a gap narrower than itself
-            look = end[~stopped].copy()
-            look[:, :2] += gap * reach * heading[~stopped]
-            found = world.support(look[:, :2], look[:, 2], moving, radius)
-            nxt = np.where((nxt == "") & (found != current), found, nxt)
+        for j in range(len(GAPS)):
+            nxt = np.where((nxt == "") & (found[:, j] != current), found[:, j], nxt)
         batch.support[moving] = nxt
         active = np.concatenate([active[still], moving[nxt != ""]])
