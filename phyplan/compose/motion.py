@@ -113,17 +113,11 @@ def fly(
     vz = v[:, 2].copy()
     go = np.arange(len(rows))
     while len(go):
-        n = len(go)
         y = sweep(skill, batch, rows[go], inputs(speed[go], vz[go]), tau)
         along, up = y[..., dh : dh + 1] / scale, y[..., dz : dz + 1] / scale
         pos = np.concatenate([p[go, None, :2] + along * heading[go, None, :], p[go, None, 2:] + up], axis=2)
         vel = np.concatenate([y[..., vh : vh + 1] * heading[go, None, :], y[..., vz_ : vz_ + 1]], axis=2)
-        best_k, best_f = np.full(n, -1), np.zeros(n)
-        best_obj = np.full(n, "", dtype=object)
-        for name in world.surfaces:
-            k, f = first_crossing(pos[..., 2], world.contact_height(name, pos[..., :2], rows[go], radius))
-            sooner = (k > 0) & ((best_k < 0) | (k + f < best_k + best_f))
-            best_k[sooner], best_f[sooner], best_obj[sooner] = k[sooner], f[sooner], name
+        best_k, best_f, best_obj = world.first_contact(pos, rows[go], radius)
         met = best_k > 0
         at, v_at = at_event(pos, best_k, best_f), at_event(vel, best_k, best_f)
         batch.add_segment(rows[go], batch.time[rows[go], None] + t, pos, vel, last=np.where(met, best_k, len(t) - 1))

@@ -19,7 +19,7 @@ import numpy as np
 
 from phyplan.core.task import Task
 from phyplan.core.types import Context, LandingEvent
-from phyplan.taskfile.scene import PlacedRows, place_rows
+from phyplan.taskfile.scene import PlacedRows, place_rows, spec_attr
 
 SURFACE_TYPES = ("plane", "box", "cylinder", "wedge", "goal")
 STOPPED = 1e-3  # m/s: a piece this slow is at rest
@@ -44,7 +44,7 @@ class World:
         self.surfaces = [
             n
             for n, b in self.bodies.items()
-            if n != task.spec.piece and b.spec.type in SURFACE_TYPES and getattr(b.spec, "collide", True)
+            if n != task.spec.piece and b.spec.type in SURFACE_TYPES and spec_attr(b.spec, "collide", True)
         ]
         self._trig: dict[str, tuple[np.ndarray, np.ndarray]] = {}
 
@@ -68,11 +68,11 @@ class World:
         ``kind`` ``friction`` (sliding) is the product of the two bodies' values; ``rolling_friction`` and
         ``spinning_friction`` are one body's resistance times the other's sliding friction, summed both ways."""
         piece = self.piece.spec
-        own = np.array([getattr(self.bodies[s].spec, kind, 0.0) for s in supports], dtype=np.float64)
+        own = np.array([spec_attr(self.bodies[s].spec, kind, 0.0) for s in supports], dtype=np.float64)
         if kind == "friction":
             return own * piece.friction
         slide = np.array([self.bodies[s].spec.friction for s in supports], dtype=np.float64)
-        return own * piece.friction + getattr(piece, kind, 0.0) * slide
+        return own * piece.friction + spec_attr(piece, kind, 0.0) * slide
 
     def piece_radius(self) -> float:
         """Distance from the piece's centre to its bottom."""
@@ -160,6 +160,24 @@ class World:
             out[hit] = name
             free &= ~hit
         return out[:, 0] if one else out
+
+    def first_contact(
+        self, pos: np.ndarray, rows: np.ndarray, radius: float
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Where each row's stretch of flight ``pos`` (R, T, 3) first comes down on a surface: the sample index k and
+        fraction (as :func:`first_crossing`) and the surface; k = -1, 0 and '' where it meets none. Of surfaces met
+        at the same point, the first of :attr:`surfaces`."""
+        n, m = pos.shape[:2]
+        k, f = np.full((1, n), -1), np.zeros((1, n))
+        if self.surfaces:
+            floors = np.stack([self.contact_height(name, pos[..., :2], rows, radius) for name in self.surfaces])
+            heights = np.broadcast_to(pos[..., 2], floors.shape).reshape(-1, m)
+            k, f = (a.reshape(len(self.surfaces), n) for a in first_crossing(heights, floors.reshape(-1, m)))
+        first = np.argmin(np.where(k > 0, k + f, np.inf), axis=0)
+        r = np.arange(n)
+        met = k[first, r] > 0
+        names = np.array(["", *self.surfaces], dtype=object)[np.where(met, first + 1, 0)]
+        return np.where(met, k[first, r], -1), np.where(met, f[first, r], 0.0), names
 
     def exit_distance(self, name: str, xy: np.ndarray, heading: np.ndarray, rows: np.ndarray) -> np.ndarray:
         """Distance along ``heading`` (unit, (R, 2)) from ``xy`` to the edge of the object's footprint."""
@@ -418,13 +436,14 @@ def glide(
         v_end = np.where(k > 0, at_event(v_t, k, frac), 0.0)
         rest = v_t <= STOPPED
         t_end = event_time(t, k, frac, np.where(rest.any(axis=1), t[rest.argmax(axis=1)], t[-1])) / scale
-        along = np.minimum(s, dist[:, None])
-        seg = np.concatenate(
-            [p[:, None, :2] + along[..., None] * heading[:, None, :], np.broadcast_to(p[:, None, 2:], (n, m, 1))],
-            axis=2,
-        )
-        seg_v = np.concatenate([v_t[..., None] * heading[:, None, :], np.zeros((n, m, 1))], axis=2)
-        batch.add_segment(active, batch.time[active, None] + t / scale, seg, seg_v, last=np.where(k > 0, kk, m - 1))
+        if batch.record:
+            along = np.minimum(s, dist[:, None])
+            seg = np.concatenate(
+                [p[:, None, :2] + along[..., None] * heading[:, None, :], np.broadcast_to(p[:, None, 2:], (n, m, 1))],
+                axis=2,
+            )
+            seg_v = np.concatenate([v_t[..., None] * heading[:, None, :], np.zeros((n, m, 1))], axis=2)
+            batch.add_segment(active, batch.time[active, None] + t / scale, seg, seg_v, last=np.where(k > 0, kk, m - 1))
         end = p.copy()
         end[:, :2] += dist[:, None] * heading
         batch.time[active] += t_end

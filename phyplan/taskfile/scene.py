@@ -19,10 +19,26 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from pydantic import BaseModel
 
 from phyplan.core.errors import SimulationError
 from phyplan.core.task import Task
 from phyplan.core.types import Context
+
+#: (model class, attribute) -> whether its objects have it (a task-file object's fields are the same for all)
+_HAS: dict[tuple[type, str], bool] = {}
+
+
+def spec_attr(obj: Any, name: str, default: Any) -> Any:
+    """``getattr(obj, name, default)``, without the AttributeError a pydantic model builds for each missing field
+    (it costs more than the geometry it serves): a strict model class has an attribute for all its objects or none."""
+    cls = type(obj)
+    has = _HAS.get((cls, name))
+    if has is None:
+        if not (isinstance(obj, BaseModel) and cls.model_config.get("extra") == "forbid"):
+            return getattr(obj, name, default)
+        has = _HAS[(cls, name)] = hasattr(obj, name)
+    return getattr(obj, name) if has else default
 
 
 @dataclass(frozen=True, slots=True)
@@ -87,53 +103,53 @@ def place_rows(
             updates.setdefault(lat.object, {})[lat.property] = float(context.latents[lat.name])
 
     n = 1 if actions is None else len(actions)
-    state: dict[str, dict[str, Any]] = {}
-    for obj in spec.objects:
-        pos = list(obj.anchor)
-        if obj.name == spec.goal:
-            pos[:2] = context.goal[:2]
-        state[obj.name] = {
-            "position": [np.full(n, float(v)) for v in pos],
-            "yaw": np.full(n, float(getattr(obj, "yaw", 0.0))),
-            "velocity": [np.full(n, float(v)) for v in getattr(obj, "velocity", (0.0, 0.0, 0.0))],
-            "angle": np.zeros(n),
-            "spin": np.zeros(n),
-        }
+    objects = spec.objects
+    index = {obj.name: i for i, obj in enumerate(objects)}
+    anchors = [list(obj.anchor) for obj in objects]
+    if spec.goal in index:
+        anchors[index[spec.goal]][:2] = context.goal[:2]
+    # per object (O, B, ...): where the file puts it, then each action parameter acts on its rows
+    position = np.repeat(np.array([[float(v) for v in a] for a in anchors], dtype=np.float64)[:, None], n, axis=1)
+    turned = [float(spec_attr(obj, "yaw", 0.0)) for obj in objects]
+    yaw = np.repeat(np.array(turned, dtype=np.float64)[:, None], n, axis=1)
+    start = [[float(v) for v in spec_attr(obj, "velocity", (0.0, 0.0, 0.0))] for obj in objects]
+    velocity = np.repeat(np.array(start, dtype=np.float64).reshape(len(objects), 1, 3), n, axis=1)
+    angle, spin = np.zeros((len(objects), n)), np.zeros((len(objects), n))
 
     params = task.action_space.params if actions is not None else ()
     values = np.asarray(actions, dtype=np.float64).reshape(n, len(params)).T if actions is not None else ()
-    for param, column in zip(params, values, strict=True):
-        s, value = state[param.object], column.copy()
+    names = task.action_space.names if actions is not None else []
+    for param, value in zip(params, values, strict=True):
+        o = index[param.object]
         if param.mode in ("x", "y", "z"):
-            s["position"]["xyz".index(param.mode)] = value
+            position[o, :, "xyz".index(param.mode)] = value
         elif param.mode in ("vx", "vy", "vz"):
-            s["velocity"]["xyz".index(param.mode[1])] = value
+            velocity[o, :, "xyz".index(param.mode[1])] = value
         elif param.mode == "yaw":
-            pivot = spec.actions[task.action_space.names.index(param.name)].pivot
-            px, py = (float(v) for v in pivot) if pivot is not None else s["position"][:2]
-            dx, dy = s["position"][0] - px, s["position"][1] - py
+            pivot = spec.actions[names.index(param.name)].pivot
+            px, py = (float(v) for v in pivot) if pivot is not None else (position[o, :, 0], position[o, :, 1])
+            dx, dy = position[o, :, 0] - px, position[o, :, 1] - py
             c = np.array([math.cos(v) for v in value.tolist()], dtype=np.float64)
             sn = np.array([math.sin(v) for v in value.tolist()], dtype=np.float64)
-            s["position"][0] = px + c * dx - sn * dy
-            s["position"][1] = py + sn * dx + c * dy
-            s["yaw"] = s["yaw"] + value
+            position[o, :, :2] = np.stack([px + c * dx - sn * dy, py + sn * dx + c * dy], axis=1)
+            yaw[o] = yaw[o] + value
         elif param.mode == "release_angle":
-            s["angle"] = value
+            angle[o] = value
         elif param.mode == "release_velocity":
-            s["spin"] = value
+            spin[o] = value
         else:  # the task-file schema admits no other mode
             raise SimulationError(f"task {task.id!r}: unknown action mode {param.mode!r}")
 
     return {
         obj.name: PlacedRows(
             spec=obj.model_copy(update=updates[obj.name]) if obj.name in updates else obj,
-            position=np.stack(state[obj.name]["position"], axis=1),
-            yaw=state[obj.name]["yaw"],
-            velocity=np.stack(state[obj.name]["velocity"], axis=1),
-            angle=state[obj.name]["angle"],
-            spin=state[obj.name]["spin"],
+            position=position[o],
+            yaw=yaw[o],
+            velocity=velocity[o],
+            angle=angle[o],
+            spin=spin[o],
         )
-        for obj in spec.objects
+        for o, obj in enumerate(objects)
     }
 
 
