@@ -19,22 +19,15 @@ import numpy as np
 
 from phyplan.core.task import Task
 from phyplan.core.types import Context, LandingEvent
-from phyplan.taskfile.scene import place
+from phyplan.taskfile.scene import PlacedRows, place_rows, spec_attr
 
 SURFACE_TYPES = ("plane", "box", "cylinder", "wedge", "goal")
 STOPPED = 1e-3  # m/s: a piece this slow is at rest
+#: how far past a support's edge :func:`glide` looks for the next support, in the piece's reach
+GAPS = np.array([0.05, 0.25, 0.5, 0.75, 1.0])
 
-
-@dataclass
-class Body:
-    """One object across the batch: its (latent-applied) spec and, per row, position, yaw, angle and spin."""
-
-    spec: Any
-    position: np.ndarray  # (B, 3)
-    yaw: np.ndarray  # (B,)
-    velocity: np.ndarray  # (B, 3) initial velocity (the file's ``velocity`` or a vx/vy/vz action)
-    angle: np.ndarray  # (B,) a pendulum's release angle
-    spin: np.ndarray  # (B,) a pendulum's release angular velocity
+#: one object across the batch: its (latent-applied) spec and, per row, position, yaw, velocity, angle and spin
+Body = PlacedRows
 
 
 class World:
@@ -42,19 +35,8 @@ class World:
 
     def __init__(self, task: Task, context: Context, actions: np.ndarray):
         self.task = task
-        rows = [place(task, context, a, need_latents=False) for a in actions]
         self.size = len(actions)
-        self.bodies: dict[str, Body] = {}
-        for name in rows[0]:
-            placed = [r[name] for r in rows]
-            self.bodies[name] = Body(
-                spec=placed[0].spec,
-                position=np.array([p.position for p in placed], dtype=np.float64),
-                yaw=np.array([p.yaw for p in placed]),
-                velocity=np.array([p.velocity for p in placed], dtype=np.float64).reshape(len(placed), 3),
-                angle=np.array([p.angle for p in placed]),
-                spin=np.array([p.spin for p in placed]),
-            )
+        self.bodies: dict[str, Body] = place_rows(task, context, actions, need_latents=False)
         self.piece = self.bodies[task.spec.piece]
         self.gravity = task.spec.physics.gravity
         self.max_time = task.spec.physics.max_time
@@ -62,8 +44,9 @@ class World:
         self.surfaces = [
             n
             for n, b in self.bodies.items()
-            if n != task.spec.piece and b.spec.type in SURFACE_TYPES and getattr(b.spec, "collide", True)
+            if n != task.spec.piece and b.spec.type in SURFACE_TYPES and spec_attr(b.spec, "collide", True)
         ]
+        self._trig: dict[str, tuple[np.ndarray, np.ndarray]] = {}
 
     def of_type(self, kind: str) -> list[str]:
         return [n for n, b in self.bodies.items() if b.spec.type == kind]
@@ -85,11 +68,11 @@ class World:
         ``kind`` ``friction`` (sliding) is the product of the two bodies' values; ``rolling_friction`` and
         ``spinning_friction`` are one body's resistance times the other's sliding friction, summed both ways."""
         piece = self.piece.spec
-        own = np.array([getattr(self.bodies[s].spec, kind, 0.0) for s in supports], dtype=np.float64)
+        own = np.array([spec_attr(self.bodies[s].spec, kind, 0.0) for s in supports], dtype=np.float64)
         if kind == "friction":
             return own * piece.friction
         slide = np.array([self.bodies[s].spec.friction for s in supports], dtype=np.float64)
-        return own * piece.friction + getattr(piece, kind, 0.0) * slide
+        return own * piece.friction + spec_attr(piece, kind, 0.0) * slide
 
     def piece_radius(self) -> float:
         """Distance from the piece's centre to its bottom."""
@@ -101,19 +84,26 @@ class World:
         s = self.piece.spec
         return float(s.radius if s.type in ("sphere", "cylinder") else min(s.size[:2]) / 2)
 
+    def _turn(self, name: str) -> tuple[np.ndarray, np.ndarray]:
+        """Cosine and sine of the object's yaw per row (B,), computed once per world."""
+        if name not in self._trig:
+            yaw = self.bodies[name].yaw
+            self._trig[name] = (np.cos(yaw), np.sin(yaw))
+        return self._trig[name]
+
+    def _local_xy(self, name: str, xy: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The two coordinates (R, ...) of points ``xy`` (R, ..., 2) in the object's own frame."""
+        b = self.bodies[name]
+        cos, sin = self._turn(name)
+        shape = (-1,) + (1,) * (xy.ndim - 2)
+        c, s = cos[rows].reshape(shape), sin[rows].reshape(shape)
+        at = b.position[rows]
+        dx, dy = xy[..., 0] - at[:, 0].reshape(shape), xy[..., 1] - at[:, 1].reshape(shape)
+        return c * dx + s * dy, -s * dx + c * dy
+
     def _local(self, name: str, xy: np.ndarray, rows: np.ndarray) -> np.ndarray:
         """Points (R, ..., 2) in the object's own frame."""
-        b = self.bodies[name]
-        c, s = np.cos(b.yaw[rows]), np.sin(b.yaw[rows])
-        shape = (-1,) + (1,) * (xy.ndim - 2)
-        d = xy - b.position[rows, :2].reshape(*shape, 2)
-        return np.stack(
-            [
-                c.reshape(shape) * d[..., 0] + s.reshape(shape) * d[..., 1],
-                -s.reshape(shape) * d[..., 0] + c.reshape(shape) * d[..., 1],
-            ],
-            axis=-1,
-        )
+        return np.stack(self._local_xy(name, xy, rows), axis=-1)
 
     def contact_height(self, name: str, xy: np.ndarray, rows: np.ndarray, radius: float) -> np.ndarray:
         """Height of the piece's centre when it touches the object's top at ``xy`` (NaN off the footprint)."""
@@ -123,32 +113,32 @@ class World:
         base = b.position[rows, 2].reshape(shape)
         if kind == "plane":
             return np.broadcast_to(base + radius, xy.shape[:-1]).copy()
-        local = self._local(name, xy, rows)
+        lx, ly = self._local_xy(name, xy, rows)
         if kind == "cylinder":
-            inside = np.hypot(local[..., 0], local[..., 1]) <= spec.radius
+            inside = np.hypot(lx, ly) <= spec.radius
             top = base + spec.height / 2
         else:
             hx, hy = (spec.size[0] / 2, spec.size[1] / 2)
-            inside = (np.abs(local[..., 0]) <= hx) & (np.abs(local[..., 1]) <= hy)
+            inside = (np.abs(lx) <= hx) & (np.abs(ly) <= hy)
             if kind == "box":
                 top = base + spec.size[2] / 2
             elif kind == "goal":
                 top = base + spec.thickness
                 if spec.wall_height > 0:  # its walls: a piece that clips one touches the goal there
                     floor = np.where(inside, top + radius, np.nan)
-                    return np.fmax(floor, self._rim_height(spec, local, base, radius))
+                    return np.fmax(floor, self._rim_height(spec, lx, ly, base, radius))
             else:  # wedge: the incline rises toward +y from the base
-                top = base + (local[..., 1] + hy) * math.tan(spec.incline) + radius / math.cos(spec.incline) - radius
+                top = base + (ly + hy) * math.tan(spec.incline) + radius / math.cos(spec.incline) - radius
         return np.where(inside, top + radius, np.nan)
 
     @staticmethod
-    def _rim_height(spec: Any, local: np.ndarray, base: np.ndarray, radius: float) -> np.ndarray:
+    def _rim_height(spec: Any, lx: np.ndarray, ly: np.ndarray, base: np.ndarray, radius: float) -> np.ndarray:
         """Height of a round piece's centre when it touches the top edge of a goal's walls (NaN beyond reach):
         the walls (``goal_boxes``) fill the band between the footprint's edge and ``wall`` inside it."""
         from phyplan.taskfile.scene import goal_boxes
 
         (_, (hx, hy, _)), (_, (_, hw, _)) = goal_boxes(spec.size, spec.thickness, spec.wall_height)[:2]
-        ax, ay = np.abs(local[..., 0]), np.abs(local[..., 1])
+        ax, ay = np.abs(lx), np.abs(ly)
         outside = np.hypot(np.maximum(ax - hx, 0.0), np.maximum(ay - hy, 0.0))
         inner = np.minimum(hx - 2 * hw - ax, hy - 2 * hw - ay)  # > 0 inside the walls
         gap = np.where(inner > 0, inner, outside)  # horizontal distance from the centre to the nearest wall top
@@ -157,15 +147,37 @@ class World:
             return np.where(gap <= radius, top + np.sqrt(np.maximum(radius * radius - gap * gap, 0.0)), np.nan)
 
     def support(self, xy: np.ndarray, z: np.ndarray, rows: np.ndarray, radius: float, tol: float = 5e-3) -> np.ndarray:
-        """The flat object each piece rests on (its centre ``radius`` above the top), or '' (object array)."""
-        out = np.full(len(rows), "", dtype=object)
+        """The flat object each piece rests on (its centre ``radius`` above the top), or '' (object array): at one
+        point per row (``xy`` (R, 2), ``z`` (R,)) or at several (``xy`` (R, ..., 2), ``z`` (R, ...))."""
+        one = xy.ndim == 2
+        points, heights = (xy[:, None, :], z[:, None]) if one else (xy, z)
+        out = np.full(points.shape[:-1], "", dtype=object)
+        free = np.ones(points.shape[:-1], dtype=bool)
         for name in self.surfaces:
             if self.bodies[name].spec.type == "wedge":
                 continue
-            h = self.contact_height(name, xy[:, None, :], rows, radius)[:, 0]
-            hit = (out == "") & (np.abs(h - z) < tol)
+            hit = free & (np.abs(self.contact_height(name, points, rows, radius) - heights) < tol)
             out[hit] = name
-        return out
+            free &= ~hit
+        return out[:, 0] if one else out
+
+    def first_contact(
+        self, pos: np.ndarray, rows: np.ndarray, radius: float
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Where each row's stretch of flight ``pos`` (R, T, 3) first comes down on a surface: the sample index k and
+        fraction (as :func:`first_crossing`) and the surface; k = -1, 0 and '' where it meets none. Of surfaces met
+        at the same point, the first of :attr:`surfaces`."""
+        n, m = pos.shape[:2]
+        k, f = np.full((1, n), -1), np.zeros((1, n))
+        if self.surfaces:
+            floors = np.stack([self.contact_height(name, pos[..., :2], rows, radius) for name in self.surfaces])
+            heights = np.broadcast_to(pos[..., 2], floors.shape).reshape(-1, m)
+            k, f = (a.reshape(len(self.surfaces), n) for a in first_crossing(heights, floors.reshape(-1, m)))
+        first = np.argmin(np.where(k > 0, k + f, np.inf), axis=0)
+        r = np.arange(n)
+        met = k[first, r] > 0
+        names = np.array(["", *self.surfaces], dtype=object)[np.where(met, first + 1, 0)]
+        return np.where(met, k[first, r], -1), np.where(met, f[first, r], 0.0), names
 
     def exit_distance(self, name: str, xy: np.ndarray, heading: np.ndarray, rows: np.ndarray) -> np.ndarray:
         """Distance along ``heading`` (unit, (R, 2)) from ``xy`` to the edge of the object's footprint."""
@@ -174,7 +186,8 @@ class World:
         if spec.type == "plane":
             return np.full(len(rows), np.inf)
         p = self._local(name, xy[:, None, :], rows)[:, 0]
-        c, s = np.cos(b.yaw[rows]), np.sin(b.yaw[rows])
+        cos, sin = self._turn(name)
+        c, s = cos[rows], sin[rows]
         h = np.stack([c * heading[:, 0] + s * heading[:, 1], -s * heading[:, 0] + c * heading[:, 1]], axis=1)
         if spec.type == "cylinder":
             bq = (p * h).sum(axis=1)
@@ -423,13 +436,14 @@ def glide(
         v_end = np.where(k > 0, at_event(v_t, k, frac), 0.0)
         rest = v_t <= STOPPED
         t_end = event_time(t, k, frac, np.where(rest.any(axis=1), t[rest.argmax(axis=1)], t[-1])) / scale
-        along = np.minimum(s, dist[:, None])
-        seg = np.concatenate(
-            [p[:, None, :2] + along[..., None] * heading[:, None, :], np.broadcast_to(p[:, None, 2:], (n, m, 1))],
-            axis=2,
-        )
-        seg_v = np.concatenate([v_t[..., None] * heading[:, None, :], np.zeros((n, m, 1))], axis=2)
-        batch.add_segment(active, batch.time[active, None] + t / scale, seg, seg_v, last=np.where(k > 0, kk, m - 1))
+        if batch.record:
+            along = np.minimum(s, dist[:, None])
+            seg = np.concatenate(
+                [p[:, None, :2] + along[..., None] * heading[:, None, :], np.broadcast_to(p[:, None, 2:], (n, m, 1))],
+                axis=2,
+            )
+            seg_v = np.concatenate([v_t[..., None] * heading[:, None, :], np.zeros((n, m, 1))], axis=2)
+            batch.add_segment(active, batch.time[active, None] + t / scale, seg, seg_v, last=np.where(k > 0, kk, m - 1))
         end = p.copy()
         end[:, :2] += dist[:, None] * heading
         batch.time[active] += t_end
@@ -446,13 +460,14 @@ def glide(
         batch.velocity[moving] = np.concatenate(
             [v_end[~stopped, None] * heading[~stopped], np.zeros((len(moving), 1))], axis=1
         )
-        # onto another support of the same height just past the edge, or off into the air
-        current = batch.support[moving].copy()
+        # onto another support of the same height just past the edge, or off into the air; a piece bridges a gap
+        # narrower than itself
+        current = batch.support[moving]
+        look = end[~stopped]
+        ahead = look[:, None, :2] + (GAPS * reach)[None, :, None] * heading[~stopped][:, None, :]
+        found = world.support(ahead, np.broadcast_to(look[:, 2:], ahead.shape[:2]), moving, radius)
         nxt = np.full(len(moving), "", dtype=object)
-        for gap in (0.05, 0.25, 0.5, 0.75, 1.0):  # a piece bridges a gap narrower than itself
-            look = end[~stopped].copy()
-            look[:, :2] += gap * reach * heading[~stopped]
-            found = world.support(look[:, :2], look[:, 2], moving, radius)
-            nxt = np.where((nxt == "") & (found != current), found, nxt)
+        for j in range(len(GAPS)):
+            nxt = np.where((nxt == "") & (found[:, j] != current), found[:, j], nxt)
         batch.support[moving] = nxt
         active = np.concatenate([active[still], moving[nxt != ""]])
