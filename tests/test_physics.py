@@ -197,3 +197,20 @@ def test_a_ball_bounces_off_an_incline_by_the_reflection_law(tmp_path, fine, alp
     assert math.degrees(math.acos(min(1.0, cos))) < 2.0, "bounce angle"
     assert -(after @ normal) / (before @ normal) == pytest.approx(e, rel=0.06), "restitution"
     assert after[0] == pytest.approx(before[0], abs=0.02), "no sideways push"
+
+
+def test_the_bounce_lands_where_an_elastic_reflection_sends_it(tasks, fine):
+    """Bounce's ball, dropped from h onto the 45° e = 1 wedge, leaves it horizontally at the speed of its fall and
+    lands at R = 2·sqrt((h - z_imp)(z_imp - z_land)) from the release point, in any direction (ψ). At a 1/240 s step
+    pybullet sent it 1-6% too far and MuJoCo 1-4% short (docs/explanation/tasks.md, departures)."""
+    task = tasks["bounce"]
+    wedge, ball = task.spec.object("wedge"), task.spec.object("ball")
+    z_imp = wedge.position[2] + wedge.size[1] / 2 * math.tan(wedge.incline) + ball.radius / math.cos(wedge.incline)
+    z_land = task.spec.object("floor").height + ball.radius
+    heights = [0.5, 0.75, 1.0, 1.25, 1.5]
+    actions = np.array([[psi, h] for h in heights for psi in (-2.0, 0.4)])
+    outcomes = fine.rollout(task, task.context(0, 0), actions)
+    for (psi, h), o in zip(actions, outcomes, strict=True):
+        reach = math.hypot(o.landing[0], o.landing[1])
+        assert reach == pytest.approx(2 * math.sqrt((h - z_imp) * (z_imp - z_land)), rel=0.015), (psi, h)
+        assert math.atan2(o.landing[0], -o.landing[1]) == pytest.approx(psi, abs=0.01), "leaves along the yaw"

@@ -152,3 +152,40 @@ def test_check_command(tmp_path, capsys):
     assert main(["check", str(good), str(bad)]) == 1
     err = capsys.readouterr().err
     assert "bad.yaml" in err and "objects[1].colour" in err and "Traceback" not in err
+
+
+REGIONS = GOOD.replace(
+    "polar: {angle: [-pi, pi], distance: [0.2, 0.5]}",
+    "regions: [{x: [-1, 1], y: [-1, 1]}]\n    within: WITHIN",
+)
+
+
+def test_within_keeps_only_goals_at_its_distance_from_its_origin(tmp_path):
+    task = load_task(write_task(tmp_path, REGIONS.replace("WITHIN", "{origin: [0.2, -0.1], distance: [0.3, 0.6]}")))
+    goals = [task.context(0, i).goal[:2] for i in range(200)]
+    d = [math.hypot(x - 0.2, y + 0.1) for x, y in goals]
+    assert min(d) >= 0.3 and max(d) <= 0.6
+    assert max(d) - min(d) > 0.25, "the whole ring is sampled, not one point of it"
+
+
+def test_within_leaves_a_sampler_without_it_unchanged(tmp_path):
+    plain = load_task(write_task(tmp_path, REGIONS.replace("\n    within: WITHIN", ""), "plain.yaml"))
+    wide = load_task(write_task(tmp_path, REGIONS.replace("WITHIN", "{distance: [0, 2]}"), "wide.yaml"))
+    for i in range(20):
+        assert plain.context(3, i).goal == pytest.approx(wide.context(3, i).goal)
+
+
+def test_within_that_no_goal_meets_is_one_clear_error(tmp_path):
+    err = problems(tmp_path, REGIONS.replace("WITHIN", "{origin: [5, 5], distance: [0.1, 0.2]}"))
+    assert err.problems[0][0].startswith("context.goal")
+    assert "within" in str(err) and "0.1..0.2 m from [5.0, 5.0]" in str(err)
+    err = problems(tmp_path, REGIONS.replace("WITHIN", "{distance: [0.5]}"))
+    assert "context.goal.within.distance" in err.problems[0][0] and "[low, high]" in str(err)
+
+
+def test_every_bounce_goal_lies_in_the_bounce_s_reach(tasks):
+    task = tasks["bounce"]
+    within = task.spec.context.goal.within
+    assert within is not None
+    d = [math.hypot(*task.context(7, i).goal[:2]) for i in range(300)]
+    assert within.distance.low <= min(d) and max(d) <= within.distance.high <= 0.85

@@ -497,11 +497,29 @@ class Region(_Strict):
     y: Range
 
 
+class Within(_Strict):
+    """Keep only goals whose distance from ``origin`` (xy) lies in ``distance`` = [min, max]."""
+
+    origin: Vec2 = (0.0, 0.0)
+    distance: Range
+
+    def holds(self, goal: np.ndarray) -> bool:
+        """Whether ``goal`` (x, y) lies within the distance range of the origin."""
+        d = math.hypot(goal[0] - self.origin[0], goal[1] - self.origin[1])
+        return self.distance.low <= d <= self.distance.high
+
+
+#: draws of the goal sampler ``within`` may reject in a row before the sampler is declared empty
+WITHIN_TRIES = 10_000
+
+
 class GoalSampler(_Strict):
-    """Exactly one of ``polar`` or ``regions`` (uniform over a union of rectangles, area-weighted)."""
+    """Exactly one of ``polar`` or ``regions`` (uniform over a union of rectangles, area-weighted); optionally
+    ``within``, which keeps only the goals at a distance in [min, max] from a point (redrawing the others)."""
 
     polar: PolarGoal | None = None
     regions: list[Region] | None = None
+    within: Within | None = None
 
     @model_validator(mode="after")
     def _one(self) -> GoalSampler:
@@ -509,10 +527,29 @@ class GoalSampler(_Strict):
             raise ValueError("expected exactly one of `polar` or `regions`")
         if self.regions is not None and not self.regions:
             raise ValueError("expected at least one region")
+        if self.within is not None:
+            rng = np.random.default_rng(0)
+            if not any(self.within.holds(self._draw(rng)) for _ in range(WITHIN_TRIES)):
+                w = self.within
+                raise ValueError(
+                    f"`within`: none of {WITHIN_TRIES} goals drawn lies {w.distance.low:g}..{w.distance.high:g} m "
+                    f"from {list(w.origin)}; expected a distance range that meets the goal sampler's area"
+                )
         return self
 
     def sample(self, rng: np.random.Generator) -> np.ndarray:
-        """A goal position (x, y) drawn from ``rng``."""
+        """A goal position (x, y) drawn from ``rng`` (redrawn until ``within`` holds, if it is given)."""
+        goal = self._draw(rng)
+        if self.within is None:
+            return goal
+        for _ in range(WITHIN_TRIES):
+            if self.within.holds(goal):
+                return goal
+            goal = self._draw(rng)
+        raise ValueError(f"context.goal.within: no goal within {WITHIN_TRIES} draws")
+
+    def _draw(self, rng: np.random.Generator) -> np.ndarray:
+        """One draw of ``polar`` or ``regions``."""
         if self.polar is not None:
             p = self.polar
             a = rng.uniform(p.angle.low, p.angle.high)

@@ -4,11 +4,12 @@ Velocities are in the vertical plane of the incline's downhill direction: ``vh``
 downward speed before, ``vz_out`` the upward velocity after. Data-driven, with an optional physics prior for the
 pinn variant: the normal component reverses with restitution e, v_n' = -e·v_n, for the incline normal
 n = (sin α, cos α). Friction μ acts on the tangential component and is learned from data. The ansatz is the
-frictionless reflection plus a learned correction scaled by v_in, for every variant.
+frictionless reflection plus a learned correction scaled by μ·v_in, for every variant: a frictionless contact is
+the reflection exactly.
 
 Training data: a ball dropped with a horizontal velocity onto a fixed wedge of incline α, restitution e and
-friction μ in the pybullet fine simulator (a quarter of the rollouts at e = 1 and a quarter at μ = 0, the ideal
-contacts the built-in Bounce uses); the velocities just before and after the first contact are measured
+friction μ in the pybullet fine simulator at a 1/960 s step (a quarter of the rollouts at e = 1 and a quarter at
+μ = 0, the ideal contacts the built-in Bounce uses); the velocities just before and after the first contact are measured
 from the track (the inputs are the measured ones), from a camera's frames by fitting free flights either side.
 """
 
@@ -32,6 +33,9 @@ G = 9.8
 DEPTH = 0.2  # the wedge's extent along its slope direction
 RADIUS = 0.02
 EDGE_SHARE = 0.25  # of the rollouts at e's upper and at μ's lower edge
+#: the data scenes' physics step: the built-in Bounce's (at pybullet's 1/240 s the ball strikes the incline and
+#: the floor up to a step late, and the bounce sends it 1-6% too far; docs/explanation/tasks.md, departures)
+STEP = 1 / 960
 
 
 def _first_contact(track: Track, v_in: float, seen: bool) -> tuple[np.ndarray, np.ndarray] | None:
@@ -43,7 +47,7 @@ def _first_contact(track: Track, v_in: float, seen: bool) -> tuple[np.ndarray, n
     if seen:
         hit = first_impact(track.times, track.positions, gravity=G)
         return None if hit is None else (hit[1], hit[2])
-    dt = 1 / 240
+    dt = float(track.times[1] - track.times[0])
     v = track.velocities
     jump = np.linalg.norm(np.diff(v, axis=0) - np.array([0, 0, -G * dt]), axis=1)
     hits = np.nonzero(jump > 0.02 * v_in)[0]
@@ -79,7 +83,9 @@ class Bounce(NetworkSkill):
         s, c = torch.sin(alpha), torch.cos(alpha)
         vn = -e * (vh_in * s - v_in * c)
         vt = vh_in * c + v_in * s
-        return torch.stack([vt * c + vn * s, -vt * s + vn * c], dim=1) + x[:, :1] * n
+        # friction's part vanishes with μ (its tangential impulse is at most μ times the normal one): a frictionless
+        # contact is the reflection exactly, the e = 1, μ = 0 corner that Bounce uses included
+        return torch.stack([vt * c + vn * s, -vt * s + vn * c], dim=1) + (x[:, :1] * x[:, 4:5]) * n
 
     def physics(self, x: torch.Tensor, y: torch.Tensor, dy: torch.Tensor | None) -> torch.Tensor:
         v_in, vh_in, alpha, e, _ = x.unbind(dim=1)
@@ -127,7 +133,7 @@ class Bounce(NetworkSkill):
                 "ball",
                 [{"name": "vy", "object": "ball", "mode": "vy", "low": -5, "high": 5, "unit": "m/s"}],
                 landing=["floor"],
-                max_time=fall + 0.3,
+                physics={"max_time": fall + 0.3, "timestep": STEP},
             )
             (o,) = rollouts(task, np.array([[-vh_in]]), simulator=simulator)
             measured = None if o is None else _first_contact(o.piece, v_in, observed(simulator))

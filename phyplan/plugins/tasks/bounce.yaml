@@ -4,7 +4,7 @@ description: >
   A ball is released above a wedge; it falls, bounces off the incline and must land in a goal box.
   Actions: the wedge's yaw and the ball's release height. The initial distance is measured from the
   release point (the reference code measured it from the ball's parking spot).
-physics: {gravity: 9.8, timestep: 1/240, max_time: 4.0}
+physics: {gravity: 9.8, timestep: 1/960, max_time: 4.0}  # 1/960 s: docs/explanation/tasks.md, departures
 objects:
   - {name: floor, type: plane, height: 0.1, friction: 1.0, restitution: 0.0}
   - {name: wedge, type: wedge, size: [0.3, 0.3], incline: pi/4, position: [0, 0, 0.1], fixed: true,
@@ -25,6 +25,10 @@ context:
     regions:
       - {x: [-0.75, -0.3], y: [-0.75, -0.3]}
       - {x: [0.3, 0.75], y: [-0.75, -0.3]}
+    # a departure: only the goals the bounce can reach, 0.42-0.85 m from the release point (the landing radius
+    # spans 0.37-0.89 m over the release heights 0.5-1.5 m in pybullet and MuJoCo; the regions' far corners, up to
+    # 1.06 m away, would need a 2 m drop: docs/explanation/tasks.md)
+    within: {origin: [0, 0], distance: [0.42, 0.85]}
 skills: [throw, bounce, throw]
 scoring:
   landing_surfaces: [floor, goal]
