@@ -115,8 +115,11 @@ def test_hit_is_close_to_an_elastic_impact(variant):
     assert off[::2].abs().median() < 0.003 < off[1::2].median()
 
 
-def test_bounce_reflects_off_a_frictionless_incline():
-    skill = make_skill("bounce")
+@pytest.mark.parametrize(("variant", "data"), [("pinn", "truth"), ("nn", "truth"), ("pinn", "perception")])
+def test_bounce_reflects_off_a_frictionless_incline(variant, data):
+    """Exactly, for the shipped weights of every variant: the learned correction is friction's (the ansatz scales it
+    by μ); the network had left Bounce's e = 1 bounce 1-2% fast."""
+    skill = make_skill("bounce", variant=variant, data=data)
     x = _grid(skill, 2000, mu=0.0, vh_in=0.0)
     v_in, _, alpha, e, _ = x.unbind(dim=1)
     # a vertical drop onto a frictionless incline: v_t = v_in·sin α is kept, v_n = e·v_in·cos α reversed
@@ -124,7 +127,7 @@ def test_bounce_reflects_off_a_frictionless_incline():
     vz = -v_in * torch.sin(alpha) ** 2 + e * v_in * torch.cos(alpha) ** 2
     y = skill.forward(x)
     err = torch.sqrt((y[:, 0] - vh) ** 2 + (y[:, 1] - vz) ** 2) / v_in
-    assert err.median() < 0.06
+    assert err.max() < 1e-5
 
 
 def test_out_of_range_queries_are_reported_and_nan_raises():
