@@ -89,18 +89,25 @@ def launch_family() -> list[Variant]:
     return out
 
 
+def _reach_unknown(d: dict) -> dict:
+    """Bounce's goal sampler keeps goals within the 45-degree wedge's reach (``context.goal.within``); a variant
+    that changes the reach drops it, as a user who does not know the new reach would: ``check`` then says."""
+    d["context"]["goal"].pop("within", None)
+    return d
+
+
 def bounce_family() -> list[Variant]:
     out = []
     for k, incline in ((6, math.pi / 6), (3, math.pi / 3), (5, 5 * math.pi / 18)):
-        d = named(builtin("bounce"), f"bounce_incline{k}")
+        d = _reach_unknown(named(builtin("bounce"), f"bounce_incline{k}"))
         obj(d, "wedge")["incline"] = incline
         out.append(d)
     for low, high in ((0.3, 0.8), (1.0, 2.0)):
-        d = named(builtin("bounce"), f"bounce_drop{int(low * 10)}_{int(high * 10)}")
+        d = _reach_unknown(named(builtin("bounce"), f"bounce_drop{int(low * 10)}_{int(high * 10)}"))
         d["actions"][1]["low"], d["actions"][1]["high"] = low, high
         obj(d, "ball")["position"][2] = (low + high) / 2
         out.append(d)
-    d = named(builtin("bounce"), "bounce_restitution_latent")
+    d = _reach_unknown(named(builtin("bounce"), "bounce_restitution_latent"))
     d["latents"] = [{"name": "wedge_e", "object": "wedge", "property": "restitution", "low": 0.7, "high": 1.0}]
     out.append(d)
     d = named(builtin("bounce"), "bounce_near_goals")
