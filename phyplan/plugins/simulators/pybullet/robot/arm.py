@@ -33,6 +33,9 @@ FINGER_OPEN = 0.04  # each finger's travel, m
 REACH = 0.855  # from the shoulder (joint 2) to the grasp target, stretched out, m
 SHOULDER = 0.333  # height of joint 2 above the base, m
 SOLVED = 2e-5  # m: inverse kinematics is repeated until the grasp target is this close to where it is asked
+NEWTON_STEPS = 8  # Gauss-Newton steps of a warm-started solve before it falls back on pybullet's solver
+NEWTON_DAMPING = 1e-4  # the damping (squared) of each step's least squares
+NEWTON_REACH = 0.2  # rad: the most a joint turns in one step
 
 
 def urdf_path() -> Path:
@@ -59,6 +62,20 @@ class LinkMesh:
     path: Path
     xyz: tuple[float, float, float]
     rpy: tuple[float, float, float]
+
+
+def _rotation_vector(m: np.ndarray) -> np.ndarray:
+    """The rotation vector (axis times angle, rad) of the rotation matrix ``m``."""
+    cos = max(-1.0, min(1.0, (float(np.trace(m)) - 1.0) / 2.0))
+    angle = math.acos(cos)
+    axis = np.array([m[2, 1] - m[1, 2], m[0, 2] - m[2, 0], m[1, 0] - m[0, 1]])
+    if angle < 1e-6:
+        return axis / 2.0
+    if math.pi - angle < 1e-6:  # half a turn: the axis from the symmetric part
+        k = int(np.argmax(np.diag(m)))
+        axis = (m[:, k] + np.eye(3)[k]) / math.sqrt(2.0 * (1.0 + m[k, k]))
+        return axis * angle
+    return axis * (angle / (2.0 * math.sin(angle)))
 
 
 def link_meshes() -> list[LinkMesh]:
@@ -109,6 +126,11 @@ class Arm:
         # the hand's yaw relative to the direction the base faces at HOME with the wrist (joint 7) mid-travel
         self._set_twin(np.r_[self.q[:6], (self.lower[6] + self.upper[6]) / 2])
         self.yaw_offset = hand_yaw(self._twin_hand()[1]) - spec.yaw
+        self._base_rotation = np.array(pb.getMatrixFromQuaternion(self.base_orientation)).reshape(3, 3)
+        self._dofs = sum(
+            pb.getJointInfo(self.twin, j, physicsClientId=plan_cid)[2] != pb.JOINT_FIXED
+            for j in range(pb.getNumJoints(self.twin, physicsClientId=plan_cid))
+        )
 
     def _load(self, cid: int) -> int:
         return pb.loadURDF(
@@ -149,15 +171,24 @@ class Arm:
         seed: np.ndarray,
         rounds: int = 20,
         tolerance: float = SOLVED,
+        warm: bool = True,
     ) -> tuple[np.ndarray, float]:
         """Joint angles that put the grasp target at ``position``, hand pointing down at ``yaw`` (or in the
-        orientation ``yaw``, a quaternion x, y, z, w).
+        orientation ``yaw``, a quaternion x, y, z, w), from ``seed`` (so consecutive waypoints give continuous
+        joint paths), clipped to the joint limits. Returns the angles and the position residual (m).
 
-        Damped least squares from ``seed`` (so consecutive waypoints give continuous joint paths), repeated
-        from its own answer until the position is within ``tolerance``, clipped to the joint limits. Returns the
-        angles and the position residual (m).
+        A ``warm`` seed (a pose close by: the waypoint before) is refined by damped Gauss-Newton steps on the
+        hand's position and orientation (:meth:`_newton`): a few steps, each the smallest joint change that
+        removes the error, reach ``tolerance`` (in m, and in rad for the orientation). Where they do not (and from
+        a cold seed) pybullet's damped least squares is repeated from its own answer until the position is within
+        ``tolerance``: it converges slowly (about 1 ms a call), and its answers drift along the arm's redundant
+        joint as it does.
         """
         orn = top_down(yaw) if np.isscalar(yaw) else list(yaw)  # type: ignore[arg-type]
+        if warm:
+            found = self._newton(np.asarray(position, dtype=np.float64), orn, np.asarray(seed), tolerance)
+            if found is not None:
+                return found
         q = np.asarray(seed, dtype=np.float64)
         residual = math.inf
         self._set_twin(q)
@@ -178,16 +209,48 @@ class Arm:
                 break
         return q, residual
 
+    def _newton(
+        self, position: np.ndarray, orn: Sequence[float], seed: np.ndarray, tolerance: float
+    ) -> tuple[np.ndarray, float] | None:
+        """Damped Gauss-Newton from ``seed`` on the grasp target's position and the hand's orientation (the
+        Jacobian from pybullet); the angles and the position residual once both errors are within ``tolerance``
+        (m, rad), or None after ``NEWTON_STEPS`` steps."""
+        want = np.array(pb.getMatrixFromQuaternion(orn)).reshape(3, 3)
+        q = np.clip(np.asarray(seed, dtype=np.float64), self.lower, self.upper)
+        zeros = [0.0] * self._dofs
+        for step in range(NEWTON_STEPS + 1):
+            self._set_twin(q)
+            pos, cur = self._twin_hand()
+            turned = want @ np.array(pb.getMatrixFromQuaternion(cur)).reshape(3, 3).T
+            error = np.r_[position - pos, _rotation_vector(turned)]
+            residual = float(np.linalg.norm(error[:3]))
+            if residual < tolerance and float(np.linalg.norm(error[3:])) < tolerance:
+                return q, residual
+            if step == NEWTON_STEPS:
+                break
+            angles = [*(float(v) for v in q), *([FINGER_OPEN] * len(FINGER_JOINTS))]
+            linear, angular = pb.calculateJacobian(
+                self.twin, GRASP_LINK, [0.0, 0.0, 0.0], angles, zeros, zeros, physicsClientId=self.plan_cid
+            )
+            # pybullet gives a fixed base's Jacobian in the base's frame
+            jac = np.vstack([self._base_rotation @ np.array(j)[:, : len(ARM_JOINTS)] for j in (linear, angular)])
+            dq = jac.T @ np.linalg.solve(jac @ jac.T + NEWTON_DAMPING * np.eye(6), error)
+            biggest = float(np.abs(dq).max())
+            if biggest > NEWTON_REACH:
+                dq *= NEWTON_REACH / biggest
+            q = np.clip(q + dq, self.lower, self.upper)
+        return None
+
     def reach(self, position: np.ndarray, yaw: float | Sequence[float]) -> tuple[np.ndarray, float]:
         """:meth:`solve` from a cold start: from home, and where that misses, from home turned at the base or the
         wrist; the closest answer."""
-        best = self.solve(position, yaw, np.array(HOME), rounds=20)
+        best = self.solve(position, yaw, np.array(HOME), rounds=20, warm=False)
         for joint, turn in ((6, -2.0), (6, 2.0), (0, -1.0), (0, 1.0)):
             if best[1] <= 1e-4:
                 break
             seed = np.array(HOME)
             seed[joint] += turn
-            found = self.solve(position, yaw, seed, rounds=20)
+            found = self.solve(position, yaw, seed, rounds=20, warm=False)
             best = found if found[1] < best[1] else best
         return best
 
