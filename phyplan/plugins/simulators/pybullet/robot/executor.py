@@ -105,6 +105,7 @@ PENETRATION_TOLERANCE = 0.002  # m: a carried tool may read this far into what i
 RESTING = 5e-4  # m: a free body this close to its place when the piece is released was not disturbed
 REST_SPEED = 1e-3  # m/s: and it is at rest below this speed
 GRASP_MARGIN = 0.02  # m: where a pendulum is held must keep this clear at the sampled actions (paths go between)
+RETRY = 12  # physics steps: a motion blocked by an arm moving in the background is checked again this much later
 JUMP = 0.3  # rad: a joint that moves more between two waypoints of a hand path cannot follow it
 # rad²/s²: an arm whose squared joint speeds sum to less is still (a tenth of pybullet's own threshold, 0.05)
 STILL = 0.005
@@ -403,25 +404,32 @@ class Executor:
         self._sync_plan()
 
     def _ready(self) -> dict[str, np.ndarray]:
-        """Where each arm is when a trial begins: where it waits folded (``homes``), but the arm of the first job
-        (nothing runs before it) ready over its object, where its first motion would take it whatever the action:
-        above a tool's grasp with the hand at the middle of its turns, or at a pendulum's approach (the way round
-        chosen when the world was built), if it keeps ``MARGIN`` from everything there, as that motion's end would."""
+        """Where each arm is when a trial begins: where it waits folded (``homes``), but the arm of each job that is
+        its first one ready over its object, where its first motion would take it whatever the action: above a
+        tool's grasp with the hand at the middle of its turns, or at a pendulum's approach (the way round chosen
+        when the world was built), if it keeps ``MARGIN`` from everything there (the arms readied before it too),
+        as that motion's end would. An arm whose job comes later so waits ready while the jobs before it go on."""
         starts = dict(self.homes)
         self._approaches: dict[tuple[str, int], tuple[np.ndarray, float]] = {}
         for job, flip in itertools.product([j for j in self.jobs if j.kind == "pendulum"], (1, -1)):
             self._approached(job, flip)
-        job = self.jobs[0]
-        arm = job.arm
-        if job.kind == "free" or arm is None:
-            return starts
-        if job.kind == "tool":  # as it would reach there from where it waits, its joints on the same branch
-            grasp, yaw = self._hand_target(job, np.zeros(3), 0.0, job.spec.yaw, start=True)
-            q, residual = self._chain(arm, starts[arm.name], grasp + UP * CLEARANCE, yaw)
-        else:
-            q, residual = self._approached(job, job.grasp_flip)
-        if residual <= REACH_TOLERANCE and self._check(arm, q).distance >= MARGIN:
-            starts[arm.name] = q
+        seen: set[str] = set()
+        for job in self.jobs:
+            arm = job.arm
+            if arm is None or arm.name in seen:
+                continue
+            seen.add(arm.name)
+            if job.kind == "free":
+                continue
+            if job.kind == "tool":  # as it would reach there from where it waits, its joints on the same branch
+                grasp, yaw = self._hand_target(job, np.zeros(3), 0.0, job.spec.yaw, start=True)
+                q, residual = self._chain(arm, starts[arm.name], grasp + UP * CLEARANCE, yaw)
+            else:
+                q, residual = self._approached(job, job.grasp_flip)
+            for other in self.arms:
+                other.pose_twin(starts[other.name], other.fingers)
+            if residual <= REACH_TOLERANCE and self._check(arm, q).distance >= MARGIN:
+                starts[arm.name] = q
         self._sync_plan()
         return starts
 
@@ -753,7 +761,9 @@ class Executor:
         self._record()
 
         run: dict[Kind, Callable[[Job, np.ndarray], int | None]] = {
-            "tool": self._place_tool, "pendulum": self._raise_bob, "free": self._carry_free
+            "tool": self._place_tool,
+            "pendulum": self._raise_bob,
+            "free": self._carry_free,
         }
         for job in self.jobs:
             self._wait(job.arm)
@@ -1112,13 +1122,15 @@ class Executor:
         follow: tuple[Job, tuple, tuple] | None = None,
         stage: Callable[[float], None] | None = None,
         residual: bool = False,
+        warm: bool = True,
     ) -> None:
         """Drive the hand along ``path`` (s in [0, 1] -> position, yaw) with a minimum-jerk timing.
 
         Waypoints are solved by inverse kinematics, each from the one before, and checked against the planning
         scene; joint targets are interpolated between them at every physics step and tracked by position
         control. A ``free`` motion whose path is blocked goes round by RRT-Connect in joint space to the same
-        end; any other blocked motion raises :class:`NoPathError`.
+        end; any other blocked motion is solved again by pybullet's solver alone (``warm`` False: its joints take
+        another way along the hand's path) and where that is blocked too raises :class:`NoPathError`.
         """
         self._sync_plan()
         samples = [path(s) for s in np.linspace(0.0, 1.0, 21)]
@@ -1128,21 +1140,7 @@ class Executor:
         duration = max(shortest, length / speed, turn / TURN)
         n_way = max(2, math.ceil(duration * (WAYPOINT_RATE if free else FOLLOW_RATE)))
         inner = INNER_TOLERANCE if free else SOLVED
-        qs, seed, res, worst_residual = [arm.q], arm.q, 0.0, 0.0
-        blocked: Nearest | None = None
-        jumped = False
-        for k in range(1, n_way + 1):
-            s = _min_jerk(k / n_way)
-            pos, yaw = path(s)
-            before = seed
-            seed, res = arm.solve(pos, yaw, seed, tolerance=inner if k < n_way else SOLVED)
-            worst_residual = max(worst_residual, res)
-            qs.append(seed)
-            jumped = jumped or float(np.abs(seed - before).max()) > JUMP
-            if blocked is None and not (free and jumped):  # a free motion that jumps goes in joint space instead
-                near = self._check(arm, seed, follow, partial(stage, s) if stage is not None else None, job)
-                if near.distance < MARGIN:
-                    blocked = near
+        qs, res, worst_residual, jumped = self._waypoints(arm, path, n_way, inner, free, warm)
         if residual and job is not None:
             self._residuals[job.name] = res
         if not free and (worst_residual > PATH_TOLERANCE or res > PATH_TOLERANCE / 4):
@@ -1157,11 +1155,35 @@ class Executor:
             # the hand's path needs a joint to turn over faster than position control follows (a wrist turning
             # over from a folded pose): the simulated arm would leave the checked path, so go in joint space
             return self._joint_move(arm, qs[-1], why, job)
-        if blocked is not None and self._busy():  # perhaps by an arm still folding away: plan again once it is
-            self._wait()
-            return self._move(arm, path, job, why=why, free=free, follow=follow, stage=stage, residual=residual)
+        n_steps = max(1, round(duration / self.dt))
+
+        def first_block(delay: int) -> Nearest | None:
+            """The first waypoint's closest approach under ``MARGIN`` if the motion starts ``delay`` steps from now,
+            each waypoint checked against the arms moving in the background where they will be then."""
+            for k in range(1, n_way + 1):
+                self._schedule(delay + round(k / n_way * n_steps))
+                near = self._check(arm, qs[k], follow, partial(stage, _min_jerk(k / n_way)) if stage else None, job)
+                if near.distance < MARGIN:
+                    return near
+            return None
+
+        blocked = first_block(0)
+        if blocked is not None and self._busy():
+            # blocked, perhaps by an arm moving in the background: start once its motion has moved out of the way
+            # (checked at the times each waypoint is reached), or plan again once it has finished
+            remaining = max(len(targets) for _, targets, _ in self._driving)
+            delay = next((d for d in range(RETRY, remaining, RETRY) if first_block(d) is None), None)
+            if delay is None:
+                self._wait()
+                return self._move(
+                    arm, path, job, why=why, free=free, follow=follow, stage=stage, residual=residual, warm=warm
+                )
+            for _ in range(delay):
+                self._step()
+            blocked = None
+        if self._busy():
+            self._sync_plan()
         if blocked is None:
-            n_steps = max(1, round(duration / self.dt))
             fingers = arm.fingers
             for i in range(1, n_steps + 1):
                 u = i / n_steps * n_way
@@ -1169,11 +1191,40 @@ class Executor:
                 arm.command(qs[k] + (u - k) * (qs[k + 1] - qs[k]), fingers)
                 self._step()
             return
+        if not free and warm:
+            return self._move(arm, path, job, why=why, follow=follow, stage=stage, residual=residual, warm=False)
         end = self._check(arm, qs[-1], follow, (lambda: stage(1.0)) if stage is not None else None, job)
         if not free or end.distance < MARGIN:  # a path that must be followed, or an end no detour reaches
             raise self._blocked(why, arm, job, end if free else blocked, "end" if free else "follow")
         self._sync_plan()
         self._move_along(arm, self._detour(arm, qs[-1], follow, why, job, blocked))
+
+    @staticmethod
+    def _waypoints(
+        arm: Arm, path: Callable[[float], tuple[np.ndarray, Any]], n_way: int, inner: float, free: bool, warm: bool
+    ) -> tuple[list[np.ndarray], float, float, bool]:
+        """The joint angles at the ``n_way`` waypoints of ``path`` (min-jerk in s), each solved from the one before:
+        the angles (from the arm's targets now), the end's residual, the worst one, and whether a joint jumped
+        (a free motion stops there: it goes in joint space instead)."""
+        qs, seed, res, worst, jumped = [arm.q], arm.q, 0.0, 0.0, False
+        for k in range(1, n_way + 1):
+            pos, yaw = path(_min_jerk(k / n_way))
+            before = seed
+            seed, res = arm.solve(pos, yaw, seed, tolerance=inner if k < n_way else SOLVED, warm=warm)
+            worst = max(worst, res)
+            qs.append(seed)
+            jumped = jumped or float(np.abs(seed - before).max()) > JUMP
+            if free and jumped:
+                break
+        return qs, res, worst, jumped
+
+    def _schedule(self, steps: int) -> None:
+        """Pose the planning twin of each arm moving in the background where its targets put it ``steps`` physics
+        steps from now (where it stops, past the end of its motion)."""
+        for other, targets, fingers in self._driving:
+            if targets:
+                j = min(steps, len(targets)) - 1
+                other.pose_twin(targets[j] if j >= 0 else other.q, fingers[j] if j >= 0 else other.fingers)
 
     def _line(self, arm: Arm, pos: np.ndarray, yaw: float) -> Callable[[float], tuple[np.ndarray, float]]:
         """A straight path from where the arm's targets put the hand now to ``pos`` at ``yaw``."""
@@ -1384,8 +1435,8 @@ class Executor:
             poses += [(0.0, s * angle, 0.0) for s in np.linspace(0.0, 1.0, 9)]
             poses += [(s * turn, angle, 0.0) for s in np.linspace(0.0, 1.0, 17)]
             for t, a, off in poses:
-                seed, residual = arm.solve(
-                    self._bob(job, t, a) + off, self._side(job, t, a), seed, tolerance=INNER_TOLERANCE
+                seed, residual = arm.solve(  # pybullet's solver alone: which way round it follows better
+                    self._bob(job, t, a) + off, self._side(job, t, a), seed, tolerance=INNER_TOLERANCE, warm=False
                 )
                 for j, v in enumerate((t, a)):
                     pb.resetJointState(job.plan_body, j, v, 0.0, physicsClientId=self.plan_cid)
