@@ -17,7 +17,7 @@ import yaml
 from phyplan.cli import main
 from phyplan.core import PluginSpec, Registry, TaskFileError, hookimpl
 from phyplan.core.planner import Planner
-from phyplan.plugins.simulators.pybullet.robot.arm import HOME, LINKS, Arm
+from phyplan.plugins.simulators.pybullet.robot.arm import HOME, LINKS, SOLVED, Arm
 from phyplan.plugins.simulators.pybullet.robot.collision import FAR
 from phyplan.plugins.simulators.pybullet.robot.executor import TUCK, Executor
 from phyplan.plugins.simulators.pybullet.robot.simulator import RobotSimulator
@@ -445,3 +445,64 @@ def test_an_action_on_a_type_the_arms_cannot_hold_is_a_clear_error(monkeypatch):
     text = str(err.value)
     for part in (str(task.source), "actions[0].object", "cannot hold 'wedge' (a wedge)", "sphere"):
         assert part in text
+
+
+@pytest.mark.parametrize(
+    "spec",
+    [
+        RobotSpec(name="turned", position=(0.3, 0.2, 0.1), yaw=2.0),
+        RobotSpec(name="hanging", position=(-0.3, -0.3, 1.1), yaw=0.7, mount="ceiling"),
+    ],
+)
+def test_a_warm_solve_reaches_position_and_orientation_by_gauss_newton_steps(spec, monkeypatch):
+    """A waypoint solved from the one before needs no call of pybullet's slow solver, on any base (pybullet gives a
+    fixed base's Jacobian in the base's frame)."""
+    cid, plan_cid = pb.connect(pb.DIRECT), pb.connect(pb.DIRECT)
+    try:
+        arm = Arm(spec, cid, plan_cid)
+        q0 = np.array(HOME)
+        p0, o0 = arm.pose(q0)
+        target = p0 + np.array([0.01, -0.008, 0.006])
+        orn = pb.multiplyTransforms([0, 0, 0], o0, [0, 0, 0], pb.getQuaternionFromEuler([0.02, -0.03, 0.05]))[1]
+        calls = []
+        slow = pb.calculateInverseKinematics
+        monkeypatch.setattr(pb, "calculateInverseKinematics", lambda *a, **k: calls.append(1) or slow(*a, **k))
+        q, residual = arm.solve(target, orn, q0)
+        assert calls == []
+        pos, got = arm.pose(q)
+        assert residual < SOLVED and np.linalg.norm(pos - target) < SOLVED
+        turned = (
+            np.array(pb.getMatrixFromQuaternion(orn)).reshape(3, 3)
+            @ np.array(pb.getMatrixFromQuaternion(got)).reshape(3, 3).T
+        )
+        assert np.linalg.norm(turned - turned.T) / (2 * math.sqrt(2)) < 1e-4  # rad: the angle, small (the skew part)
+    finally:
+        pb.disconnect(cid)
+        pb.disconnect(plan_cid)
+
+
+def test_an_arm_whose_job_comes_later_waits_ready_at_its_approach(tasks, robot_sim):
+    executor = robot_sim.executor(tasks["bridge"])  # the bridge is placed first, then the pendulum is swung
+    job = next(j for j in executor.jobs if j.kind == "pendulum")
+    assert executor.jobs.index(job) > 0 and job.arm is not None
+    approach, _ = executor._approached(job, job.grasp_flip)
+    np.testing.assert_array_equal(executor.starts[job.arm.name], approach)
+    assert not np.array_equal(executor.starts[job.arm.name], np.array(TUCK))
+
+
+def test_a_motion_blocked_by_a_folding_arm_starts_once_the_fold_has_left_its_way(tasks, robot_sim):
+    """Bounce (seed 0, context 4): the wedge arm's fold goes round the wedge, through the ball's way to its release;
+    the ball's carry starts as soon as, checked at the times it reaches each waypoint, the fold is clear of it,
+    not once the fold has ended (then it started 0.4 s before the wedge arm came to rest)."""
+    task = tasks["bounce"]
+    rng = np.random.default_rng(0)
+    action = [task.action_space.sample(rng) for _ in range(6)][5]
+    execution = robot_sim.executor(task).trial(task.context(0, 4), action).execution
+    assert execution.replanned and not execution.failure
+    times = np.array(execution.times)[1:]
+    before = times <= execution.release_time
+    moving = {a.name: np.abs(np.diff(a.poses[:, -1, :3], axis=0)).max(axis=1) > 1e-5 for a in execution.arms}
+    ball_starts = times[moving["ball_arm"] & before].min()
+    wedge_stops = times[moving["wedge_arm"] & before].max()
+    assert ball_starts + 0.5 < wedge_stops
+    assert execution.max_penetration_m < 5e-3
