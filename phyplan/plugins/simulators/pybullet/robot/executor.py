@@ -1205,7 +1205,7 @@ class Executor:
     ) -> tuple[list[np.ndarray], float, float, bool]:
         """The joint angles at the ``n_way`` waypoints of ``path`` (min-jerk in s), each solved from the one before:
         the angles (from the arm's targets now), the end's residual, the worst one, and whether a joint jumped
-        (a free motion stops there: it goes in joint space instead)."""
+        (a free motion that does goes to the end's angles in joint space instead)."""
         qs, seed, res, worst, jumped = [arm.q], arm.q, 0.0, 0.0, False
         for k in range(1, n_way + 1):
             pos, yaw = path(_min_jerk(k / n_way))
@@ -1214,8 +1214,6 @@ class Executor:
             worst = max(worst, res)
             qs.append(seed)
             jumped = jumped or float(np.abs(seed - before).max()) > JUMP
-            if free and jumped:
-                break
         return qs, res, worst, jumped
 
     def _schedule(self, steps: int) -> None:
