@@ -48,7 +48,8 @@ def test_metrics_of_like_scales_share_a_panel():
 @pytest.mark.slow
 def test_a_robot_runs_meshes_are_written_once_per_context(tmp_path):
     out = tmp_path / "robot"
-    argv = ["run", "bounce", "--planner", "random", "--robot", "--contexts", "1", "--trials", "2", "--out", str(out)]
+    # Launch steps at 1/240 s: a trial's animation is smaller than the arm and scene meshes, so the sizes show sharing
+    argv = ["run", "launch", "--planner", "random", "--robot", "--contexts", "1", "--trials", "2", "--out", str(out)]
     assert main(argv) == 0
     assets = out / "recordings" / "context-000" / ASSETS_FILE
     trials = [recording_path(out, 0, k) for k in (0, 1)]
