@@ -19,7 +19,7 @@ from phyplan.core import PluginSpec, Registry, TaskFileError, hookimpl
 from phyplan.core.planner import Planner
 from phyplan.plugins.simulators.pybullet.robot.arm import HOME, LINKS, SOLVED, Arm
 from phyplan.plugins.simulators.pybullet.robot.collision import FAR
-from phyplan.plugins.simulators.pybullet.robot.executor import TUCK, Executor
+from phyplan.plugins.simulators.pybullet.robot.executor import ARM_STEP, RECORD_EVERY, TUCK, Executor
 from phyplan.plugins.simulators.pybullet.robot.simulator import RobotSimulator
 from phyplan.run.recording import recording_path
 from phyplan.run.results import read_results
@@ -404,6 +404,19 @@ def test_the_arms_and_the_scene_share_one_world_to_the_landing(tasks, robot_sim)
     assert pb.getBasePositionAndOrientation(ball, physicsClientId=executor.cid)[0] == outcome.landing
     assert {a.cid for a in executor.arms} == {executor.cid}
     assert outcome.execution.times[-1] > outcome.execution.release_time + 0.9 * outcome.time  # arms recorded on
+
+
+def test_the_arms_move_at_their_own_step_and_the_flight_at_the_tasks(tasks, sim, robot_sim):
+    task = tasks["bounce"]  # its flight steps at 1/960 s, finer than the arms need
+    assert task.spec.physics.timestep < ARM_STEP
+    context, action = task.context(2, 1), np.array([-0.2, 1.1])
+    (by_arm,) = robot_sim.rollout(task, context, action)
+    done = by_arm.execution
+    before = np.diff(done.times[done.times < done.release_time])
+    assert np.allclose(before, RECORD_EVERY * ARM_STEP)  # samples every RECORD_EVERY steps of the arms' step
+    assert np.allclose(np.diff(by_arm.piece.times), task.spec.physics.timestep)  # the flight at the task's step
+    (direct,) = sim.rollout(task, context, action)
+    assert np.hypot(*np.subtract(by_arm.landing, direct.landing)[:2]) < 0.01
 
 
 def test_a_trial_does_not_depend_on_the_trials_before_it(tasks, robot_sim):

@@ -96,6 +96,10 @@ GRIP_TIME = 0.15  # s: closing or opening the fingers
 GRIP_GAP = 0.002  # m: each finger stays this far off a held ball or bob (the grasp constraint holds it)
 SERVO_ROUNDS = 3  # corrections of a held bob's position before the release
 SERVO_HOLD = 0.1  # s: settling before each correction
+# s: the arms' world steps no finer than this until the release: the arms' motors, grasps and set-down tools need no
+# finer step, and a task whose flight does (Bounce's 1/960 s) would pay four times over for the seconds of arm
+# motion before it. From the release on the world steps at the task's own step.
+ARM_STEP = 1 / 240
 RECORD_EVERY = 6  # physics steps between recorded (and measured) samples
 REACH_TOLERANCE = 1e-3  # m: an inverse-kinematics residual above this is out of reach
 PATH_TOLERANCE = 0.02  # m: a hand that misses a waypoint of a path it must follow by more (its end by a quarter) cannot
@@ -325,7 +329,9 @@ class Executor:
     def _build(self) -> None:
         """Both clients: the scene as the task file places it, the turntable twins, the rods and the arms."""
         task, spec = self.task, self.task.spec
-        self.dt = spec.physics.timestep
+        self.task_step = spec.physics.timestep
+        self.arm_step = max(self.task_step, ARM_STEP)
+        self.dt = self.task_step
         self.placed0 = place(task, self._dummy_context(), None, need_latents=False)
         self.bodies: dict[str, int | None] = {}
         plan: dict[str, int | None] = {}
@@ -717,6 +723,7 @@ class Executor:
         for i in reversed(range(pb.getNumConstraints(physicsClientId=cid))):  # a trial that raised left its grasps
             pb.removeConstraint(pb.getConstraintUniqueId(i, physicsClientId=cid), physicsClientId=cid)
         self._restore()
+        self._set_step(self.arm_step)
         commanded = place(task, context, action)
         self._set_context(commanded)
         self._t, self._k = 0.0, 0
@@ -777,6 +784,7 @@ class Executor:
             if job.releases and job.arm is not None:
                 job.arm.command(job.arm.q, FINGER_OPEN)
         self._hold(GRIP_TIME)
+        self._set_step(self.task_step)  # the release: from here on the scene's own step
 
         placed = dict(commanded)
         realised = np.array(action, dtype=np.float64)
@@ -960,6 +968,10 @@ class Executor:
         half = handling(job.spec).grip
         assert half is not None  # every job's object declares a grip (checked in _jobs)
         return min(FINGER_OPEN, half + (GRIP_GAP if job.releases else 0.0))
+
+    def _set_step(self, dt: float) -> None:
+        self.dt = dt
+        pb.setTimeStep(dt, physicsClientId=self.cid)
 
     def _step(self) -> None:
         pb.stepSimulation(physicsClientId=self.cid)
