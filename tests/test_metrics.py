@@ -31,10 +31,14 @@ def test_auccess_weighs_early_success_and_bounds_short_runs():
     assert auccess([1.0] * 10) == pytest.approx(1.0) and auccess([0.0] * 10) == 0.0
     assert auccess([1.0, 1.0]) > auccess([0.0, 1.0]) > 0.0
     assert auccess([0.0, 1.0]) == pytest.approx(math.log(3 / 2) / math.log(3))
-    short = efficiency(_episode(0, [False, True]), horizon=10)
-    assert not short.auccess_exact and short.auccess == pytest.approx(auccess([0.0] + [1.0] * 9))
+    short = efficiency(_episode(0, [False, True]) + _episode(1, [False, False]), horizon=10)
+    assert not short.auccess_exact and short.auccess == pytest.approx(auccess([0.0] + [0.5] * 9))
     text = format_efficiency(short)
-    assert "1:0%" in text and "2:100%" in text and "lower bound" in text
+    assert "1:0%" in text and "2:50%" in text and "lower bound" in text
+    # every context solved within the run: later trials cannot change the curve, so the value is exact
+    solved = efficiency(_episode(0, [False, True]) + _episode(1, [True, False]), horizon=10)
+    assert solved.auccess_exact and solved.auccess == pytest.approx(auccess([0.5] + [1.0] * 9))
+    assert "lower bound" not in format_efficiency(solved)
 
 
 def test_the_run_summary_reports_trial_efficiency(tmp_path, capsys):

@@ -119,7 +119,8 @@ class Efficiency:
     success (a context never solved counts as T + 1) with its 95% CI, and AUCCESS over ``horizon`` trials.
 
     Where the runs are shorter than the horizon, AUCCESS carries the solved fraction after T forward (a context
-    solved by T stays solved; one not solved may still be later), so it is a lower bound: ``auccess_exact`` False.
+    solved by T stays solved; one not solved may still be later), so it is a lower bound (``auccess_exact``
+    False) unless every context was solved by T: then no later trial can change it.
     """
 
     contexts: int
@@ -148,7 +149,8 @@ def efficiency(records: Iterable[TrialRecord], horizon: int = 10) -> Efficiency:
     solved = tuple(float(np.mean(first_a <= k)) for k in range(1, trials + 1))
     curve = [solved[min(k, trials) - 1] for k in range(1, horizon + 1)]
     mean, ci = mean_ci(first)
-    return Efficiency(len(episodes), trials, solved, mean, ci, auccess(curve), horizon, trials >= horizon)
+    exact = trials >= horizon or solved[-1] == 1.0
+    return Efficiency(len(episodes), trials, solved, mean, ci, auccess(curve), horizon, exact)
 
 
 def format_efficiency(e: Efficiency) -> str:
