@@ -12,10 +12,11 @@ import pytest
 
 from phyplan.bench import episodes, load_experiment, load_records, sweep
 from phyplan.bench.pools import LocalPool
-from phyplan.bench.report import auccess, build
+from phyplan.bench.report import build
 from phyplan.bench.sweep import RESULTS_FILE, safe_run_episode
 from phyplan.core import TaskFileError
 from phyplan.core.errors import ResultsError
+from phyplan.run.stats import auccess
 
 DATA = Path(__file__).parent / "data" / "smoke-sweep"
 

@@ -22,18 +22,12 @@ import numpy as np
 from phyplan.bench.results import Results, load_results
 from phyplan.run.provenance import describe
 from phyplan.run.results import TrialRecord
-from phyplan.run.stats import mean_ci
+from phyplan.run.stats import auccess, mean_ci
 
 REPORT_FILE = "report.md"
 FIGURE_FORMATS = ("png", "pdf")
 BOOTSTRAP_SAMPLES = 2000
 POINTS_UP_TO = 30  # draw each context's value when there are at most this many
-
-
-def auccess(solved_within: Sequence[float]) -> float:
-    """PHYRE's AUCCESS: Σ_k w_k s_k / Σ_k w_k over attempts k = 1..T, w_k = log(k+1) − log(k)."""
-    weights = [math.log(k + 1) - math.log(k) for k in range(1, len(solved_within) + 1)]
-    return sum(w * s for w, s in zip(weights, solved_within, strict=True)) / sum(weights)
 
 
 def bootstrap_ci(values: Sequence[float], *, samples: int = BOOTSTRAP_SAMPLES, seed: int = 0) -> tuple[float, float]:
