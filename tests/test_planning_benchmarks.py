@@ -8,6 +8,8 @@ from pathlib import Path
 
 import pytest
 
+from phyplan.run.stats import auccess
+
 pytestmark = pytest.mark.slow  # every test here runs the fine simulator or a subprocess at length
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -37,7 +39,10 @@ def test_the_planning_benchmark_prints_trial_efficiency_and_the_prior_bound():
     head, row = (line.split(" | ") for line in out.splitlines()[:2])
     assert head[head.index("solved@1")] and row[1] == "phyplan-point" and row[2] == "2"
     cells = dict(zip(head, row, strict=True))
-    assert cells["solved@2"].endswith("%") and cells["AUCCESS@10"].startswith("≥")
+    solved = [float(cells[f"solved@{k}"].rstrip("%")) / 100 for k in (1, 2)]
+    # two trials of a 10-trial AUCCESS: a lower bound unless every context was solved within them
+    bound = "" if solved[-1] == 1.0 else "≥"
+    assert cells["AUCCESS@10"] == f"{bound}{auccess([solved[0]] + [solved[1]] * 9):.3f}"
     assert 1.0 <= float(cells["trials to success"].split(" ± ")[0]) <= 3.0
     assert "slide: prior bound on regret@1" in out
     cpu = next(line for line in out.splitlines() if "planning CPU s per trial" in line)
