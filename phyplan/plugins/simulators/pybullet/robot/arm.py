@@ -36,6 +36,7 @@ SOLVED = 2e-5  # m: inverse kinematics is repeated until the grasp target is thi
 NEWTON_STEPS = 8  # Gauss-Newton steps of a warm-started solve before it falls back on pybullet's solver
 NEWTON_DAMPING = 1e-4  # the damping (squared) of each step's least squares
 NEWTON_REACH = 0.2  # rad: the most a joint turns in one step
+_DAMPED = NEWTON_DAMPING * np.eye(6)
 
 
 def urdf_path() -> Path:
@@ -66,9 +67,10 @@ class LinkMesh:
 
 def _rotation_vector(m: np.ndarray) -> np.ndarray:
     """The rotation vector (axis times angle, rad) of the rotation matrix ``m``."""
-    cos = max(-1.0, min(1.0, (float(np.trace(m)) - 1.0) / 2.0))
+    (a, b, c), (d, e, f), (g, h, i) = m.tolist()  # plain floats: called at every inverse-kinematics step
+    cos = max(-1.0, min(1.0, (a + e + i - 1.0) / 2.0))
     angle = math.acos(cos)
-    axis = np.array([m[2, 1] - m[1, 2], m[0, 2] - m[2, 0], m[1, 0] - m[0, 1]])
+    axis = np.array([h - f, c - g, d - b])
     if angle < 1e-6:
         return axis / 2.0
     if math.pi - angle < 1e-6:  # half a turn: the axis from the symmetric part
@@ -222,9 +224,9 @@ class Arm:
             self._set_twin(q)
             pos, cur = self._twin_hand()
             turned = want @ np.array(pb.getMatrixFromQuaternion(cur)).reshape(3, 3).T
-            error = np.r_[position - pos, _rotation_vector(turned)]
-            residual = float(np.linalg.norm(error[:3]))
-            if residual < tolerance and float(np.linalg.norm(error[3:])) < tolerance:
+            error = np.concatenate((position - pos, _rotation_vector(turned)))
+            residual = math.sqrt(float(error[:3] @ error[:3]))
+            if residual < tolerance and math.sqrt(float(error[3:] @ error[3:])) < tolerance:
                 return q, residual
             if step == NEWTON_STEPS:
                 break
@@ -234,7 +236,7 @@ class Arm:
             )
             # pybullet gives a fixed base's Jacobian in the base's frame
             jac = np.vstack([self._base_rotation @ np.array(j)[:, : len(ARM_JOINTS)] for j in (linear, angular)])
-            dq = jac.T @ np.linalg.solve(jac @ jac.T + NEWTON_DAMPING * np.eye(6), error)
+            dq = jac.T @ np.linalg.solve(jac @ jac.T + _DAMPED, error)
             biggest = float(np.abs(dq).max())
             if biggest > NEWTON_REACH:
                 dq *= NEWTON_REACH / biggest
@@ -330,12 +332,8 @@ class Arm:
 
     def link_poses(self) -> np.ndarray:
         """(len(LINKS), 7): each meshed link's world frame as position + quaternion (x, y, z, w)."""
-        out = np.empty((len(LINKS), 7))
-        out[0] = [*self.base_position, *self.base_orientation]
         states = pb.getLinkStates(self.body, list(LINKS[1:]), computeForwardKinematics=1, physicsClientId=self.cid)
-        for i, s in enumerate(states, start=1):
-            out[i] = [*s[4], *s[5]]
-        return out
+        return np.array([(*self.base_position, *self.base_orientation), *((*s[4], *s[5]) for s in states)])
 
     def grasp(self, body: int, link: int, point: bool) -> int:
         """Hold ``body``'s ``link`` where it is now: a point-to-point constraint (``point``, for a pendulum

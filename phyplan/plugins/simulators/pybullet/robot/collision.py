@@ -81,9 +81,11 @@ class Clearance:
 
     def _near(self, body: int) -> set[int]:
         """The bodies whose bounding boxes come within ``QUERY`` of ``body``'s (a cheap first cut)."""
-        boxes = np.array([pb.getAABB(body, link, physicsClientId=self.cid) for link in range(-1, self._links(body))])
-        lo, hi = boxes[:, 0].min(axis=0) - QUERY, boxes[:, 1].max(axis=0) + QUERY
-        found = pb.getOverlappingObjects(lo.tolist(), hi.tolist(), physicsClientId=self.cid) or ()
+        # plain tuples: this runs a few hundred times a trial, and numpy's overhead was most of its cost
+        boxes = [pb.getAABB(body, link, physicsClientId=self.cid) for link in range(-1, self._links(body))]
+        lo = [min(box[0][i] for box in boxes) - QUERY for i in range(3)]
+        hi = [max(box[1][i] for box in boxes) + QUERY for i in range(3)]
+        found = pb.getOverlappingObjects(lo, hi, physicsClientId=self.cid) or ()
         return {b for b, _ in found}
 
     def _links(self, body: int) -> int:

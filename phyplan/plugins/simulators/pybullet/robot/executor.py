@@ -562,7 +562,7 @@ class Executor:
         shift = p1 - turned_end
 
         def at(s: float) -> tuple[np.ndarray, float]:
-            pos = np.r_[centre + _rot(s * turn, p0[:2] - centre), p0[2]] + s * shift
+            pos = np.append(centre + _rot(s * turn, p0[:2] - centre), p0[2]) + s * shift
             return pos, y0 + s * turn
 
         return at
@@ -572,7 +572,7 @@ class Executor:
         obj = job.spec
         if start:
             pos = np.array(obj.position, dtype=np.float64)
-        point = pos + np.r_[_rot(yaw, job.grasp_offset[:2]), job.grasp_offset[2]]
+        point = pos + np.append(_rot(yaw, job.grasp_offset[:2]), job.grasp_offset[2])
         hand0 = self._grasp_yaw(job, turn)
         return point, hand0 + (yaw - obj.yaw)
 
@@ -599,7 +599,7 @@ class Executor:
         axis = self._pendulum_axis(job)
         arm_xy = np.array(obj.pivot[:2]) - axis + _rot(obj.yaw, np.array([r * math.sin(angle), 0.0]))
         xy = axis + _rot(turn, arm_xy)
-        return np.r_[xy, obj.pivot[2] - r * math.cos(angle)]
+        return np.append(xy, obj.pivot[2] - r * math.cos(angle))
 
     @staticmethod
     def _side(job: Job, turn: float, angle: float) -> tuple[float, ...]:
