@@ -45,7 +45,8 @@ def test_the_bridge_puck_slides_off_the_strike_and_the_model_follows_it():
         hops.append((z[on] - z[0]).max())
         errors.append(np.hypot(*(coarse.landings(task, context, action)[0, :2] - np.array(outcome.landing[:2]))))
     assert max(hops) < 3e-3, "the struck puck stays on the table instead of hopping"
-    assert np.median(errors) < 0.06
+    # 1.7 cm; 3.8 cm when the model let the level puck fall once its centre passed an edge (World.overhang)
+    assert np.median(errors) < 0.025
 
 
 def _strike_ratios(task_id: str, thetas: np.ndarray) -> np.ndarray:

@@ -132,6 +132,46 @@ def test_glide_rests_a_piece_where_friction_stops_it_across_several_stretches():
     assert batch.time[0] == pytest.approx(3.0 / (mu * G), abs=0.01)
 
 
+def _puck(x: float, y: float, level: bool) -> dict:
+    """A puck (the piece) on a 0.2 m high table: ``level`` gives it the large inertia that keeps it from tipping."""
+    puck = {"name": "ball", "type": "cylinder", "radius": 0.02, "height": 0.01, "mass": 0.0025}
+    puck["position"] = [x, y, 0.205]
+    return puck | ({"inertia": [1, 1, 1]} if level else {})
+
+
+def _slid(objects: list[dict], v0: float) -> tuple[World, PieceBatch]:
+    world, batch = world_of(scene(objects, [VX]), [[v0]])
+    mu = np.full(1, 0.01)
+    glide(Friction(), world, batch, on_surface(batch, np.arange(1)), lambda v0, on: {"v0": v0, "mu": mu})
+    return world, batch
+
+
+def test_glide_keeps_a_level_puck_on_until_its_whole_footprint_is_off_and_a_tipping_one_until_its_centre():
+    table = {"name": "table", "type": "box", "size": [2, 2, 0.2], "position": [0, 0, 0.1], "fixed": True}
+    for level, leaves_at in ((True, 1.02), (False, 1.0)):
+        world, batch = _slid([FLOOR, table, _puck(0.5, 0.0, level)], 3.0)
+        assert world.overhang == pytest.approx(0.02 if level else 0.0)
+        assert not batch.done[0] and batch.support[0] == "" and batch.velocity[0, 0] > 2.9  # in the air, for a throw
+        assert batch.position[0, 0] == pytest.approx(leaves_at, abs=1e-9)
+    # a box's footprint grown by the overhang has rounded corners: toward a corner, the puck leaves off its arc
+    world, _ = world_of(scene([FLOOR, table, _puck(0.9, 0.9, True)], [VX]), [[0.0]])
+    heading = np.array([[1.0, 1.0]]) / math.sqrt(2)
+    d = world.exit_distance("table", np.array([[0.9, 0.9]]), heading, np.arange(1), world.overhang)
+    assert d[0] == pytest.approx(0.1 * math.sqrt(2) + 0.02)
+
+
+def test_glide_hands_a_level_puck_on_to_a_support_its_footprint_reaches_though_its_centre_misses_it():
+    table = {"name": "table", "type": "box", "size": [2, 2, 0.2], "position": [0, 0, 0.1], "fixed": True}
+    plank = {"name": "plank", "type": "box", "size": [0.5, 0.17, 0.2], "position": [1.25, 0.115, 0.1], "fixed": True}
+    # the puck's centre passes 15 mm beside the plank, which its 20 mm radius overlaps: it rides on to the plank's
+    # rounded far corner, (1.5, 0.03) grown by 20 mm, and only then falls
+    _, batch = _slid([FLOOR, table, plank, _puck(0.5, 0.015, True)], 3.0)
+    assert batch.position[0, 0] == pytest.approx(1.5 + math.sqrt(0.02**2 - 0.015**2), abs=1e-9)
+    assert not batch.done[0] and batch.support[0] == ""
+    _, batch = _slid([FLOOR, table, plank, _puck(0.5, 0.015, False)], 3.0)  # a tipping puck falls at the table
+    assert batch.position[0, 0] == pytest.approx(1.0, abs=1e-9)
+
+
 def test_swing_to_bottom_gives_the_bob_speed_and_the_quarter_period_and_needs_a_pendulum():
     length, theta0 = 0.5, 0.3
     pendulum = {

@@ -101,7 +101,7 @@ def fly(
     heading = np.where(speed[:, None] > 1e-9, v[:, :2] / np.maximum(speed, 1e-9)[:, None], 0.0)
     for support in set(batch.support[rows]) - {""}:
         on = (batch.support[rows] == support) & (speed > 1e-9) & (v[:, 2] <= 1e-9)
-        d = world.exit_distance(support, p[on, :2], heading[on], rows[on])
+        d = world.exit_distance(support, p[on, :2], heading[on], rows[on], world.overhang)
         p[on, :2] += heading[on] * d[:, None]
         batch.time[rows[on]] += d / speed[on]
     batch.support[rows] = ""

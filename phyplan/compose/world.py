@@ -25,6 +25,9 @@ SURFACE_TYPES = ("plane", "box", "cylinder", "wedge", "goal")
 STOPPED = 1e-3  # m/s: a piece this slow is at rest
 #: how far past a support's edge :func:`glide` looks for the next support, in the piece's reach
 GAPS = np.array([0.05, 0.25, 0.5, 0.75, 1.0])
+#: a flat piece that tilts less than TIP_ANGLE (rad) while its centre, moving at TIP_SPEED (m/s), crosses its own
+#: reach past an edge does not tip over it: it slides on until its whole footprint is off (see World.overhang)
+TIP_ANGLE, TIP_SPEED = 0.05, 0.1
 
 #: one object across the batch: its (latent-applied) spec and, per row, position, yaw, velocity, angle and spin
 Body = PlacedRows
@@ -47,6 +50,7 @@ class World:
             if n != task.spec.piece and b.spec.type in SURFACE_TYPES and spec_attr(b.spec, "collide", True)
         ]
         self._trig: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+        self.overhang = self._overhang()
 
     def of_type(self, kind: str) -> list[str]:
         return [n for n, b in self.bodies.items() if b.spec.type == kind]
@@ -84,6 +88,28 @@ class World:
         s = self.piece.spec
         return float(s.radius if s.type in ("sphere", "cylinder") else min(s.size[:2]) / 2)
 
+    def _overhang(self) -> float:
+        """How far past a support's edge the piece's centre goes before the piece leaves it (m).
+
+        A ball rolls off once its centre is past the edge (0). A flat piece (cylinder, box) tips over the edge the
+        same way unless its inertia about a horizontal axis keeps it level: under gravity's torque about the edge,
+        m g d at overhang d = v t, its tilt when its centre has crossed its own reach R is m g R³ / (6 I v²). Where
+        that stays under ``TIP_ANGLE`` at ``TIP_SPEED``, the piece stays level and supported until its whole
+        footprint is off (R): a task file that sets a large ``inertia`` to keep a puck from tipping gets this.
+        """
+        s = self.piece.spec
+        if s.type not in ("cylinder", "box") or not s.mass:
+            return 0.0
+        reach = self.piece_reach()
+        if s.inertia is not None:
+            level = min(s.inertia[0], s.inertia[1])
+        elif s.type == "cylinder":
+            level = s.mass * (3 * s.radius**2 + s.height**2) / 12
+        else:
+            level = s.mass * min(s.size[0] ** 2, s.size[1] ** 2) / 12 + s.mass * s.size[2] ** 2 / 12
+        tilt = s.mass * self.gravity * reach**3 / (6 * level * TIP_SPEED**2)
+        return reach if tilt < TIP_ANGLE else 0.0
+
     def _turn(self, name: str) -> tuple[np.ndarray, np.ndarray]:
         """Cosine and sine of the object's yaw per row (B,), computed once per world."""
         if name not in self._trig:
@@ -105,8 +131,11 @@ class World:
         """Points (R, ..., 2) in the object's own frame."""
         return np.stack(self._local_xy(name, xy, rows), axis=-1)
 
-    def contact_height(self, name: str, xy: np.ndarray, rows: np.ndarray, radius: float) -> np.ndarray:
-        """Height of the piece's centre when it touches the object's top at ``xy`` (NaN off the footprint)."""
+    def contact_height(
+        self, name: str, xy: np.ndarray, rows: np.ndarray, radius: float, margin: float = 0.0
+    ) -> np.ndarray:
+        """Height of the piece's centre when it touches the object's top at ``xy`` (NaN off the footprint, a box's
+        or a cylinder's grown by ``margin``: a piece that overhangs the edge by that much still rests on it)."""
         b = self.bodies[name]
         spec, kind = b.spec, b.spec.type
         shape = (-1,) + (1,) * (xy.ndim - 2)
@@ -115,11 +144,14 @@ class World:
             return np.broadcast_to(base + radius, xy.shape[:-1]).copy()
         lx, ly = self._local_xy(name, xy, rows)
         if kind == "cylinder":
-            inside = np.hypot(lx, ly) <= spec.radius
+            inside = np.hypot(lx, ly) <= spec.radius + margin
             top = base + spec.height / 2
         else:
             hx, hy = (spec.size[0] / 2, spec.size[1] / 2)
-            inside = (np.abs(lx) <= hx) & (np.abs(ly) <= hy)
+            if kind == "box" and margin > 0:
+                inside = np.hypot(np.maximum(np.abs(lx) - hx, 0.0), np.maximum(np.abs(ly) - hy, 0.0)) <= margin
+            else:
+                inside = (np.abs(lx) <= hx) & (np.abs(ly) <= hy)
             if kind == "box":
                 top = base + spec.size[2] / 2
             elif kind == "goal":
@@ -146,9 +178,12 @@ class World:
         with np.errstate(invalid="ignore"):
             return np.where(gap <= radius, top + np.sqrt(np.maximum(radius * radius - gap * gap, 0.0)), np.nan)
 
-    def support(self, xy: np.ndarray, z: np.ndarray, rows: np.ndarray, radius: float, tol: float = 5e-3) -> np.ndarray:
-        """The flat object each piece rests on (its centre ``radius`` above the top), or '' (object array): at one
-        point per row (``xy`` (R, 2), ``z`` (R,)) or at several (``xy`` (R, ..., 2), ``z`` (R, ...))."""
+    def support(
+        self, xy: np.ndarray, z: np.ndarray, rows: np.ndarray, radius: float, tol: float = 5e-3, margin: float = 0.0
+    ) -> np.ndarray:
+        """The flat object each piece rests on (its centre ``radius`` above the top, within ``margin`` of its
+        footprint), or '' (object array): at one point per row (``xy`` (R, 2), ``z`` (R,)) or at several (``xy``
+        (R, ..., 2), ``z`` (R, ...))."""
         one = xy.ndim == 2
         points, heights = (xy[:, None, :], z[:, None]) if one else (xy, z)
         out = np.full(points.shape[:-1], "", dtype=object)
@@ -156,7 +191,7 @@ class World:
         for name in self.surfaces:
             if self.bodies[name].spec.type == "wedge":
                 continue
-            hit = free & (np.abs(self.contact_height(name, points, rows, radius) - heights) < tol)
+            hit = free & (np.abs(self.contact_height(name, points, rows, radius, margin) - heights) < tol)
             out[hit] = name
             free &= ~hit
         return out[:, 0] if one else out
@@ -179,8 +214,11 @@ class World:
         names = np.array(["", *self.surfaces], dtype=object)[np.where(met, first + 1, 0)]
         return np.where(met, k[first, r], -1), np.where(met, f[first, r], 0.0), names
 
-    def exit_distance(self, name: str, xy: np.ndarray, heading: np.ndarray, rows: np.ndarray) -> np.ndarray:
-        """Distance along ``heading`` (unit, (R, 2)) from ``xy`` to the edge of the object's footprint."""
+    def exit_distance(
+        self, name: str, xy: np.ndarray, heading: np.ndarray, rows: np.ndarray, margin: float = 0.0
+    ) -> np.ndarray:
+        """Distance along ``heading`` (unit, (R, 2)) from ``xy`` to the edge of the object's footprint, grown by
+        ``margin`` (a box's: a rectangle with rounded corners)."""
         b = self.bodies[name]
         spec = b.spec
         if spec.type == "plane":
@@ -191,12 +229,37 @@ class World:
         h = np.stack([c * heading[:, 0] + s * heading[:, 1], -s * heading[:, 0] + c * heading[:, 1]], axis=1)
         if spec.type == "cylinder":
             bq = (p * h).sum(axis=1)
-            cq = (p * p).sum(axis=1) - spec.radius**2
+            cq = (p * p).sum(axis=1) - (spec.radius + margin) ** 2
             return -bq + np.sqrt(np.maximum(bq * bq - cq, 0.0))
         half = np.array([spec.size[0] / 2, spec.size[1] / 2])
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t = np.where(h > 0, (half - p) / h, np.where(h < 0, (-half - p) / h, np.inf))
-        return np.maximum(t.min(axis=1), 0.0)
+        if margin <= 0 or spec.type != "box":
+            with np.errstate(divide="ignore", invalid="ignore"):
+                t = np.where(h > 0, (half - p) / h, np.where(h < 0, (-half - p) / h, np.inf))
+            return np.maximum(t.min(axis=1), 0.0)
+        # the grown footprint is convex, the union of two stretched rectangles and four corner circles: a ray from
+        # inside it leaves it where it leaves the last of them it passes through
+        hx, hy = half
+        exits = [_box_exit(p, h, np.array([hx + margin, hy])), _box_exit(p, h, np.array([hx, hy + margin]))]
+        exits += [_circle_exit(p - np.array([cx, cy]), h, margin) for cx in (-hx, hx) for cy in (-hy, hy)]
+        return np.maximum(np.nan_to_num(np.fmax.reduce(exits), nan=0.0), 0.0)
+
+
+def _circle_exit(p: np.ndarray, h: np.ndarray, radius: float) -> np.ndarray:
+    """Where rays from ``p`` along unit ``h`` (R, 2) leave a circle of ``radius`` round the origin (NaN: missed)."""
+    b = (p * h).sum(axis=1)
+    disc = b * b - ((p * p).sum(axis=1) - radius**2)
+    with np.errstate(invalid="ignore"):
+        return np.where(disc >= 0, -b + np.sqrt(np.maximum(disc, 0.0)), np.nan)
+
+
+def _box_exit(p: np.ndarray, h: np.ndarray, half: np.ndarray) -> np.ndarray:
+    """Where rays from ``p`` along unit ``h`` (R, 2) leave the rectangle |x| <= half (NaN: they miss it)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t_out = np.where(h > 0, (half - p) / h, np.where(h < 0, (-half - p) / h, np.inf))
+        t_in = np.where(h > 0, (-half - p) / h, np.where(h < 0, (half - p) / h, -np.inf))
+    missed = ((h == 0) & (np.abs(p) > half)).any(axis=1)  # parallel to a side, outside it
+    out, into = t_out.min(axis=1), t_in.max(axis=1)
+    return np.where((into <= out) & ~missed, out, np.nan)
 
 
 @dataclass
@@ -289,8 +352,10 @@ class PieceBatch:
         return out
 
     def land(self, rows: np.ndarray, position: np.ndarray, event: LandingEvent, surface: np.ndarray | str = "") -> None:
-        """Mark ``rows`` as landed at ``position``."""
+        """Mark ``rows`` as landed at ``position`` (at rest: not moving)."""
         self.position[rows] = position
+        if event is LandingEvent.REST:
+            self.velocity[rows] = 0.0
         self.done[rows] = True
         self.event[rows] = event.value
         self.surface[rows] = surface
@@ -423,7 +488,7 @@ def glide(
         edge = np.empty(len(active))
         for support in set(batch.support[active]):  # one vectorised query per support
             on = batch.support[active] == support
-            edge[on] = world.exit_distance(support, p[on, :2], heading[on], active[on])
+            edge[on] = world.exit_distance(support, p[on, :2], heading[on], active[on], world.overhang)
         n = len(active)
         y = sweep(skill, batch, active, inputs(v0, batch.support[active]), t)
         s, v_t = y[..., col_s] / scale, y[..., col_v]
@@ -465,7 +530,9 @@ def glide(
         current = batch.support[moving]
         look = end[~stopped]
         ahead = look[:, None, :2] + (GAPS * reach)[None, :, None] * heading[~stopped][:, None, :]
-        found = world.support(ahead, np.broadcast_to(look[:, 2:], ahead.shape[:2]), moving, radius)
+        found = world.support(
+            ahead, np.broadcast_to(look[:, 2:], ahead.shape[:2]), moving, radius, margin=world.overhang
+        )
         nxt = np.full(len(moving), "", dtype=object)
         for j in range(len(GAPS)):
             nxt = np.where((nxt == "") & (found[:, j] != current), found[:, j], nxt)
