@@ -399,9 +399,12 @@ def test_the_arms_and_the_scene_share_one_world_to_the_landing(tasks, robot_sim)
     task = tasks["bounce"]
     executor = robot_sim.executor(task)
     outcome = executor.trial(task.context(2, 0), np.array([0.3, 0.9]))
-    # the piece landed in the arms' own world: its body there is where the outcome says it landed
+    # the piece landed in the arms' own world: its body there is one step (the contact's) on from where the outcome
+    # says it touched down, at the speed that step left it
     ball = executor.bodies[task.spec.piece]
-    assert pb.getBasePositionAndOrientation(ball, physicsClientId=executor.cid)[0] == outcome.landing
+    at = np.array(pb.getBasePositionAndOrientation(ball, physicsClientId=executor.cid)[0])
+    speed = np.array(pb.getBaseVelocity(ball, physicsClientId=executor.cid)[0])
+    assert at - np.array(outcome.landing) == pytest.approx(speed * task.spec.physics.timestep, abs=1e-12)
     assert {a.cid for a in executor.arms} == {executor.cid}
     assert outcome.execution.times[-1] > outcome.execution.release_time + 0.9 * outcome.time  # arms recorded on
 

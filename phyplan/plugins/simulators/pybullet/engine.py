@@ -403,6 +403,11 @@ class Engine:
                     event, k = LandingEvent.REST, step
                     break
 
+        # a contact is found in the collision phase that opens a step, at the poses the step before left: the piece
+        # touched down there, and that is where the rollout ends; by the end of the contact's own step the solver
+        # has already thrown it on (a bounce: 1-2 steps of travel, 1.6 cm on Launch), which is not where it landed
+        if event is LandingEvent.CONTACT:
+            k -= 1
         times = np.arange(k + 1) * phys.timestep
         return Outcome(
             piece=Track(times, pos[: k + 1].copy(), vel[: k + 1].copy()),
