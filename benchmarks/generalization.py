@@ -28,6 +28,7 @@ import numpy as np
 import yaml
 
 from phyplan.compose.check import analyse
+from phyplan.compose.reach import suggested_within
 from phyplan.core.errors import PhyPlanError
 from phyplan.run.runner import RunConfig, run
 from phyplan.taskfile.task import load_task
@@ -277,7 +278,10 @@ def check_variant(path: Path, args: argparse.Namespace) -> tuple[object, dict]:
         return None, {"name": name, "accepted": False, "path": "schema", "reason": str(exc).splitlines()[-1].strip()}
     if report.errors:
         e = report.errors[0]
-        return None, {"name": name, "accepted": False, "path": e.path, "reason": e.message}
+        row = {"name": name, "accepted": False, "path": e.path, "reason": e.message}
+        if report.reach is not None and (found := suggested_within(task, report.reach)) is not None:
+            row["within"] = found[0]  # check's suggested goal band: main() runs the variant with it as `name+within`
+        return None, row
     f = report.fidelity or {"median": float("nan"), "p90": float("nan")}
     floor, reached = reach_regret(report, args.contexts)
     row = {"name": name, "accepted": True, "median": f["median"], "p90": f["p90"], "unreach": report.reach.share,
@@ -422,13 +426,20 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{len(chosen)} variants in {folder}; {args.contexts} contexts x {args.trials} trials, seed {args.seed}")
     print(" ".join(f"{c:>9}" if i else f"{c:<26}" for i, c in enumerate(COLUMNS)))
     rows = []
-    for name, data in chosen:
+    queue = list(chosen)
+    while queue:
+        name, data = queue.pop(0)
         path = folder / f"{name}.yaml"
         path.write_text(yaml.safe_dump(data, sort_keys=False))
         t0 = time.perf_counter()
         task, row = check_variant(path, args)
         if task is not None and not args.check_only:
             plan_variant(path, row, args)
+        # refused as out of reach: the same file with the goal band check suggests, as a user would write it
+        if "within" in row and not name.endswith("+within"):
+            fixed = copy.deepcopy(data)
+            fixed["context"]["goal"]["within"] = row["within"]
+            queue.insert(0, (f"{name}+within", fixed))
         rows.append(row)
         c = cells(row)
         note = f"  {row['warnings']} warning(s)" if row.get("warnings") else ""

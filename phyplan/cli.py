@@ -10,6 +10,7 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from phyplan.compose.reach import REFUSE_SHARE
 from phyplan.core.errors import PhyPlanError, TaskFileError, short_repr
 from phyplan.taskfile.safeyaml import parse_yaml
 
@@ -618,9 +619,9 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--refuse-share",
         type=float,
-        default=0.9,
+        default=REFUSE_SHARE,
         metavar="S",
-        help="refuse the task where the goal is out of reach in at least this share of the contexts",
+        help="refuse the task where the goal is out of reach in at least this share of the contexts (0.5)",
     )
     p.set_defaults(func=cmd_check)
 

@@ -1,7 +1,10 @@
 """`phyplan check` searches whether the task's actions can land the piece in its goal, and refuses a task whose goal
-is out of reach in (nearly) every sampled context, naming the YAML path that limits it."""
+is out of reach in at least half the sampled contexts, naming the YAML path that limits it and the goal band that
+keeps the goals it reached."""
 
 from __future__ import annotations
+
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -57,14 +60,31 @@ def test_a_goal_off_the_actions_plane_is_refused_naming_the_goal_sampler(tmp_pat
     assert "unreachable by region: regions[0] 12 of 12" in err
 
 
-def test_a_partly_reachable_goal_is_a_warning_naming_the_share(tmp_path, capsys):
-    path = throw_task(tmp_path, (0.3, 1.2))
+def test_a_partly_reachable_goal_is_a_warning_naming_the_share_and_the_band_that_keeps_it_in_reach(tmp_path, capsys):
+    path = throw_task(tmp_path, (0.3, 1.0))
     assert main(["check", path]) == 0
     out = capsys.readouterr().out
     warning = next(line for line in out.splitlines() if "out of reach" in line)
     assert warning.startswith(f"  warning: {path}: actions[0].high: the goal is out of reach in ")
     lost = int(warning.split("out of reach in ")[1].split(" of 12")[0])
-    assert 2 <= lost <= 8  # goals beyond ~0.83 m (about 40% of the region) are out of reach
+    assert 1 <= lost <= 5  # goals beyond ~0.83 m (about a quarter of the region) are out of reach
+    # the suggested band, written into the file, leaves no goal out of reach
+    band = warning.split("distance: [")[1].split("]")[0]
+    low, high = (float(v) for v in band.split(","))
+    assert 0.3 <= low < high <= 0.9
+    file = Path(path)
+    data = yaml.safe_load(file.read_text())
+    data["context"]["goal"]["within"] = {"origin": [0, 0], "distance": [low, high]}
+    file.write_text(yaml.safe_dump(data))
+    assert main(["check", path]) == 0
+    assert "out of reach" not in capsys.readouterr().out
+
+
+def test_a_goal_out_of_reach_in_most_contexts_is_refused(tmp_path, capsys):
+    path = throw_task(tmp_path, (0.3, 1.6))  # beyond ~0.83 m of 0.3..1.6: about 60% out of reach
+    assert main(["check", path]) == 1
+    err = capsys.readouterr().err
+    assert "refused from 50%" in err and "context.goal.within" in err
 
 
 def test_a_reachable_goal_says_nothing_and_both_simulators_reach_it(tmp_path):

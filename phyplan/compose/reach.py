@@ -11,6 +11,7 @@ in the goal's footprint: a modelling error of the chain alone cannot make a goal
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -19,7 +20,9 @@ import numpy as np
 from phyplan.core.task import Task
 from phyplan.core.types import Context
 
-REFUSE_SHARE = 0.9  # unreachable in at least this share of the sampled contexts: check refuses the task
+# unreachable in at least this share of the sampled contexts: check refuses the task (most of its contexts could
+# not be solved by any planner), with the `within` band that keeps the goals the sample reached
+REFUSE_SHARE = 0.5
 AT_BOUND = 0.02  # an action within this fraction of its range from a bound is "at" it
 UNIFORM, ELITE = 0.25, 2  # the share of uniform actions; how many of the closest the local search steps from
 SIGMAS = (0.15, 0.08, 0.04, 0.02, 0.01, 0.005)  # the local search's step sizes, as fractions of each action's range
@@ -232,6 +235,37 @@ def _goal_place(task: Task, reach: Reachability) -> tuple[str, str]:
     return "context.goal.polar.distance", text
 
 
+def suggested_within(task: Task, reach: Reachability) -> tuple[dict[str, Any], int] | None:
+    """A ``context.goal.within`` (as the task file writes it) that keeps the goals the sample reached, round the goal
+    sampler's polar origin (else the piece's start), and how many of the unreachable ones it drops; None where it
+    would drop none."""
+    sampler = task.spec.context.goal
+    origin = np.array(sampler.polar.origin if sampler.polar is not None else task.piece_start[:2], dtype=np.float64)
+    ok = [float(np.hypot(*(np.array(c.goal) - origin))) for c in reach.contexts if c.reached]
+    if not ok:
+        return None
+    low, high = math.floor(min(ok) * 100) / 100, math.ceil(max(ok) * 100) / 100
+    if sampler.within is not None:
+        low, high = max(low, sampler.within.distance.low), min(high, sampler.within.distance.high)
+    dropped = sum(not (low <= float(np.hypot(*(np.array(c.goal) - origin))) <= high) for c in reach.unreachable)
+    if not dropped:
+        return None
+    return {"origin": [round(float(v), 3) for v in origin], "distance": [low, high]}, dropped
+
+
+def _within_hint(task: Task, reach: Reachability) -> str:
+    found = suggested_within(task, reach)
+    if found is None:
+        return ""
+    within, dropped = found
+    (x, y), (low, high) = within["origin"], within["distance"]
+    return (
+        f"; to draw goals within reach, set context.goal.within: {{origin: [{x:.3g}, {y:.3g}], distance: [{low:.2f}, "
+        f"{high:.2f}]}} (where the {len(reach.contexts) - len(reach.unreachable)} reached goals lie; it drops "
+        f"{dropped} of the {len(reach.unreachable)} out of reach)"
+    )
+
+
 def findings(
     task: Task, reach: Reachability, cover_hint: str | None = None, refuse_share: float = REFUSE_SHARE
 ) -> list[tuple[str, str, str]]:
@@ -256,10 +290,11 @@ def findings(
         if bound is not None:
             path, where = bound[0], f"{bound[1]}; {where}"
         share = f"the goal is out of reach in {len(lost)} of {n} sampled contexts ({reach.share:.0%})"
+        hint = _within_hint(task, reach)
         if reach.share >= refuse_share:
-            out.append(("error", path, f"{share}, refused from {refuse_share:.0%}: {what}; {where}"))
+            out.append(("error", path, f"{share}, refused from {refuse_share:.0%}: {what}; {where}{hint}"))
         else:
-            out.append(("warning", path, f"{share}: {what}; {where}"))
+            out.append(("warning", path, f"{share}: {what}; {where}{hint}"))
     wrong = [c for c in reach.contexts if c.coarse_hit and not c.fine_hit] if reach.confirm > 0 else []
     if wrong:
         out.append((
