@@ -2,7 +2,8 @@
 
 Hyperparameters (ARD RBF lengthscales, output scale, noise) are fitted by gpytorch once per real trial, with
 priors that keep a handful of points well posed (the output scale's prior centred on the discrepancy's expected
-size, ``scale``, where the caller knows it: a landing error of a few centimetres, not a reward's tenths);
+size, ``scale``, where the caller knows it: a landing error of a few centimetres, not a reward's tenths, and the
+noise's priors scaled with it);
 predictions for whole batches of candidate actions then use the cached closed form in numpy, which is what a tree
 search's inner loop can afford.
 """
@@ -50,13 +51,17 @@ class DiscrepancyGP:
 
         x = torch.tensor(self.x)
         y = torch.tensor(self.y)
+        # the noise in the units of the discrepancy: its priors are set for a reward (output scale 0.5) and scaled
+        # with the output scale's prior (a landing error of centimetres: a noise of a reward's 0.03 would be 3 cm,
+        # and the GP took most of an observed landing error for noise, correcting a third of it)
+        unit = 1.0 if self.scale is None else self.scale**2 / 0.5
         likelihood = gpytorch.likelihoods.GaussianLikelihood(
-            noise_prior=gpytorch.priors.GammaPrior(1.1, 1000.0),  # the fine simulator is deterministic
-            noise_constraint=gpytorch.constraints.GreaterThan(1e-5),
+            noise_prior=gpytorch.priors.GammaPrior(1.1, 1000.0 / unit),  # the fine simulator is deterministic
+            noise_constraint=gpytorch.constraints.GreaterThan(1e-5 * unit),
         ).double()
         model = _ExactGP(x, y, likelihood, self.dim, self.scale).double()
         warm = self._chol is not None  # start from the previous fit: a few steps then suffice
-        likelihood.noise = self.noise if warm else 1e-3
+        likelihood.noise = self.noise if warm else 1e-3 * unit
         start = max(float(np.var(self.y)), 1e-3) if self.scale is None else self.scale**2
         model.covar_module.outputscale = self.outputscale if warm else start
         model.covar_module.base_kernel.lengthscale = torch.tensor(self.lengthscale if warm else [0.3] * self.dim)

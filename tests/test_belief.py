@@ -77,6 +77,19 @@ def test_a_landing_gp_keeps_the_landing_errors_scale():
         gp = DiscrepancyGP(2, scale=scale)
         gp.set_data(np.array([[0.5, 0.5]]), np.array([0.03]))
         mean, std = gp.predict(np.array([[0.5, 0.5], [0.0, 1.0]]))
-        assert 0.015 < mean[0] < 0.031  # at the trial, most of the error is learned
+        assert 0.0297 < mean[0] < 0.0303  # at the trial, the error is learned (the fine simulator is deterministic)
         stds[scale] = std[1]
     assert 0.01 < stds[0.025] < 0.05 and stds[None] > 0.2
+
+
+def test_a_landing_gp_takes_an_observed_error_for_the_model_s_not_for_noise():
+    """Its noise prior is in the discrepancy's units: with a reward's (a noise of 3 cm on a landing) the GP learned
+    72% of a 3 cm error at the trial itself, and the second of two close trials 3.1 cm of 3.5."""
+    from phyplan.gp import DiscrepancyGP
+
+    gp = DiscrepancyGP(2, scale=0.025)
+    x = np.array([[0.5, 0.5], [0.55, 0.5]])
+    gp.set_data(x, np.array([0.03, 0.035]))
+    mean, _ = gp.predict(x)
+    assert mean == pytest.approx([0.03, 0.035], abs=3e-4)
+    assert gp.noise < 1e-5  # m²: under (3 mm)²
