@@ -176,3 +176,19 @@ def test_the_benchmark_writes_a_table_with_refusals_and_targets(tmp_path):
     assert "| c | refused | actions[0].high: the goal is out of reach in 12 of 12 |" in text
     assert "PhyPlan worse than random after 5 trials: 1 ['b']" in text
     assert "regret@5 <= 0.05 and median <= 3 cm and p90 <= 8 cm: 1 of 2 (50%" in text
+
+
+def test_the_suggested_band_is_round_the_task_s_own_within_origin_and_inside_its_band(tmp_path):
+    from phyplan.compose.reach import suggested_within
+
+    file = Path(throw_task(tmp_path, (0.3, 1.6)))
+    data = yaml.safe_load(file.read_text())
+    data["context"]["goal"]["within"] = {"origin": [0.1, 0.0], "distance": [0.15, 1.4]}
+    file.write_text(yaml.safe_dump(data))
+    task = load_task(str(file))
+    found = suggested_within(task, reachability(task, contexts=12, confirm=1))
+    assert found is not None
+    within, dropped = found
+    assert within["origin"] == [0.1, 0.0] and dropped >= 1
+    low, high = within["distance"]
+    assert 0.15 <= low < high <= 1.4 and high < 0.8  # reached goals lie within ~0.73 m of (0.1, 0)

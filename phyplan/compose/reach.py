@@ -236,21 +236,29 @@ def _goal_place(task: Task, reach: Reachability) -> tuple[str, str]:
 
 
 def suggested_within(task: Task, reach: Reachability) -> tuple[dict[str, Any], int] | None:
-    """A ``context.goal.within`` (as the task file writes it) that keeps the goals the sample reached, round the goal
-    sampler's polar origin (else the piece's start), and how many of the unreachable ones it drops; None where it
-    would drop none."""
+    """A ``context.goal.within`` (as the task file writes it) that keeps the goals the sample reached, round the
+    origin of the task's own ``within`` (else the goal sampler's polar origin, else the piece's start) and inside
+    its band, and how many of the unreachable ones it drops; None where it would drop none."""
     sampler = task.spec.context.goal
-    origin = np.array(sampler.polar.origin if sampler.polar is not None else task.piece_start[:2], dtype=np.float64)
-    ok = [float(np.hypot(*(np.array(c.goal) - origin))) for c in reach.contexts if c.reached]
+    if sampler.within is not None:
+        origin = sampler.within.origin
+    else:
+        origin = sampler.polar.origin if sampler.polar is not None else task.piece_start[:2]
+    centre = np.array(origin, dtype=np.float64)
+
+    def distance(c: ContextReach) -> float:
+        return float(np.hypot(*(np.array(c.goal) - centre)))
+
+    ok = [distance(c) for c in reach.contexts if c.reached]
     if not ok:
         return None
     low, high = math.floor(min(ok) * 100) / 100, math.ceil(max(ok) * 100) / 100
     if sampler.within is not None:
         low, high = max(low, sampler.within.distance.low), min(high, sampler.within.distance.high)
-    dropped = sum(not (low <= float(np.hypot(*(np.array(c.goal) - origin))) <= high) for c in reach.unreachable)
+    dropped = sum(not low <= distance(c) <= high for c in reach.unreachable)
     if not dropped:
         return None
-    return {"origin": [round(float(v), 3) for v in origin], "distance": [low, high]}, dropped
+    return {"origin": [round(float(v), 3) for v in centre], "distance": [low, high]}, dropped
 
 
 def _within_hint(task: Task, reach: Reachability) -> str:

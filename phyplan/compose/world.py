@@ -233,9 +233,7 @@ class World:
             return -bq + np.sqrt(np.maximum(bq * bq - cq, 0.0))
         half = np.array([spec.size[0] / 2, spec.size[1] / 2])
         if margin <= 0 or spec.type != "box":
-            with np.errstate(divide="ignore", invalid="ignore"):
-                t = np.where(h > 0, (half - p) / h, np.where(h < 0, (-half - p) / h, np.inf))
-            return np.maximum(t.min(axis=1), 0.0)
+            return np.maximum(_slabs(p, h, half)[1].min(axis=1), 0.0)
         # the grown footprint is convex, the union of two stretched rectangles and four corner circles: a ray from
         # inside it leaves it where it leaves the last of them it passes through
         hx, hy = half
@@ -252,11 +250,17 @@ def _circle_exit(p: np.ndarray, h: np.ndarray, radius: float) -> np.ndarray:
         return np.where(disc >= 0, -b + np.sqrt(np.maximum(disc, 0.0)), np.nan)
 
 
-def _box_exit(p: np.ndarray, h: np.ndarray, half: np.ndarray) -> np.ndarray:
-    """Where rays from ``p`` along unit ``h`` (R, 2) leave the rectangle |x| <= half (NaN: they miss it)."""
+def _slabs(p: np.ndarray, h: np.ndarray, half: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per axis (R, 2), where rays from ``p`` along unit ``h`` enter and leave the slab |x| <= half."""
     with np.errstate(divide="ignore", invalid="ignore"):
         t_out = np.where(h > 0, (half - p) / h, np.where(h < 0, (-half - p) / h, np.inf))
         t_in = np.where(h > 0, (-half - p) / h, np.where(h < 0, (half - p) / h, -np.inf))
+    return t_in, t_out
+
+
+def _box_exit(p: np.ndarray, h: np.ndarray, half: np.ndarray) -> np.ndarray:
+    """Where rays from ``p`` along unit ``h`` (R, 2) leave the rectangle |x| <= half (NaN: they miss it)."""
+    t_in, t_out = _slabs(p, h, half)
     missed = ((h == 0) & (np.abs(p) > half)).any(axis=1)  # parallel to a side, outside it
     out, into = t_out.min(axis=1), t_in.max(axis=1)
     return np.where((into <= out) & ~missed, out, np.nan)
