@@ -8,11 +8,8 @@ over all of the task's trials, "min clr mm" the smallest clearance (measured up 
 the trials in which a blocked motion went round an obstacle; "failed" counts the trials the arms could not carry out
 (no collision-free path: the outcome says so, the piece stays where it started, and the trial is left out of the
 other columns); "max |realised - commanded|" is the largest gap between an action value as the arms
-realised it and as it was commanded, in the parameter's unit; "worst same-order cm" is the worst landing gap
-against the directly set action run with pybullet's contacts solved in the order the arms' world solves them
-(``deterministicOverlappingPairs``, which a world branched per trial needs): how far the arms moved the landing,
-apart from what the order alone moves it in a sensitive contact chain (the direct run itself, set directly both
-ways, moves 3.1 cm with the order on bridge's seed-0 context 16).
+realised it and as it was commanded, in the parameter's unit. Both simulators solve contacts in the same fixed
+order (the pybullet engine's contact model), so the gap is what the arms moved the landing.
 
     python benchmarks/robot.py [--contexts 20] [--seed 0] [--tasks launch slide ...]
 """
@@ -24,27 +21,16 @@ import statistics
 import time
 
 import numpy as np
-import pybullet as pb
 
 from phyplan.core import make_simulator
-from phyplan.core.task import Task
-from phyplan.core.types import Context
-from phyplan.plugins.simulators.pybullet.engine import Engine
 from phyplan.taskfile.task import load_task
 
 TASKS = ("launch", "slide", "bounce", "bridge")
 HEAD = (
     "task", "robot ms", "direct ms", "ratio", "arm s", "median cm", "worst cm", "max pen mm", "min clr mm",
-    "re-planned", "failed", "worst same-order cm", "max |realised - commanded|",
+    "re-planned", "failed", "max |realised - commanded|",
 )  # fmt: skip
-WIDTHS = (8, 9, 10, 6, 6, 10, 9, 11, 11, 11, 8, 20, 0)
-
-
-def same_order(engine: Engine, task: Task, context: Context, action: np.ndarray) -> np.ndarray:
-    """The landing of ``action`` set directly, its contacts solved in the arms' world's order."""
-    placed, bodies = engine.build_scene(task, context, action)
-    pb.setPhysicsEngineParameter(deterministicOverlappingPairs=1, physicsClientId=engine.cid)
-    return np.asarray(engine.simulate(task, placed, bodies).landing)
+WIDTHS = (8, 9, 10, 6, 6, 10, 9, 11, 11, 11, 8, 0)
 
 
 def main() -> None:
@@ -56,7 +42,6 @@ def main() -> None:
 
     direct = make_simulator("pybullet")
     robot = make_simulator("pybullet-robot")
-    ordered = Engine()
     print(" ".join(f"{h:>{w}}" if w else h for h, w in zip(HEAD, WIDTHS, strict=True)))
     for name in args.tasks:
         task = load_task(name)
@@ -64,7 +49,7 @@ def main() -> None:
         first = task.context(args.seed, 0)
         robot.rollout(task, first, task.action_space.sample(rng))  # build the arms' world, warm both clients
         direct.rollout(task, first, task.action_space.sample(rng))
-        t_robot, t_direct, gaps, arm_time, pens, clears, ordered_gaps = [], [], [], [], [], [], []
+        t_robot, t_direct, gaps, arm_time, pens, clears = [], [], [], [], [], []
         realised_gap, replanned, failed = np.zeros(task.action_space.dim), 0, 0
         for c in range(args.contexts):
             context = task.context(args.seed, c)
@@ -80,9 +65,6 @@ def main() -> None:
             t_robot.append(t1 - t0)
             t_direct.append(t2 - t1)
             gaps.append(float(np.hypot(*np.subtract(by_arm.landing, set_directly.landing)[:2])))
-            ordered_gaps.append(
-                float(np.hypot(*np.subtract(by_arm.landing, same_order(ordered, task, context, action))[:2]))
-            )
             done = by_arm.execution
             arm_time.append(done.release_time)
             pens.append(done.max_penetration_m)
@@ -97,12 +79,11 @@ def main() -> None:
         row = (
             name, f"{rm * 1e3:.1f}", f"{dm * 1e3:.2f}", f"{rm / dm:.0f}", f"{statistics.median(arm_time):.2f}",
             f"{statistics.median(gaps) * 100:.3f}", f"{max(gaps) * 100:.3f}", f"{max(pens) * 1e3:.2f}",
-            f"{min(clears) * 1e3:.1f}", str(replanned), str(failed), f"{max(ordered_gaps) * 100:.3f}", realised,
+            f"{min(clears) * 1e3:.1f}", str(replanned), str(failed), realised,
         )  # fmt: skip
         print(" ".join(f"{v:>{w}}" if w else v for v, w in zip(row, WIDTHS, strict=True)), flush=True)
     robot.close()
     direct.close()
-    ordered.close()
 
 
 if __name__ == "__main__":

@@ -108,7 +108,8 @@ def test_hifi_mcts_plans_with_phyplan_s_latent_estimates(tasks, sim):
 @pytest.mark.parametrize("task_id", ["launch", "slide", "bridge"])
 def test_pybullet_landings_from_a_reused_scene_match_full_rollouts(tasks, task_id):
     """hifi-mcts's rollouts (``landings``: one scene per latent setting, restored per action) land where full
-    rollouts do, the same for the same calls, after a latent change too, and leave full rollouts bitwise unchanged."""
+    rollouts do, the same in any order of calls, after a latent change too, and leave full rollouts bitwise
+    unchanged."""
     from phyplan.core import make_simulator
 
     task = tasks[task_id]
@@ -121,11 +122,11 @@ def test_pybullet_landings_from_a_reused_scene_match_full_rollouts(tasks, task_i
         for context in contexts:
             full = np.array([o.landing for o in fresh.rollout(task, context, actions)])
             fast = reused.landings(task, context, actions)
-            assert np.array_equal(fast, again.landings(task, context, actions))  # the same calls, the same landings
+            assert np.array_equal(fast, again.landings(task, context, actions[::-1])[::-1])  # in any order
             off = np.hypot(*(fast - full)[:, :2].T)
-            # float rounding only, except where a chaotic contact chain (the bridge's plank) amplifies it: with the
-            # phase-free contact model (engine.CONTACT_BODY) the bridge's median is ~13 um, far below a goal's size
-            assert np.median(off) < 1e-4 and off.max() < 0.03, off
+            # float rounding only: the contacts are solved in a fixed order (engine.CONTACT_ENGINE); in the
+            # broadphase's own order the bridge's plank-and-puck chain amplified the rounding to 2 cm
+            assert off.max() < 1e-6, off
             a, b = reused.rollout(task, context, actions[:1])[0], fresh.rollout(task, context, actions[:1])[0]
             assert a.landing == b.landing and np.array_equal(a.piece.positions, b.piece.positions)
     finally:

@@ -18,7 +18,7 @@ from phyplan.cli import main
 from phyplan.core import PluginSpec, Registry, TaskFileError, hookimpl
 from phyplan.core.planner import Planner
 from phyplan.plugins.simulators.pybullet.robot.arm import HOME, LINKS, SOLVED, Arm
-from phyplan.plugins.simulators.pybullet.robot.collision import FAR
+from phyplan.plugins.simulators.pybullet.robot.collision import NoPathError
 from phyplan.plugins.simulators.pybullet.robot.executor import ARM_STEP, RECORD_EVERY, TUCK, Executor
 from phyplan.plugins.simulators.pybullet.robot.simulator import RobotSimulator
 from phyplan.run.recording import recording_path
@@ -272,17 +272,24 @@ def test_an_obstacle_on_the_straight_path_makes_the_arm_go_round_it(tmp_path, si
     hands: list[np.ndarray] = []  # where the wedge arm's hand goes on its first motion, with nothing in the way
     executor = Executor(base)
     executor.starts = dict(executor.homes)  # it starts folded (not ready over the wedge): a long reach
-    move, step = executor._move, executor._step
+    move, step, reaching = executor._move, executor._step, []
 
-    def traced(arm, path, job=None, **kw):
-        if kw["why"] == "reaching above it":
-            executor._step = lambda: (step(), hands.append(arm.hand()[0]))  # type: ignore[method-assign]
+    def traced(arm, path, job=None, **kw):  # the other arm works meanwhile
+        on = kw["why"] == "reaching above it"
+        if on:
+            reaching.append(arm)
         try:
-            return move(arm, path, job, **kw)
+            return (yield from move(arm, path, job, **kw))
         finally:
-            executor._step = step  # type: ignore[method-assign]
+            if on:
+                reaching.remove(arm)
 
-    executor._move = traced  # type: ignore[method-assign]
+    def stepped():
+        step()
+        if reaching:
+            hands.append(reaching[0].hand()[0])
+
+    executor._move, executor._step = traced, stepped  # type: ignore[method-assign]
     try:
         executor.trial(base.context(0, 0), action)
     finally:
@@ -308,12 +315,7 @@ def test_an_arm_whose_straight_path_crosses_the_rod_goes_round_it(tasks):
     executor = Executor(tasks["launch"])
     try:
         executor.trial(tasks["launch"].context(0, 0), np.array([0.5, 0.8]))  # a trial, to leave the world as after one
-        executor._restore()
-        executor._t, executor._k, executor._carried, executor._driving = 0.0, 0, {}, []
-        executor._times, executor._series, executor._replanned = [], [], []
-        executor._arm_samples = {a.name: [] for a in executor.arms}
-        executor._recording_objects, executor._deepest, executor._nearest = False, FAR, FAR
-        executor._flying, executor._rng = False, np.random.default_rng(0)
+        executor._begin(tasks["launch"].context(0, 0), np.array([0.5, 0.8]))  # a world restored for a trial
         arm = executor.arms[0]
         arm.reset(np.array(TUCK))
         pendulum = tasks["launch"].spec.object("pendulum")
@@ -321,13 +323,13 @@ def test_an_arm_whose_straight_path_crosses_the_rod_goes_round_it(tasks):
         across = np.array([middle[1] - arm.base_position[1], arm.base_position[0] - middle[0], 0.0])
         across /= np.linalg.norm(across)  # level, square to the way from the arm's base to the rod
         yaw = arm.neutral_yaw(middle)
-        executor._joint_move(arm, arm.reach(middle + 0.12 * across, yaw)[0], "to one side of the rod")
+        executor._run(executor._joint_move(arm, arm.reach(middle + 0.12 * across, yaw)[0], "to one side of the rod"))
         line = executor._line(arm, middle - 0.12 * across, yaw)
         # the straight line puts the hand through the rod: some waypoint's twin touches the pendulum
         executor._sync_plan()
         hits = [executor._check(arm, arm.solve(*line(s), arm.q)[0]) for s in np.linspace(0.3, 0.9, 13)]
         assert min(h.distance for h in hits) < 0 and "pendulum" in {h.obstacle for h in hits}
-        executor._move(arm, line, why="passing the rod", free=True)
+        executor._run(executor._move(arm, line, why="passing the rod", free=True))
         assert executor._replanned == ["arm: passing the rod (round pendulum)"]
         assert executor._deepest.distance > -0.005  # measured on the simulated arm, against the rod too
     finally:
@@ -522,3 +524,51 @@ def test_a_motion_blocked_by_a_folding_arm_starts_once_the_fold_has_left_its_way
     wedge_stops = times[moving["wedge_arm"] & before].max()
     assert ball_starts + 0.5 < wedge_stops
     assert execution.max_penetration_m < 5e-3
+
+
+def test_the_arms_of_two_jobs_work_at_the_same_time(tasks, sim, robot_sim):
+    """Bridge: the bob is raised while the bridge is carried (each motion planned against where the other arm's
+    motions will have taken it and what it carries), a second sooner than one job after another, no arm in
+    anything, and the landing is the directly set action's."""
+    task = tasks["bridge"]
+    context, action = task.context(0, 1), task.action_space.sample(np.random.default_rng(5))
+    executor = robot_sim.executor(task)
+    outcome = executor.trial(context, action)
+    done = outcome.execution
+    assert not done.failure and not done.replanned
+    times = np.array(done.times)[1:]
+    before = times <= done.release_time
+    flange = LINKS.index(7)  # the wrist's flange: the fingers open before the release
+    moving = {a.name: np.abs(np.diff(a.poses[:, flange, :3], axis=0)).max(axis=1) > 1e-5 for a in done.arms}
+    bob_raised = times[moving["arm"] & before].max()  # the pendulum's arm holds still from here to the release
+    bridge_moves = times[moving["bridge_arm"] & before]
+    assert bob_raised < bridge_moves.max() - 0.5 and times[moving["arm"] & before].min() < bridge_moves.min() + 0.1
+    assert done.max_penetration_m < 5e-3
+    (direct,) = sim.rollout(task, context, action)
+    assert np.hypot(*np.subtract(outcome.landing, direct.landing)[:2]) < 0.01
+    one_by_one = executor._carry_out(action, executor._begin(context, action), together=False)
+    assert one_by_one.execution.release_time > done.release_time + 1.0
+
+
+def test_arms_that_find_no_path_together_work_one_job_after_another(tasks, robot_sim, monkeypatch):
+    """A trial whose arms find no path working at the same time is carried out again from the start, one job
+    after another: the same trial as one carried out so, and its record says why."""
+    task = tasks["bridge"]
+    context, action = task.context(0, 1), task.action_space.sample(np.random.default_rng(5))
+    executor = robot_sim.executor(task)
+    one_by_one = executor._carry_out(action, executor._begin(context, action), together=False)
+    raise_bob = Executor._raise_bob
+
+    def blocked_together(self, job, action):
+        if self._order:  # the arms work together
+            raise NoPathError("task.yaml: robot 'arm' finds no collision-free path (in the bridge's way)")
+        return (yield from raise_bob(self, job, action))
+
+    monkeypatch.setattr(Executor, "_raise_bob", blocked_together)
+    outcome = executor.trial(context, action)
+    assert not outcome.execution.failure
+    assert outcome.execution.replanned == (
+        "one job after another (together: robot 'arm' finds no collision-free path (in the bridge's way))",
+    )
+    assert outcome.landing == one_by_one.landing
+    assert outcome.execution.release_time == one_by_one.execution.release_time

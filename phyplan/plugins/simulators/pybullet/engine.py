@@ -4,10 +4,9 @@ type (:data:`BUILDERS`), and rollouts stepped until the piece lands.
 Every rollout resets the world and rebuilds the scene, so an outcome depends on (task, context, action) alone:
 the same inputs give bitwise identical outcomes in any process and in any order. :meth:`Engine.landing`, a
 planner's inner loop, reuses one scene per (task, latents): it builds the scene as the task file places it, saves
-that state, and for each action restores it and puts the bodies where the action places them. The broadphase
-remembers where bodies were, so its landings differ from :meth:`Engine.rollout`'s in the last bits, which a chaotic
-contact chain can amplify, and depend on the calls since the engine connected: deterministic for the same sequence
-of calls, not in any order (``tests/test_feedback.py``).
+that state, and for each action restores it and puts the bodies where the action places them. The contacts are
+solved in a fixed order (:data:`CONTACT_ENGINE`), so its landings do not depend on the calls before and differ from
+:meth:`Engine.rollout`'s only in the last bits (``tests/test_feedback.py``).
 
 The builders take the pybullet client to build in, so anything that owns a client (the robot's worlds, a camera's
 studio) builds the same bodies with :func:`build` or :func:`build_scene`, or wraps its client in
@@ -40,7 +39,11 @@ PYBULLET_ANGULAR_CAP = 100.0  # rad/s: pybullet's own default; a task that keeps
 #: speed and a ball left a wedge 2-5% faster than it arrived. Contacts processed only once the bodies touch, and
 #: penetration left to the velocity solve, make impacts restitution-only: a ball struck off a pillar leaves at
 #: 2.000-2.005x the bob's speed (ideal 2.000), whatever the phase (``benchmarks/contact_phase.py``).
-CONTACT_ENGINE = {"contactERP": 0.0}
+#: The contacts are solved in an order that does not depend on which bodies met before
+#: (``deterministicOverlappingPairs``): with the broadphase's own order a scene reused across calls and a scene
+#: built afresh landed apart (2.2 cm on Bridge, where a puck, a plank and a table meet at once), and so did the
+#: robot's world, which is branched per trial and needs the fixed order.
+CONTACT_ENGINE = {"contactERP": 0.0, "deterministicOverlappingPairs": 1}
 CONTACT_BODY = {"contactProcessingThreshold": 1e-5}
 
 

@@ -106,6 +106,18 @@ def link_meshes() -> list[LinkMesh]:
     return out
 
 
+def sleep_body(cid: int, body: int) -> None:
+    """Put ``body`` out of the dynamics, still, until it is woken (a contact wakes it too)."""
+    for state in (pb.ACTIVATION_STATE_ENABLE_SLEEPING, pb.ACTIVATION_STATE_SLEEP):
+        pb.changeDynamics(body, -1, activationState=state, physicsClientId=cid)
+
+
+def wake_body(cid: int, body: int) -> None:
+    """Put ``body`` back in the dynamics, and keep it there."""
+    for state in (pb.ACTIVATION_STATE_WAKE_UP, pb.ACTIVATION_STATE_DISABLE_SLEEPING):
+        pb.changeDynamics(body, -1, activationState=state, physicsClientId=cid)
+
+
 class Arm:
     """A Panda in a physics client (driven) and its twin in a planning client (for inverse kinematics)."""
 
@@ -281,13 +293,11 @@ class Arm:
     def sleep(self) -> None:
         """Stand still, out of the dynamics, until commanded again (or struck: a contact wakes it). An idle arm
         holding its pose costs most of a physics step; asleep it costs almost nothing."""
-        for state in (pb.ACTIVATION_STATE_ENABLE_SLEEPING, pb.ACTIVATION_STATE_SLEEP):
-            pb.changeDynamics(self.body, -1, activationState=state, physicsClientId=self.cid)
+        sleep_body(self.cid, self.body)
         self.asleep, self.parked = True, False
 
     def wake(self) -> None:
-        for state in (pb.ACTIVATION_STATE_WAKE_UP, pb.ACTIVATION_STATE_DISABLE_SLEEPING):
-            pb.changeDynamics(self.body, -1, activationState=state, physicsClientId=self.cid)
+        wake_body(self.cid, self.body)
         self.asleep = False
 
     def motion(self) -> float:

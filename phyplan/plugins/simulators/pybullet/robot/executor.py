@@ -14,8 +14,8 @@ Every action parameter sets a mode of an object, and the arms realise it by what
 The arms' world holds the scene as the fine simulator builds it (an ``Engine`` of the pybullet plugin on the
 arms' client), the arms and, per pendulum the arms move, a twin on a turntable (a vertical joint through the
 yaw parameter's pivot), with contacts on throughout. It is built once per task and branched per trial with
-``saveState``/``restoreState`` (after dropping every contact, and with the contacts solved in an order that
-does not depend on the broadphase's history, so that no trial depends on the one before); the context's goal
+``saveState``/``restoreState`` (after dropping every contact; the engine's contact model solves the contacts in an
+order that does not depend on the broadphase's history), so that no trial depends on the one before; the context's goal
 and hidden parameters are set on the restored world. A carried tool follows the hand and collides, is servoed
 onto its target and comes to rest on its supports when let go; the ball and the bob (held from the side, on its
 rod) are held by grasp constraints and released by removing them once the fingers have opened. From the
@@ -30,6 +30,14 @@ re-planned in joint space by RRT-Connect; a blocked motion that must follow its 
 or a free one with no path raises :class:`.collision.NoPathError` naming the arm, the object and
 the obstacle. During execution the simulated arms are measured against the scene: the deepest penetration and
 the smallest clearance go into the trial's record.
+
+The arms of different jobs work at the same time (each arm's jobs in turn): each arm's work is a generator that
+yields at every physics step it waits for, and :meth:`Executor._run` steps the world while any goes on. A motion
+is announced while it lasts (:class:`Ahead`: its joint targets step by step, the tool the hand carries, the bob
+it swings), and every motion planned meanwhile is checked against where the others will be when it reaches each
+waypoint. Where two arms' ways cross, the arm whose job comes first goes first: a blocked arm whose way an
+earlier job may clear waits for that job to end. A trial whose arms find no path together is carried out again
+from the start one job after another, as the jobs are listed.
 """
 
 from __future__ import annotations
@@ -37,10 +45,10 @@ from __future__ import annotations
 import itertools
 import math
 import zlib
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Generator, Iterable
 from dataclasses import dataclass, field, replace
 from functools import partial
-from typing import Any, Literal
+from typing import Any, Literal, TypeVar
 
 import numpy as np
 import pybullet as pb
@@ -56,12 +64,16 @@ from phyplan.plugins.simulators.pybullet.robot.arm import (
     REACH,
     SOLVED,
     Arm,
+    sleep_body,
     top_down,
+    wake_body,
 )
 from phyplan.plugins.simulators.pybullet.robot.collision import (
+    CARRIED,
     FAR,
     HAND_LINKS,
     MARGIN,
+    QUERY,
     RRT_BUDGET,
     Clearance,
     Nearest,
@@ -109,6 +121,7 @@ PENETRATION_TOLERANCE = 0.002  # m: a carried tool may read this far into what i
 RESTING = 5e-4  # m: a free body this close to its place when the piece is released was not disturbed
 REST_SPEED = 1e-3  # m/s: and it is at rest below this speed
 GRASP_MARGIN = 0.02  # m: where a pendulum is held must keep this clear at the sampled actions (paths go between)
+TIMED_CHECK = 4  # physics steps between the checked targets of a joint motion while another arm is on its way
 RETRY = 12  # physics steps: a motion blocked by an arm moving in the background is checked again this much later
 JUMP = 0.3  # rad: a joint that moves more between two waypoints of a hand path cannot follow it
 # rad²/s²: an arm whose squared joint speeds sum to less is still (a tenth of pybullet's own threshold, 0.05)
@@ -119,6 +132,11 @@ TUCK = (0.0, -1.2, 0.0, -3.0, 0.0, 1.8, math.pi / 4)  # an idle arm, folded back
 UP = np.array([0.0, 0.0, 1.0])
 
 Kind = Literal["tool", "free", "pendulum"]
+T = TypeVar("T")
+_ENDED = object()  # what next() gives for a chain of work that has ended
+#: What an arm's work is written as: a generator that yields once for every physics step it waits for (see
+#: :meth:`Executor._run`), so that the arms of different jobs work at the same time, each step by step.
+Steps = Generator[None, None, T]
 
 
 @dataclass(frozen=True)
@@ -239,6 +257,25 @@ class Job:
         return self.kind != "tool"
 
 
+@dataclass
+class Ahead:
+    """A motion an arm is carrying out, as the other arms' planning sees it: its joint targets, one per physics
+    step (``done`` of them commanded so far), and what moves with them: the tool its hand carries (``follow``:
+    the job and the offset from the hand) and the bob it swings (``stage``, called with each target's path
+    parameter ``s``)."""
+
+    arm: Arm
+    targets: list[np.ndarray]
+    follow: tuple[Job, tuple, tuple] | None = None
+    stage: Callable[[float], None] | None = None
+    s: list[float] = field(default_factory=list)
+    done: int = 0
+
+    @property
+    def remaining(self) -> int:
+        return len(self.targets) - self.done
+
+
 def _rod(cid: int, length: float) -> int:
     """A pendulum's rod as a body of its own, posed from the bob each sample: it is measured and planned
     around, and takes part in no contact (the scene's pendulum has a massless rod)."""
@@ -272,6 +309,9 @@ class Executor:
             )
         self.jobs = self._jobs(task)
         self._flying = False
+        self._carried: dict[str, tuple[Arm, tuple, tuple]] = {}  # kinematic tools: arm, offset (pos, orn)
+        self._driving: list[tuple[Arm, list[np.ndarray], list[float]]] = []  # arms moving in the background
+        self._ahead: dict[str, Ahead] = {}  # the motion each arm is carrying out, by arm
         # the fine simulator's engine, each with a client of its own: the physics world and the planning copy
         self.world, self.planner = Engine(), Engine()
         self.cid, self.plan_cid = self.world.cid, self.planner.cid
@@ -337,9 +377,6 @@ class Executor:
         plan: dict[str, int | None] = {}
         for engine, out in ((self.world, self.bodies), (self.planner, plan)):
             out.update(engine.build_scene(task, self._dummy_context(), None, self.placed0)[1])
-        # contacts solved in an order that does not depend on which bodies met before: every trial is restored
-        # into this one world, and must not depend on the trials before it
-        pb.setPhysicsEngineParameter(deterministicOverlappingPairs=1, physicsClientId=self.cid)
         self._plan_bodies = plan
         self._plan_goal = plan[spec.goal]
         obstacles: dict[str, list[int]] = {n: [b] for n, b in self.bodies.items() if b is not None}
@@ -718,7 +755,26 @@ class Executor:
     def trial(self, context: Context, action: np.ndarray) -> Outcome:
         """Restore the world, carry out ``action`` with the arms, release, and step the scene with the arms in it
         until the piece lands. The outcome's times start at the release; it carries the realised action and the
-        :class:`Execution`."""
+        :class:`Execution`.
+
+        The arms of different jobs work at the same time, each motion planned against where the others' motions
+        will have taken them. Where that finds no path (a bob raised early in the way of a tool still to be carried,
+        say), the trial is carried out again from the start with one job after another, as the jobs are listed."""
+        arms = {j.arm.name for j in self.jobs if j.arm is not None}
+        failure = ""
+        for together in (True, False) if len(arms) > 1 else (False,):
+            commanded = self._begin(context, action)
+            if failure:
+                self._replanned.append(f"one job after another (together: {failure.split(': ', 1)[-1]})")
+            try:
+                return self._carry_out(action, commanded, together)
+            except NoPathError as exc:  # one failed trial: the run goes on
+                failure = str(exc)
+        return self._failed(context, action, failure)
+
+    def _begin(self, context: Context, action: np.ndarray) -> dict[str, Placed]:
+        """The world restored for a trial of ``action`` in ``context``, with nothing recorded yet; the placement
+        the action commands."""
         cid, task = self.cid, self.task
         for i in reversed(range(pb.getNumConstraints(physicsClientId=cid))):  # a trial that raised left its grasps
             pb.removeConstraint(pb.getConstraintUniqueId(i, physicsClientId=cid), physicsClientId=cid)
@@ -727,7 +783,7 @@ class Executor:
         commanded = place(task, context, action)
         self._set_context(commanded)
         self._t, self._k = 0.0, 0
-        self._carried: dict[str, tuple[Arm, tuple, tuple]] = {}  # kinematic tools: arm, offset (pos, orn)
+        self._carried = {}
         self._times: list[float] = []
         self._arm_samples: dict[str, list[np.ndarray]] = {a.name: [] for a in self.arms}
         self._obj_samples: dict[str, list[np.ndarray]] = {j.name: [] for j in self.jobs}
@@ -736,7 +792,9 @@ class Executor:
         self._deepest, self._nearest = FAR, FAR
         self._series: list[float] = []
         self._replanned: list[str] = []
-        self._driving: list[tuple[Arm, list[np.ndarray], list[float]]] = []
+        self._driving, self._ahead = [], {}
+        self._order: list[str] = []  # the arms in the order of their jobs, when they work together
+        self._working: set[str] = set()  # the arms whose jobs are not done
         self._flying = False  # from the release on, the scene's own pendulums swing in place of the twins
         self._rng = np.random.default_rng(zlib.crc32(np.asarray(action, dtype=np.float64).tobytes()))
         for arm in self.arms:
@@ -744,17 +802,18 @@ class Executor:
             arm.sleep()  # until its first motion
             self.clearance.holding.pop(arm.name, None)
             self.plan_clearance.holding.pop(arm.name, None)
+        for job in self.jobs:  # a pendulum's twin hangs at rest, asleep, until its arm takes hold of it
+            if job.kind == "pendulum":
+                sleep_body(cid, job.body)
         for pair in getattr(self, "_unfiltered", []):  # the previous trial's grasps
             pb.setCollisionFilterPair(*pair, 1, physicsClientId=cid)
         self._unfiltered: list[tuple[int, int, int, int]] = []
-        try:
-            return self._carry_out(action, commanded)
-        except NoPathError as exc:  # one failed trial: the run goes on
-            return self._failed(context, action, str(exc))
+        return commanded
 
-    def _carry_out(self, action: np.ndarray, commanded: dict[str, Placed]) -> Outcome:
-        """The arms' part of :meth:`trial` and the flight, in the restored world; NoPathError where a motion has
-        no collision-free path."""
+    def _carry_out(self, action: np.ndarray, commanded: dict[str, Placed], together: bool) -> Outcome:
+        """The arms' part of :meth:`trial` and the flight, in the restored world: each arm's jobs in turn, the arms
+        at the same time (``together``) or one job after another; NoPathError where a motion has no collision-free
+        path."""
         cid = self.cid
         constraints: dict[str, int] = {}
         for job in self.jobs:
@@ -767,23 +826,49 @@ class Executor:
                 holder.sleep()  # holding it still until its carry
         self._record()
 
-        run: dict[Kind, Callable[[Job, np.ndarray], int | None]] = {
+        run: dict[Kind, Callable[[Job, np.ndarray], Steps[int | None]]] = {
             "tool": self._place_tool,
             "pendulum": self._raise_bob,
             "free": self._carry_free,
         }
-        for job in self.jobs:
-            self._wait(job.arm)
-            held = run[job.kind](job, action)  # a pendulum's grasp constraint
-            if held is not None:
-                constraints[job.name] = held
-        t = self._t
-        self._wait()  # every arm is where it waits before the release; the releasing hands hold still meanwhile
-        self._hold(max(0.0, SETTLE - (self._t - t)))
-        for job in self.jobs:  # the grasp constraints hold the ball and the bobs while the fingers open
-            if job.releases and job.arm is not None:
-                job.arm.command(job.arm.q, FINGER_OPEN)
-        self._hold(GRIP_TIME)
+
+        def work(jobs: list[Job]) -> Steps[None]:
+            for job in jobs:
+                yield from self._wait(job.arm)
+                held = yield from run[job.kind](job, action)  # a pendulum's grasp constraint
+                if held is not None:
+                    constraints[job.name] = held
+
+        def arm_work(arm: Arm, jobs: list[Job]) -> Steps[None]:
+            """One arm's jobs, while the other arms work on theirs."""
+            self._working.add(arm.name)
+            yield from work(jobs)
+            self._working.discard(arm.name)
+            if jobs[-1].releases and self._working:  # it holds still until the others are done: once it has
+                yield from self._hold(SETTLE)  # settled, asleep with what it holds (the release wakes both)
+                arm.sleep()
+                sleep_body(self.cid, jobs[-1].body)
+
+        if together:  # one chain of jobs per arm, in the order of the jobs (the first plans first at each step)
+            chains: dict[str, tuple[Arm, list[Job]]] = {}
+            for job in self.jobs:
+                assert job.arm is not None
+                chains.setdefault(job.arm.name, (job.arm, []))[1].append(job)
+            self._order = list(chains)
+            self._run(*(arm_work(arm, jobs) for arm, jobs in chains.values()))
+        else:
+            self._run(work(self.jobs))
+
+        def let_go() -> Steps[None]:
+            """The releasing hands hold still, then open (the grasp constraints hold the ball and the bobs)."""
+            yield from self._hold(SETTLE)
+            for job in self.jobs:
+                if job.releases and job.arm is not None:
+                    job.arm.command(job.arm.q, FINGER_OPEN)
+                    wake_body(self.cid, job.body)
+            yield from self._hold(GRIP_TIME)
+
+        self._run(let_go(), self._wait())  # meanwhile every arm gets where it waits before the release
         self._set_step(self.task_step)  # the release: from here on the scene's own step
 
         placed = dict(commanded)
@@ -977,6 +1062,16 @@ class Executor:
         pb.stepSimulation(physicsClientId=self.cid)
         self._after_step()
 
+    def _run(self, *chains: Steps[Any]) -> None:
+        """Carry out ``chains`` of work side by side: at every physics step each runs on until it yields (it has
+        commanded its arm for this step, or waits) or ends, in the order given, and the world steps while any goes
+        on."""
+        active = list(chains)
+        while active:
+            active = [c for c in active if next(c, _ENDED) is not _ENDED]
+            if active:
+                self._step()
+
     def _after_step(self) -> None:
         """After each physics step: carried tools follow their hands, arms on their way get their next targets,
         and every ``RECORD_EVERY`` steps the arms are recorded and measured."""
@@ -1051,13 +1146,33 @@ class Executor:
         self._nearest = self._nearest.closer(near)
         self._series.append(near.distance)
 
-    def _hold(self, seconds: float) -> None:
+    def _hold(self, seconds: float) -> Steps[None]:
         for _ in range(round(seconds / self.dt)):
-            self._step()
+            yield
 
-    def _grip(self, arm: Arm, width: float) -> None:
+    def _grip(self, arm: Arm, width: float) -> Steps[None]:
         arm.command(arm.q, width)
-        self._hold(GRIP_TIME)
+        yield from self._hold(GRIP_TIME)
+
+    def _drive(
+        self,
+        arm: Arm,
+        targets: list[np.ndarray],
+        follow: tuple[Job, tuple, tuple] | None = None,
+        stage: Callable[[float], None] | None = None,
+        s: list[float] | None = None,
+    ) -> Steps[None]:
+        """Command ``arm``'s joint ``targets``, one per physics step, with the motion in :attr:`_ahead` while it
+        lasts, for the other arms' planning (see :meth:`_schedule`)."""
+        ahead = Ahead(arm, targets, follow, stage, s or [])
+        self._ahead[arm.name] = ahead
+        try:
+            for q in targets:
+                arm.command(q)
+                ahead.done += 1
+                yield
+        finally:
+            del self._ahead[arm.name]
 
     # -- planning ---------------------------------------------------------------------------------------
     def _sync_plan(self) -> None:
@@ -1096,6 +1211,9 @@ class Executor:
             for other in self.arms:
                 if other is not arm:
                     near = near.closer(self.plan_clearance.arm(other.name, only=(moving.name,)))
+            for name, (carrier, _, _) in self._carried.items():  # and what they carry
+                if carrier is not arm:
+                    near = near.closer(self._apart(moving, self._job(name), carrier))
         if follow is not None:
             job, rel_pos, rel_orn = follow
             state = pb.getLinkState(arm.twin, 11, computeForwardKinematics=1, physicsClientId=self.plan_cid)
@@ -1106,6 +1224,16 @@ class Executor:
             if support.distance < -PENETRATION_TOLERANCE:
                 near = near.closer(replace(support, distance=min(support.distance, -MARGIN)))
         return near
+
+    def _apart(self, job: Job, other: Job, carrier: Arm) -> Nearest:
+        """How close ``job``'s object comes to ``other``'s, which ``carrier`` holds, in the planning scene."""
+        best = FAR
+        for a, b in itertools.product((job.plan_body, job.rod[1]), (other.plan_body, other.rod[1])):
+            if a >= 0 and b >= 0:
+                for p in pb.getClosestPoints(a, b, QUERY, physicsClientId=self.plan_cid):
+                    found = Nearest(p[8], carrier.name, CARRIED, f"{job.name!r} (by the carried {other.name!r})")
+                    best = best.closer(found)
+        return best
 
     def _blocked(self, why: str, arm: Arm, job: Job | None, near: Nearest, reason: str) -> NoPathError:
         """The error for a motion with no collision-free path: ``reason`` is "follow" (it must keep to its path),
@@ -1135,7 +1263,7 @@ class Executor:
         stage: Callable[[float], None] | None = None,
         residual: bool = False,
         warm: bool = True,
-    ) -> None:
+    ) -> Steps[None]:
         """Drive the hand along ``path`` (s in [0, 1] -> position, yaw) with a minimum-jerk timing.
 
         Waypoints are solved by inverse kinematics, each from the one before, and checked against the planning
@@ -1166,7 +1294,7 @@ class Executor:
         if free and jumped:
             # the hand's path needs a joint to turn over faster than position control follows (a wrist turning
             # over from a folded pose): the simulated arm would leave the checked path, so go in joint space
-            return self._joint_move(arm, qs[-1], why, job)
+            return (yield from self._joint_move(arm, qs[-1], why, job))
         n_steps = max(1, round(duration / self.dt))
 
         def first_block(delay: int) -> Nearest | None:
@@ -1180,36 +1308,41 @@ class Executor:
             return None
 
         blocked = first_block(0)
-        if blocked is not None and self._busy():
+        if blocked is not None and self._may_clear(arm):
             # blocked, perhaps by an arm moving in the background: start once its motion has moved out of the way
             # (checked at the times each waypoint is reached), or plan again once it has finished
-            remaining = max(len(targets) for _, targets, _ in self._driving)
+            remaining = max([len(t) for _, t, _ in self._driving] + [a.remaining for a in self._ahead.values()])
             delay = next((d for d in range(RETRY, remaining, RETRY) if first_block(d) is None), None)
             if delay is None:
-                self._wait()
-                return self._move(
-                    arm, path, job, why=why, free=free, follow=follow, stage=stage, residual=residual, warm=warm
+                yield from self._wait_clear(arm)
+                return (
+                    yield from self._move(
+                        arm, path, job, why=why, free=free, follow=follow, stage=stage, residual=residual, warm=warm
+                    )
                 )
-            for _ in range(delay):
-                self._step()
+            yield from self._hold(delay * self.dt)
             blocked = None
         if self._busy():
             self._sync_plan()
         if blocked is None:
-            fingers = arm.fingers
+            targets, s = [], []
             for i in range(1, n_steps + 1):
                 u = i / n_steps * n_way
                 k = min(int(u), n_way - 1)
-                arm.command(qs[k] + (u - k) * (qs[k + 1] - qs[k]), fingers)
-                self._step()
-            return
+                targets.append(qs[k] + (u - k) * (qs[k + 1] - qs[k]))
+                s.append(_min_jerk(u / n_way))
+            return (yield from self._drive(arm, targets, follow, stage, s))
         if not free and warm:
-            return self._move(arm, path, job, why=why, follow=follow, stage=stage, residual=residual, warm=False)
+            return (
+                yield from self._move(
+                    arm, path, job, why=why, follow=follow, stage=stage, residual=residual, warm=False
+                )
+            )
         end = self._check(arm, qs[-1], follow, (lambda: stage(1.0)) if stage is not None else None, job)
         if not free or end.distance < MARGIN:  # a path that must be followed, or an end no detour reaches
             raise self._blocked(why, arm, job, end if free else blocked, "end" if free else "follow")
         self._sync_plan()
-        self._move_along(arm, self._detour(arm, qs[-1], follow, why, job, blocked))
+        yield from self._drive(arm, _timed(self._detour(arm, qs[-1], follow, why, job, blocked), self.dt), follow)
 
     @staticmethod
     def _waypoints(
@@ -1229,12 +1362,29 @@ class Executor:
         return qs, res, worst, jumped
 
     def _schedule(self, steps: int) -> None:
-        """Pose the planning twin of each arm moving in the background where its targets put it ``steps`` physics
-        steps from now (where it stops, past the end of its motion)."""
+        """Pose the planning twin of each arm on its way (in the background, or carrying out a motion of its job)
+        where its targets put it ``steps`` physics steps from now (where it stops, past the end of its motion),
+        and what it carries or swings with it."""
         for other, targets, fingers in self._driving:
             if targets:
                 j = min(steps, len(targets)) - 1
                 other.pose_twin(targets[j] if j >= 0 else other.q, fingers[j] if j >= 0 else other.fingers)
+        staged = False
+        for ahead in self._ahead.values():
+            j = min(ahead.done + steps, len(ahead.targets)) - 1
+            ahead.arm.pose_twin(ahead.targets[j] if j >= 0 else ahead.arm.q, ahead.arm.fingers)
+            if ahead.follow is not None:
+                job, rel_pos, rel_orn = ahead.follow
+                state = pb.getLinkState(
+                    ahead.arm.twin, GRASP_LINK, computeForwardKinematics=1, physicsClientId=self.plan_cid
+                )
+                pos, orn = pb.multiplyTransforms(state[4], state[5], rel_pos, rel_orn)
+                pb.resetBasePositionAndOrientation(job.plan_body, pos, orn, physicsClientId=self.plan_cid)
+            if ahead.stage is not None and j >= 0:
+                ahead.stage(ahead.s[j])
+                staged = True
+        if staged:
+            self._pose_rods(self.plan_cid)
 
     def _line(self, arm: Arm, pos: np.ndarray, yaw: float) -> Callable[[float], tuple[np.ndarray, float]]:
         """A straight path from where the arm's targets put the hand now to ``pos`` at ``yaw``."""
@@ -1256,40 +1406,40 @@ class Executor:
         return (job, *pb.multiplyTransforms(inv[0], inv[1], obj_pos, obj_orn))
 
     # -- the three kinds of job -------------------------------------------------------------------------
-    def _place_tool(self, job: Job, action: np.ndarray) -> None:
+    def _place_tool(self, job: Job, action: np.ndarray) -> Steps[None]:
         arm = job.arm
         assert arm is not None
         target, yaw = self._target(job, action)
         turn = yaw - job.spec.yaw
         grasp, hand0 = self._hand_target(job, target, turn, job.spec.yaw, start=True)
         up = UP * CLEARANCE
-        self._move(arm, self._line(arm, grasp + up, hand0), job, why="reaching above it", free=True)
+        yield from self._move(arm, self._line(arm, grasp + up, hand0), job, why="reaching above it", free=True)
         self._take(arm, job)
-        self._move(arm, self._line(arm, grasp, hand0), job, why="lowering the hand onto it")
-        self._grip(arm, self._finger_width(job))
+        yield from self._move(arm, self._line(arm, grasp, hand0), job, why="lowering the hand onto it")
+        yield from self._grip(arm, self._finger_width(job))
         held, grip = self._held(arm, job), self._held(arm, job, planned=False)
         self._carried[job.name] = (arm, grip[1], grip[2])
-        self._move(arm, self._line(arm, grasp + up, hand0), job, why="lifting it", follow=held)
+        yield from self._move(arm, self._line(arm, grasp + up, hand0), job, why="lifting it", follow=held)
         carry = self._object_path(job, action)
 
         def lifted(s: float) -> tuple[np.ndarray, float]:
             pos, y = carry(s)
             return self._hand_target(job, pos, turn, y, start=False)[0] + up, hand0 + (y - job.spec.yaw)
 
-        self._move(arm, lifted, job, why="carrying it", follow=held)
+        yield from self._move(arm, lifted, job, why="carrying it", follow=held)
         end, hand1 = self._hand_target(job, target, turn, yaw, start=False)
-        self._move(arm, self._line(arm, end, hand1), job, why="setting it down", follow=held, residual=True)
+        yield from self._move(arm, self._line(arm, end, hand1), job, why="setting it down", follow=held, residual=True)
         where = lambda: pb.getBasePositionAndOrientation(job.body, physicsClientId=self.cid)[0]  # noqa: E731
-        self._servo(job, end, hand1, target, where)  # where it is set down, on the tool itself
-        self._hold(SERVO_HOLD)
+        yield from self._servo(job, end, hand1, target, where)  # where it is set down, on the tool itself
+        yield from self._hold(SERVO_HOLD)
         del self._carried[job.name]
         self._come_to_rest(job)
-        self._grip(arm, FINGER_OPEN)
-        self._move(arm, self._line(arm, end + UP * RETRACT, hand1), job, why="backing away from it")
+        yield from self._grip(arm, FINGER_OPEN)
+        yield from self._move(arm, self._line(arm, end + UP * RETRACT, hand1), job, why="backing away from it")
         self._let_go(arm, job)
         self.clearance.holding.pop(arm.name, None)
         self.plan_clearance.holding.pop(arm.name, None)
-        self._go_home(arm)
+        yield from self._go_home(arm)
 
     def _come_to_rest(self, job: Job) -> None:
         """A tool let go settles on what it rests on: level, and touching its supports as it touches them where
@@ -1319,40 +1469,75 @@ class Executor:
                 out[name] = min(gaps)
         return out
 
-    def _go_home(self, arm: Arm) -> None:
+    def _go_home(self, arm: Arm) -> Steps[None]:
         """Back to where the arm waits, folded out of the scene's way: planned now, and driven while the next
         job goes on (another arm's; a job of this arm, and the release, wait for it, see :meth:`_wait`)."""
-        self._joint_move(arm, self.homes[arm.name], "folding away", background=True)
+        yield from self._joint_move(arm, self.homes[arm.name], "folding away", background=True)
 
     def _busy(self) -> bool:
-        """Whether an arm is still moving in the background."""
-        return any(targets for _, targets, _ in self._driving)
+        """Whether an arm is still moving: in the background, or carrying out a motion of its job."""
+        return any(targets for _, targets, _ in self._driving) or bool(self._ahead)
 
-    def _wait(self, arm: Arm | None = None) -> None:
-        """Step until ``arm`` (None: every arm) has no motion left that runs in the background."""
-        while any(targets for a, targets, _ in self._driving if arm is None or a is arm):
-            self._step()
+    def _earlier(self, arm: Arm) -> list[str]:
+        """The arms whose jobs come before ``arm``'s and are not done, when the arms work together: they go first
+        where two arms' ways cross."""
+        order = self._order[: self._order.index(arm.name)] if arm.name in self._order else []
+        return [a for a in order if a in self._working]
+
+    def _may_clear(self, arm: Arm) -> bool:
+        """Whether what blocks ``arm`` now may move out of its way: an arm is moving, or an earlier job goes on."""
+        return self._busy() or bool(self._earlier(arm))
+
+    def _wait_clear(self, arm: Arm) -> Steps[None]:
+        """Until the jobs before ``arm``'s have ended (when the arms work together and one has not), or else until
+        no arm has a motion left."""
+        if self._earlier(arm):
+            while self._earlier(arm):
+                yield
+        else:
+            yield from self._wait()
+
+    def _wait(self, arm: Arm | None = None) -> Steps[None]:
+        """Until ``arm`` has no motion left that runs in the background (None: no arm has a motion left)."""
+        while any(t for a, t, _ in self._driving if arm is None or a is arm) or (arm is None and self._ahead):
+            yield
 
     def _joint_move(
         self, arm: Arm, goal: np.ndarray, why: str, job: Job | None = None, background: bool = False
-    ) -> None:
+    ) -> Steps[None]:
         """To the joint angles ``goal``: along the straight joint-space line if it keeps ``MARGIN`` from
         everything, else round what is in the way by RRT-Connect; ``background``: the targets are handed out
-        step by step in :meth:`_after_step` while other arms move."""
+        step by step in :meth:`_after_step` while the arm's job goes on (or the next arm's)."""
         self._sync_plan()
         end = self._check(arm, goal)
         blocked = next((n for n in (self._check(arm, q) for q in joint_line(arm.q, goal)) if n.distance < MARGIN), None)
-        if (end.distance < MARGIN or blocked is not None) and self._busy():  # see _move
-            self._wait()
-            return self._joint_move(arm, goal, why, job, background)
+        if (end.distance < MARGIN or blocked is not None) and self._may_clear(arm):  # see _move
+            yield from self._wait_clear(arm)
+            return (yield from self._joint_move(arm, goal, why, job, background))
         if end.distance < MARGIN:
             raise self._blocked(why, arm, job, end, "end")
         route = [arm.q, goal] if blocked is None else self._detour(arm, goal, None, why, job, blocked)
+        targets = _timed(route, self.dt)
+        if self._ahead:  # another arm is on its way: checked against where it will be, as the move goes
+            crossed = self._crosses(arm, targets)
+            self._sync_plan()
+            if crossed:
+                yield from self._wait_clear(arm)
+                return (yield from self._joint_move(arm, goal, why, job, background))
         if background:
-            targets = _timed(route, self.dt)
             self._driving.append((arm, targets, [arm.fingers] * len(targets)))
         else:
-            self._move_along(arm, route)
+            yield from self._drive(arm, targets)
+
+    def _crosses(self, arm: Arm, targets: list[np.ndarray]) -> bool:
+        """Whether ``arm`` along ``targets`` (one per physics step from now) comes within ``MARGIN`` of anything,
+        the arms on their way checked where they will be then (every ``TIMED_CHECK`` steps, and at the end)."""
+        for i in range(TIMED_CHECK - 1, len(targets) + TIMED_CHECK - 1, TIMED_CHECK):
+            i = min(i, len(targets) - 1)
+            self._schedule(i + 1)
+            if self._check(arm, targets[i]).distance < MARGIN:
+                return True
+        return False
 
     def _detour(
         self,
@@ -1371,12 +1556,7 @@ class Executor:
         self._replanned.append(f"{arm.name}: {why} (round {blocked.obstacle})")
         return route
 
-    def _move_along(self, arm: Arm, route: list[np.ndarray]) -> None:
-        for q in _timed(route, self.dt):
-            arm.command(q)
-            self._step()
-
-    def _carry_free(self, job: Job, action: np.ndarray) -> None:
+    def _carry_free(self, job: Job, action: np.ndarray) -> Steps[None]:
         arm = job.arm
         assert arm is not None
         turn = self._target(job, action)[1] - job.spec.yaw
@@ -1387,7 +1567,7 @@ class Executor:
             return self._hand_target(job, pos, turn, y, start=False)
 
         held = self._held(arm, job)
-        self._move(arm, hand, job, why="carrying it to its release", free=True, follow=held, residual=True)
+        yield from self._move(arm, hand, job, why="carrying it to its release", free=True, follow=held, residual=True)
 
     def _toward(self, arm: Arm, pos: np.ndarray, orn: tuple[float, ...]) -> Callable[[float], tuple[np.ndarray, tuple]]:
         """A straight path (turning the hand on the way) from where the arm's targets put it now to ``pos``, ``orn``."""
@@ -1395,34 +1575,35 @@ class Executor:
         a, b = np.array(o0), np.array(orn)
         return lambda s: (p0 + s * (pos - p0), _slerp(a, b, s))
 
-    def _raise_bob(self, job: Job, action: np.ndarray) -> int:
+    def _raise_bob(self, job: Job, action: np.ndarray) -> Steps[int]:
         arm = job.arm
         assert arm is not None
         turn, angle = self._pendulum_command(job, action)
         approach = self._choose_flip(job, turn, angle)
         rest, side = self._bob(job, 0.0, 0.0), self._side(job, 0.0, 0.0)
         if not np.array_equal(approach, arm.q):  # it may wait there (see _ready)
-            self._joint_move(arm, approach, "reaching for it", job)
+            yield from self._joint_move(arm, approach, "reaching for it", job)
         self._take(arm, job)
-        self._move(arm, self._toward(arm, rest, side), job, why="closing in on it")
-        self._grip(arm, self._finger_width(job))
+        yield from self._move(arm, self._toward(arm, rest, side), job, why="closing in on it")
+        yield from self._grip(arm, self._finger_width(job))
         constraint = arm.grasp(job.body, 1, point=True)
+        wake_body(self.cid, job.body)  # asleep until now (see _begin)
 
         def swing(turned: float, raised: float) -> None:
             pb.resetJointState(job.plan_body, 0, turned, 0.0, physicsClientId=self.plan_cid)
             pb.resetJointState(job.plan_body, 1, raised, 0.0, physicsClientId=self.plan_cid)
 
-        self._move(
+        yield from self._move(
             arm, lambda s: (self._bob(job, 0.0, s * angle), self._side(job, 0.0, s * angle)), job,
             why="raising it", stage=lambda s: swing(0.0, s * angle),
         )  # fmt: skip
-        self._move(
+        yield from self._move(
             arm, lambda s: (self._bob(job, s * turn, angle), self._side(job, s * turn, angle)), job,
             why="turning its plane", stage=lambda s: swing(s * turn, angle), residual=True,
         )  # fmt: skip
         bob = lambda: pb.getLinkState(job.body, 1, physicsClientId=self.cid)[0]  # noqa: E731
         goal, side = self._bob(job, turn, angle, along=0.0), self._side(job, turn, angle)
-        self._servo(job, self._bob(job, turn, angle), side, goal, bob)
+        yield from self._servo(job, self._bob(job, turn, angle), side, goal, bob)
         return constraint
 
     def _choose_flip(self, job: Job, turn: float, angle: float) -> np.ndarray:
@@ -1452,8 +1633,10 @@ class Executor:
                     pb.resetJointState(job.plan_body, j, v, 0.0, physicsClientId=self.plan_cid)
                 worst = min(worst, self._check(arm, seed, stage=lambda: None, moving=job).distance)
                 missed = max(missed, residual - REACH_TOLERANCE)
+                scores[flip] = (-max(missed, 0.0), min(worst, GRASP_MARGIN))
+                if len(scores) > 1 and scores[flip] <= scores[job.grasp_flip]:
+                    break  # a score only falls as the poses go on: the other way round is no better
             self.plan_clearance.holding.pop(arm.name, None)
-            scores[flip] = (-max(missed, 0.0), min(worst, GRASP_MARGIN))
             if scores[flip] == (0.0, GRASP_MARGIN):
                 break
         job.flip = max(scores, key=lambda f: scores[f])
@@ -1462,7 +1645,7 @@ class Executor:
 
     def _servo(
         self, job: Job, hand: np.ndarray, orn: float | tuple[float, ...], goal: np.ndarray, at: Callable[[], tuple]
-    ) -> None:
+    ) -> Steps[None]:
         """Close the loop on the held object itself: the arm sags a little under its load and the grasp gives, so
         shift the hand (at ``hand``, ``orn``) by the object's measured offset (``at()``) from ``goal``, a few
         times, letting it settle."""
@@ -1470,7 +1653,7 @@ class Executor:
         assert arm is not None
         hand = np.array(hand, dtype=np.float64)
         for _ in range(SERVO_ROUNDS):
-            self._hold(SERVO_HOLD)
+            yield from self._hold(SERVO_HOLD)
             hand += goal - np.array(at())
             q, self._residuals[job.name] = arm.solve(hand, orn, arm.q)
             arm.command(q)
