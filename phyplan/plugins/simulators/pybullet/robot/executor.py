@@ -1067,10 +1067,14 @@ class Executor:
         commanded its arm for this step, or waits) or ends, in the order given, and the world steps while any goes
         on."""
         active = list(chains)
-        while active:
-            active = [c for c in active if next(c, _ENDED) is not _ENDED]
-            if active:
-                self._step()
+        try:
+            while active:
+                active = [c for c in active if next(c, _ENDED) is not _ENDED]
+                if active:
+                    self._step()
+        finally:  # one raised (no path): the others stop here, their motions withdrawn, not when collected
+            for chain in active:
+                chain.close()
 
     def _after_step(self) -> None:
         """After each physics step: carried tools follow their hands, arms on their way get their next targets,
@@ -1215,15 +1219,21 @@ class Executor:
                 if carrier is not arm:
                     near = near.closer(self._apart(moving, self._job(name), carrier))
         if follow is not None:
-            job, rel_pos, rel_orn = follow
-            state = pb.getLinkState(arm.twin, 11, computeForwardKinematics=1, physicsClientId=self.plan_cid)
-            pos, orn = pb.multiplyTransforms(state[4], state[5], rel_pos, rel_orn)
-            pb.resetBasePositionAndOrientation(job.plan_body, pos, orn, physicsClientId=self.plan_cid)
+            job = self._pose_held(arm, follow)
             scene, support = self.plan_clearance.tool(job.name, job.plan_body, arm.name, job.supports)
             near = near.closer(scene)
             if support.distance < -PENETRATION_TOLERANCE:
                 near = near.closer(replace(support, distance=min(support.distance, -MARGIN)))
         return near
+
+    def _pose_held(self, arm: Arm, held: tuple[Job, tuple, tuple]) -> Job:
+        """Put the planning body of what ``arm``'s hand holds rigidly (``held``: the job, the offset from the hand)
+        where the twin's hand has it now; the job."""
+        job, rel_pos, rel_orn = held
+        state = pb.getLinkState(arm.twin, GRASP_LINK, computeForwardKinematics=1, physicsClientId=self.plan_cid)
+        pos, orn = pb.multiplyTransforms(state[4], state[5], rel_pos, rel_orn)
+        pb.resetBasePositionAndOrientation(job.plan_body, pos, orn, physicsClientId=self.plan_cid)
+        return job
 
     def _apart(self, job: Job, other: Job, carrier: Arm) -> Nearest:
         """How close ``job``'s object comes to ``other``'s, which ``carrier`` holds, in the planning scene."""
@@ -1374,12 +1384,7 @@ class Executor:
             j = min(ahead.done + steps, len(ahead.targets)) - 1
             ahead.arm.pose_twin(ahead.targets[j] if j >= 0 else ahead.arm.q, ahead.arm.fingers)
             if ahead.follow is not None:
-                job, rel_pos, rel_orn = ahead.follow
-                state = pb.getLinkState(
-                    ahead.arm.twin, GRASP_LINK, computeForwardKinematics=1, physicsClientId=self.plan_cid
-                )
-                pos, orn = pb.multiplyTransforms(state[4], state[5], rel_pos, rel_orn)
-                pb.resetBasePositionAndOrientation(job.plan_body, pos, orn, physicsClientId=self.plan_cid)
+                self._pose_held(ahead.arm, ahead.follow)
             if ahead.stage is not None and j >= 0:
                 ahead.stage(ahead.s[j])
                 staged = True
@@ -1499,7 +1504,7 @@ class Executor:
 
     def _wait(self, arm: Arm | None = None) -> Steps[None]:
         """Until ``arm`` has no motion left that runs in the background (None: no arm has a motion left)."""
-        while any(t for a, t, _ in self._driving if arm is None or a is arm) or (arm is None and self._ahead):
+        while self._busy() if arm is None else any(t for a, t, _ in self._driving if a is arm):
             yield
 
     def _joint_move(
