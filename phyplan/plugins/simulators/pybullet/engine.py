@@ -41,8 +41,9 @@ PYBULLET_ANGULAR_CAP = 100.0  # rad/s: pybullet's own default; a task that keeps
 #: 2.000-2.005x the bob's speed (ideal 2.000), whatever the phase (``benchmarks/contact_phase.py``).
 #: The contacts are solved in an order that does not depend on which bodies met before
 #: (``deterministicOverlappingPairs``): with the broadphase's own order a scene reused across calls and a scene
-#: built afresh landed apart (2.2 cm on Bridge, where a puck, a plank and a table meet at once), and so did the
-#: robot's world, which is branched per trial and needs the fixed order.
+#: built afresh landed apart (1.5 cm on Bridge, where a puck, a plank and a table meet at once:
+#: ``benchmarks/contact_order.py``), and so did the robot's world, which is branched per trial and needs the fixed
+#: order.
 CONTACT_ENGINE = {"contactERP": 0.0, "deterministicOverlappingPairs": 1}
 CONTACT_BODY = {"contactProcessingThreshold": 1e-5}
 
