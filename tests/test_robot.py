@@ -19,7 +19,7 @@ from phyplan.core import PluginSpec, Registry, TaskFileError, hookimpl
 from phyplan.core.planner import Planner
 from phyplan.plugins.simulators.pybullet.robot.arm import HOME, LINKS, SOLVED, Arm
 from phyplan.plugins.simulators.pybullet.robot.collision import NoPathError
-from phyplan.plugins.simulators.pybullet.robot.executor import ARM_STEP, RECORD_EVERY, TUCK, Executor
+from phyplan.plugins.simulators.pybullet.robot.executor import ARM_STEP, RECORD_EVERY, TUCK, Executor, _Disturbed
 from phyplan.plugins.simulators.pybullet.robot.simulator import RobotSimulator
 from phyplan.run.recording import recording_path
 from phyplan.run.results import read_results
@@ -59,6 +59,32 @@ def test_ik_reaches_sampled_reachable_poses_within_5mm():
             assert np.linalg.norm(pos - target) < 5e-3
             down = np.array(pb.getMatrixFromQuaternion(orn)).reshape(3, 3)[:, 2]
             assert down[2] < -0.999  # the hand points straight down
+    finally:
+        pb.disconnect(cid)
+        pb.disconnect(plan_cid)
+
+
+def test_warm_solves_converge_with_a_joint_held_at_its_limit():
+    """Poses reached with a joint at its limit, each from a seed close by with that joint at the limit: the
+    Gauss-Newton steps take the joint out of the step while the step would push it further (clipped back, it
+    stalled the others: 22 of these 40 converged, the rest fell back on pybullet's slow solver)."""
+    cid, plan_cid = pb.connect(pb.DIRECT), pb.connect(pb.DIRECT)
+    try:
+        arm = Arm(RobotSpec(name="arm", position=(0.0, 0.0, 0.0)), cid, plan_cid)
+        rng = np.random.default_rng(0)
+        converged = 0
+        for _ in range(40):
+            joint = int(rng.integers(0, 7))
+            goal = np.array(HOME) + rng.uniform(-0.4, 0.4, 7)
+            goal[joint] = arm.lower[joint] if rng.random() < 0.5 else arm.upper[joint]
+            pos, orn = arm.pose(goal)
+            seed = np.clip(goal + rng.uniform(-0.05, 0.05, 7), arm.lower, arm.upper)
+            seed[joint] = goal[joint]
+            found = arm._newton(pos, list(orn), seed, SOLVED)
+            if found is not None:
+                converged += 1
+                assert np.linalg.norm(arm.pose(found[0])[0] - pos) < SOLVED
+        assert converged >= 35
     finally:
         pb.disconnect(cid)
         pb.disconnect(plan_cid)
@@ -530,10 +556,7 @@ def test_the_arms_of_two_jobs_work_at_the_same_time(tasks, sim, robot_sim):
     """Bridge: the bob is raised while the bridge is carried (each motion planned against where the other arm's
     motions will have taken it and what it carries), a second sooner than one job after another, no arm in
     anything, and the landing is the directly set action's."""
-    task = tasks["bridge"]
-    context, action = task.context(0, 1), task.action_space.sample(np.random.default_rng(5))
-    executor = robot_sim.executor(task)
-    outcome = executor.trial(context, action)
+    task, context, action, executor, outcome = _trial(tasks, robot_sim, "bridge", 1, 5)
     done = outcome.execution
     assert not done.failure and not done.replanned
     times = np.array(done.times)[1:]
@@ -572,3 +595,45 @@ def test_arms_that_find_no_path_together_work_one_job_after_another(tasks, robot
     )
     assert outcome.landing == one_by_one.landing
     assert outcome.execution.release_time == one_by_one.execution.release_time
+
+
+def _trial(tasks, robot_sim, name: str, context: int, seed: int):
+    """A robot trial of task ``name`` in ``context`` of seed 0, of the first action drawn from ``seed``: the task,
+    the context, the action, the executor and the outcome."""
+    task = tasks[name]
+    ctx, action = task.context(0, context), task.action_space.sample(np.random.default_rng(seed))
+    executor = robot_sim.executor(task)
+    return task, ctx, action, executor, executor.trial(ctx, action)
+
+
+def test_the_release_does_not_wait_for_an_arm_folding_away(tasks, sim, robot_sim):
+    """Bridge (seed 0, context 0): the bridge arm is still folding away when the bob is let go and folds on through
+    the flight, clear of it: the release comes sooner than when it waits for every arm, and the landing is the
+    directly set action's."""
+    task, context, action, executor, outcome = _trial(tasks, robot_sim, "bridge", 0, 0)
+    done = outcome.execution
+    assert not done.failure and not done.replanned
+    flange = LINKS.index(7)
+    bridge_arm = next(a for a in done.arms if a.name == "bridge_arm")
+    moving = np.abs(np.diff(bridge_arm.poses[:, flange, :3], axis=0)).max(axis=1) > 1e-5
+    assert np.array(done.times)[1:][moving].max() > done.release_time + 0.2  # it folds on after the release
+    (direct,) = sim.rollout(task, context, action)
+    assert np.hypot(*np.subtract(outcome.landing, direct.landing)[:2]) < 0.01
+    waited = executor._carry_out(action, executor._begin(context, action), together=True, wait=True)
+    assert waited.execution.release_time > done.release_time + 0.2
+
+
+def test_an_arm_that_would_fold_into_the_flight_makes_the_release_wait(tasks, robot_sim):
+    """Bounce (seed 0, context 0): the wedge arm, folding on after the release, touches the ball in flight; the
+    trial is carried out again with the release waiting for every arm, and its record says why."""
+    task = tasks["bounce"]
+    context, action = task.context(0, 0), task.action_space.sample(np.random.default_rng(0))
+    executor = robot_sim.executor(task)
+    with pytest.raises(_Disturbed, match="'wedge_arm' touched 'ball' in the flight"):
+        executor._carry_out(action, executor._begin(context, action), together=True)
+    waited = executor._carry_out(action, executor._begin(context, action), together=True, wait=True)
+    outcome = executor.trial(context, action)
+    why = "the release waited for every arm ('wedge_arm' touched 'ball' in the flight)"
+    assert outcome.execution.replanned[0] == why
+    assert outcome.landing == waited.landing
+    assert outcome.execution.release_time == waited.execution.release_time

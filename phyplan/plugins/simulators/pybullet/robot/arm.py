@@ -37,6 +37,7 @@ NEWTON_STEPS = 8  # Gauss-Newton steps of a warm-started solve before it falls b
 NEWTON_DAMPING = 1e-4  # the damping (squared) of each step's least squares
 NEWTON_REACH = 0.2  # rad: the most a joint turns in one step
 _DAMPED = NEWTON_DAMPING * np.eye(6)
+_STILL_JOINTS = [[0.0]] * len(TWIN_JOINTS)  # the twin's joint speeds: it is posed, never moved
 
 
 def urdf_path() -> Path:
@@ -169,10 +170,8 @@ class Arm:
 
     def pose_twin(self, q: np.ndarray, fingers: float) -> None:
         """Put the planning twin at ``q`` with its fingers at ``fingers``, to check it against the scene there."""
-        values = [[float(v)] for v in q] + [[fingers]] * len(FINGER_JOINTS)
-        pb.resetJointStatesMultiDof(
-            self.twin, TWIN_JOINTS, values, [[0.0]] * len(TWIN_JOINTS), physicsClientId=self.plan_cid
-        )
+        values = [[v] for v in np.asarray(q, dtype=np.float64).tolist()] + [[fingers]] * len(FINGER_JOINTS)
+        pb.resetJointStatesMultiDof(self.twin, TWIN_JOINTS, values, _STILL_JOINTS, physicsClientId=self.plan_cid)
 
     def _twin_hand(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
         state = pb.getLinkState(self.twin, GRASP_LINK, computeForwardKinematics=1, physicsClientId=self.plan_cid)
@@ -228,10 +227,12 @@ class Arm:
     ) -> tuple[np.ndarray, float] | None:
         """Damped Gauss-Newton from ``seed`` on the grasp target's position and the hand's orientation (the
         Jacobian from pybullet); the angles and the position residual once both errors are within ``tolerance``
-        (m, rad), or None after ``NEWTON_STEPS`` steps."""
+        (m, rad), or None after ``NEWTON_STEPS`` steps. A joint at its limit that a step would push further is
+        left out of that step (clipped back, it stalled the others)."""
         want = np.array(pb.getMatrixFromQuaternion(orn)).reshape(3, 3)
-        q = np.clip(np.asarray(seed, dtype=np.float64), self.lower, self.upper)
-        zeros = [0.0] * self._dofs
+        lower, upper, rotation, n = self.lower, self.upper, self._base_rotation, len(ARM_JOINTS)
+        q = np.minimum(np.maximum(np.asarray(seed, dtype=np.float64), lower), upper)  # np.clip, with less overhead
+        zeros, fingers = [0.0] * self._dofs, [FINGER_OPEN] * len(FINGER_JOINTS)
         for step in range(NEWTON_STEPS + 1):
             self._set_twin(q)
             pos, cur = self._twin_hand()
@@ -242,17 +243,21 @@ class Arm:
                 return q, residual
             if step == NEWTON_STEPS:
                 break
-            angles = [*(float(v) for v in q), *([FINGER_OPEN] * len(FINGER_JOINTS))]
+            angles = q.tolist() + fingers
             linear, angular = pb.calculateJacobian(
                 self.twin, GRASP_LINK, [0.0, 0.0, 0.0], angles, zeros, zeros, physicsClientId=self.plan_cid
             )
             # pybullet gives a fixed base's Jacobian in the base's frame
-            jac = np.vstack([self._base_rotation @ np.array(j)[:, : len(ARM_JOINTS)] for j in (linear, angular)])
+            jac = np.concatenate((rotation @ np.array(linear)[:, :n], rotation @ np.array(angular)[:, :n]))
             dq = jac.T @ np.linalg.solve(jac @ jac.T + _DAMPED, error)
+            pinned = ((q <= lower) & (dq < 0)) | ((q >= upper) & (dq > 0))
+            if pinned.any():  # a joint held at its limit: the step the other joints can take without it
+                jac[:, pinned] = 0.0
+                dq = jac.T @ np.linalg.solve(jac @ jac.T + _DAMPED, error)
             biggest = float(np.abs(dq).max())
             if biggest > NEWTON_REACH:
                 dq *= NEWTON_REACH / biggest
-            q = np.clip(q + dq, self.lower, self.upper)
+            q = np.minimum(np.maximum(q + dq, lower), upper)
         return None
 
     def reach(self, position: np.ndarray, yaw: float | Sequence[float]) -> tuple[np.ndarray, float]:

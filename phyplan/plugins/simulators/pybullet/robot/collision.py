@@ -48,6 +48,13 @@ class Nearest:
 FAR = Nearest(QUERY)
 
 
+def _around(boxes: Iterable[tuple[tuple[float, ...], tuple[float, ...]]]) -> tuple[list[float], list[float]]:
+    """The corners of the box that holds ``boxes`` (each a low and a high corner), grown by ``QUERY``."""
+    # plain tuples: this runs thousands of times a trial, and numpy's overhead was most of its cost
+    lows, highs = zip(*boxes, strict=True)
+    return [min(v) - QUERY for v in zip(*lows, strict=True)], [max(v) + QUERY for v in zip(*highs, strict=True)]
+
+
 class Clearance:
     """The arms and the obstacles of one pybullet client, by name.
 
@@ -63,7 +70,8 @@ class Clearance:
         self.obstacles = {name: tuple(bodies) for name, bodies in obstacles.items()}
         self.mounts: dict[str, set[str]] = {name: set() for name in arms}
         self.holding: dict[str, frozenset[int]] = {}  # arm -> the bodies its hand holds
-        self._link_counts: dict[int, int] = {}
+        self._link_counts: dict[int, range] = {}
+        self._targets: dict[str, list[tuple[str, tuple[int, ...], bool]]] = {}
         # added to an arm's distances to what its hand holds: a planner may let the arm come closer to that
         # object than its margin (a forearm over a tool it carries), though not into it
         self.held_slack = 0.0
@@ -79,36 +87,62 @@ class Clearance:
     def _points(self, a: int, b: int) -> list:
         return pb.getClosestPoints(a, b, QUERY, physicsClientId=self.cid)
 
-    def _near(self, body: int) -> set[int]:
-        """The bodies whose bounding boxes come within ``QUERY`` of ``body``'s (a cheap first cut)."""
-        # plain tuples: this runs a few hundred times a trial, and numpy's overhead was most of its cost
-        boxes = [pb.getAABB(body, link, physicsClientId=self.cid) for link in range(-1, self._links(body))]
-        lo = [min(box[0][i] for box in boxes) - QUERY for i in range(3)]
-        hi = [max(box[1][i] for box in boxes) + QUERY for i in range(3)]
-        found = pb.getOverlappingObjects(lo, hi, physicsClientId=self.cid) or ()
-        return {b for b, _ in found}
+    def _boxes(self, body: int) -> list[tuple[tuple[float, ...], tuple[float, ...]]]:
+        """The bounding box of each of ``body``'s links, the base first."""
+        cid = self.cid
+        return [pb.getAABB(body, link, physicsClientId=cid) for link in self._links(body)]
 
-    def _links(self, body: int) -> int:
+    def _near(self, body: int, boxes: list | None = None) -> set[int]:
+        """The bodies whose bounding boxes come within ``QUERY`` of ``body``'s (``boxes``: its links'), a cheap
+        first cut."""
+        lo, hi = _around(boxes or self._boxes(body))
+        return {b for b, _ in pb.getOverlappingObjects(lo, hi, physicsClientId=self.cid) or ()}
+
+    def _reaches(self, boxes: list, links: Iterable[int], body: int) -> bool:
+        """Whether the box of any of ``links`` (``boxes`` holds a body's, the base first) comes within ``QUERY`` of
+        ``body``'s bounding box: where none does, no point of theirs is that close (a box holds its link), and the
+        closest-point query can be left out."""
+        (x0, y0, z0), (x1, y1, z1) = _around(self._boxes(body))
+        for link in links:
+            (a0, b0, c0), (a1, b1, c1) = boxes[link + 1]
+            if a0 <= x1 and a1 >= x0 and b0 <= y1 and b1 >= y0 and c0 <= z1 and c1 >= z0:
+                return True
+        return False
+
+    def _links(self, body: int) -> range:
+        """The body's links, the base (-1) first."""
         if body not in self._link_counts:
-            self._link_counts[body] = pb.getNumJoints(body, physicsClientId=self.cid)
+            self._link_counts[body] = range(-1, pb.getNumJoints(body, physicsClientId=self.cid))
         return self._link_counts[body]
+
+    def _obstacles_of(self, name: str) -> list[tuple[str, tuple[int, ...], bool]]:
+        """What arm ``name`` is measured against: each obstacle (its bodies, whether the arm stands on it), then
+        each other arm."""
+        if name not in self._targets:
+            targets = [(n, bodies, n in self.mounts[name]) for n, bodies in self.obstacles.items()]
+            targets += [(f"robot {o!r}", tuple(b for b, _ in p), False) for o, p in self.parts.items() if o != name]
+            self._targets[name] = targets
+        return self._targets[name]
 
     def arm(self, name: str, only: Iterable[str] | None = None) -> Nearest:
         """The closest approach of arm ``name`` to every obstacle and every other arm (or ``only`` those named)."""
-        held, best = self.holding.get(name, frozenset()), FAR
-        wanted = set(only) if only is not None else None
-        others = [(f"robot {o!r}", tuple(b for b, _ in parts)) for o, parts in self.parts.items() if o != name]
-        targets = [(n, bodies, n in self.mounts[name]) for n, bodies in self.obstacles.items()]
-        targets += [(n, bodies, False) for n, bodies in others]
+        held, best, cid = self.holding.get(name, frozenset()), FAR, self.cid
+        targets = self._obstacles_of(name)
+        if only is not None:
+            wanted = set(only)
+            targets = [t for t in targets if t[0] in wanted]
         for body, fixed in self.parts[name]:
-            near = self._near(body)
+            boxes = self._boxes(body)
+            near, every = self._near(body, boxes), self._links(body)
             for obstacle, bodies, mount in targets:
-                if wanted is not None and obstacle not in wanted:
-                    continue
                 for b in bodies:
                     if b not in near:
                         continue
-                    for p in self._points(body, b):
+                    if fixed is None and obstacle in self.obstacles:  # the links whose points would count
+                        links = [k for k in every if not ((k == -1 and mount) or (k in HAND_LINKS and b in held))]
+                        if not self._reaches(boxes, links, b):
+                            continue
+                    for p in pb.getClosestPoints(body, b, QUERY, physicsClientId=cid):
                         link = p[3] if fixed is None else fixed
                         if (link == -1 and mount) or (link in HAND_LINKS and b in held):
                             continue

@@ -20,9 +20,11 @@ and hidden parameters are set on the restored world. A carried tool follows the 
 onto its target and comes to rest on its supports when let go; the ball and the bob (held from the side, on its
 rod) are held by grasp constraints and released by removing them once the fingers have opened. From the
 release to the landing the scene runs on in the same world, the scene's own pendulum in place of its twin: the
-releasing arms back away and the others stand where they folded, and the piece strikes them (and they give)
-if it flies into them. An idle arm sleeps (out of the dynamics until commanded or struck). The action the arms
-realised, read from the moved objects at release, is what the planner learns from.
+releasing arms back away, the others fold on or stand where they folded, and the piece strikes them (and they
+give) if it flies into them. The release waits for the releasing hands alone; a trial in which an arm still
+folding at the release touches anything that moves is carried out again with the release waiting for every arm.
+An idle arm sleeps (out of the dynamics until commanded or struck). The action the arms realised, read from the
+moved objects at release, is what the planner learns from.
 
 Every motion is planned against a copy of the scene in a planning client (:mod:`.collision`): its
 waypoints keep ``MARGIN`` from everything; a blocked free motion (reaching toward an object, backing away) is
@@ -134,9 +136,15 @@ UP = np.array([0.0, 0.0, 1.0])
 Kind = Literal["tool", "free", "pendulum"]
 T = TypeVar("T")
 _ENDED = object()  # what next() gives for a chain of work that has ended
+
 #: What an arm's work is written as: a generator that yields once for every physics step it waits for (see
 #: :meth:`Executor._run`), so that the arms of different jobs work at the same time, each step by step.
 Steps = Generator[None, None, T]
+
+
+class _Disturbed(Exception):
+    """An arm released before it had stopped touched something that moves in the flight: the trial is carried out
+    again with the release waiting for every arm (see :meth:`Executor.trial`)."""
 
 
 @dataclass(frozen=True)
@@ -396,6 +404,10 @@ class Executor:
         self.arms = [Arm(r, self.cid, self.plan_cid) for r in spec.robots]
         check_bases(task, self.arms)
         self.clearance = Clearance(self.cid, {a.name: a.body for a in self.arms}, obstacles)
+        # what a contact in the flight could set moving or push: the bodies that move (the piece, the scene's
+        # pendulums, free bodies) and the arms
+        self._movable = {b: repr(n) for n, b in self.bodies.items() if b is not None and self.placed0[n].spec.moves}
+        self._movable |= {a.body: f"robot {a.name!r}" for a in self.arms}
         self.plan_clearance = Clearance(self.plan_cid, {a.name: a.twin for a in self.arms}, plan_obstacles)
         self.plan_clearance.held_slack = MARGIN + PENETRATION_TOLERANCE
         for job in self.jobs:
@@ -645,9 +657,10 @@ class Executor:
         way (from the side when it hangs, from above when it is raised level with the pivot)."""
         yaw = job.spec.yaw + turn
         c, s = math.cos(yaw), math.sin(yaw)
-        approach = np.array([-math.cos(angle) * c, -math.cos(angle) * s, -math.sin(angle)])
-        across = job.flip * np.array([-s, c, 0.0])
-        return _quaternion(np.column_stack([np.cross(across, approach), across, approach]))
+        ax, ay, az = -math.cos(angle) * c, -math.cos(angle) * s, -math.sin(angle)  # the approach
+        bx, by, bz = job.flip * -s, job.flip * c, job.flip * 0.0  # across
+        normal = (by * az - bz * ay, bz * ax - bx * az, bx * ay - by * ax)  # across x approach (plain floats)
+        return _quaternion(np.array([[normal[0], bx, ax], [normal[1], by, ay], [normal[2], bz, az]]))
 
     def _pendulum_command(self, job: Job, action: np.ndarray) -> tuple[float, float]:
         turn, angle = 0.0, 0.0
@@ -759,17 +772,31 @@ class Executor:
 
         The arms of different jobs work at the same time, each motion planned against where the others' motions
         will have taken them. Where that finds no path (a bob raised early in the way of a tool still to be carried,
-        say), the trial is carried out again from the start with one job after another, as the jobs are listed."""
+        say), the trial is carried out again from the start with one job after another, as the jobs are listed.
+
+        The release waits for the releasing hands alone: an arm still folding away goes on through the flight.
+        Where such an arm touches anything that moves (the piece, a pendulum, a free body, another arm) before the
+        landing, or a releasing hand finds no way back past it, the trial is carried out again with the release
+        waiting until every arm has stopped."""
         arms = {j.arm.name for j in self.jobs if j.arm is not None}
-        failure = ""
+        failure, waited = "", ""
         for together in (True, False) if len(arms) > 1 else (False,):
-            commanded = self._begin(context, action)
-            if failure:
-                self._replanned.append(f"one job after another (together: {failure.split(': ', 1)[-1]})")
-            try:
-                return self._carry_out(action, commanded, together)
-            except NoPathError as exc:  # one failed trial: the run goes on
-                failure = str(exc)
+            for wait in (False, True):
+                commanded = self._begin(context, action)
+                if failure:
+                    self._replanned.append(f"one job after another (together: {failure.split(': ', 1)[-1]})")
+                if wait:
+                    self._replanned.append(f"the release waited for every arm ({waited})")
+                try:
+                    return self._carry_out(action, commanded, together, wait)
+                except _Disturbed as exc:
+                    waited = str(exc)
+                except NoPathError as exc:  # one failed trial: the run goes on
+                    if self._released and not wait:  # a hand's way back, blocked by an arm still moving
+                        waited = str(exc).split(": ", 1)[-1]
+                        continue
+                    failure = str(exc)
+                    break
         return self._failed(context, action, failure)
 
     def _begin(self, context: Context, action: np.ndarray) -> dict[str, Placed]:
@@ -796,6 +823,8 @@ class Executor:
         self._order: list[str] = []  # the arms in the order of their jobs, when they work together
         self._working: set[str] = set()  # the arms whose jobs are not done
         self._flying = False  # from the release on, the scene's own pendulums swing in place of the twins
+        self._released = False
+        self._moving: list[Arm] = []  # the arms still moving at the release (see trial)
         self._rng = np.random.default_rng(zlib.crc32(np.asarray(action, dtype=np.float64).tobytes()))
         for arm in self.arms:
             arm.reset(self.starts[arm.name])
@@ -810,10 +839,12 @@ class Executor:
         self._unfiltered: list[tuple[int, int, int, int]] = []
         return commanded
 
-    def _carry_out(self, action: np.ndarray, commanded: dict[str, Placed], together: bool) -> Outcome:
+    def _carry_out(
+        self, action: np.ndarray, commanded: dict[str, Placed], together: bool, wait: bool = False
+    ) -> Outcome:
         """The arms' part of :meth:`trial` and the flight, in the restored world: each arm's jobs in turn, the arms
-        at the same time (``together``) or one job after another; NoPathError where a motion has no collision-free
-        path."""
+        at the same time (``together``) or one job after another, the release waiting for every arm to stop
+        (``wait``) or for the releasing hands alone; NoPathError where a motion has no collision-free path."""
         cid = self.cid
         constraints: dict[str, int] = {}
         for job in self.jobs:
@@ -860,16 +891,25 @@ class Executor:
             self._run(work(self.jobs))
 
         def let_go() -> Steps[None]:
-            """The releasing hands hold still, then open (the grasp constraints hold the ball and the bobs)."""
-            yield from self._hold(SETTLE)
+            """The releasing hands hold still, then open (the grasp constraints hold the ball and the bobs). A hand
+            asleep has held still that long already (see arm_work), unless the release waits for every arm."""
+            hands = [j.arm for j in self.jobs if j.releases and j.arm is not None]
+            if wait or not all(a.asleep for a in hands):
+                yield from self._hold(SETTLE)
             for job in self.jobs:
                 if job.releases and job.arm is not None:
                     job.arm.command(job.arm.q, FINGER_OPEN)
                     wake_body(self.cid, job.body)
             yield from self._hold(GRIP_TIME)
 
-        self._run(let_go(), self._wait())  # meanwhile every arm gets where it waits before the release
+        if wait:  # meanwhile every arm gets where it waits before the release
+            self._run(let_go(), self._wait())
+        else:  # the others fold on through the flight
+            self._run(let_go())
+        self._released = True
+        self._moving = [arm for arm, targets, _ in self._driving if targets]
         self._set_step(self.task_step)  # the release: from here on the scene's own step
+        self._retime(self.arm_step / self.task_step)
 
         placed = dict(commanded)
         realised = np.array(action, dtype=np.float64)
@@ -1092,9 +1132,33 @@ class Executor:
                     self.clearance.holding.pop(arm.name, None)
                     self.plan_clearance.holding.pop(arm.name, None)
                     arm.parked = True  # it has nothing left to do (folded away, or backed away)
+        if self._flying and self._moving:
+            self._touches()
         if self._k % RECORD_EVERY == 0:
             self._park()
             self._record()
+
+    def _touches(self) -> None:
+        """Raise :class:`_Disturbed` if an arm that was still moving at the release touches anything that moves."""
+        for arm in self._moving:
+            for contact in pb.getContactPoints(bodyA=arm.body, physicsClientId=self.cid):
+                if contact[8] < 0 and contact[2] in self._movable:
+                    raise _Disturbed(f"{arm.name!r} touched {self._movable[contact[2]]} in the flight")
+
+    def _retime(self, ratio: float) -> None:
+        """Stretch the background motions left at the release onto the flight's finer step (``ratio`` steps of it
+        to one of the arms' step), so that they keep their speed."""
+        if ratio == 1.0:
+            return
+        for i, (arm, targets, fingers) in enumerate(self._driving):
+            route = [arm.q, *targets]
+            n = round(len(targets) * ratio)
+            out = []
+            for k in range(1, n + 1):
+                u = k / ratio
+                j = min(int(u), len(targets) - 1)
+                out.append(route[j] + (u - j) * (route[j + 1] - route[j]))
+            self._driving[i] = (arm, out, [fingers[min(int(k / ratio), len(fingers) - 1)] for k in range(n)])
 
     def _park(self) -> None:
         """Put each arm that has finished its last motion to sleep once it has come to rest (pybullet wakes a sleeping
@@ -1614,8 +1678,8 @@ class Executor:
     def _choose_flip(self, job: Job, turn: float, angle: float) -> np.ndarray:
         """Which way round the hand holds the rod for this action, and the arm's joint angles where it
         approaches: the way chosen when the world was built, unless the arm follows the whole grasp, raise and
-        turn of this action (each pose solved from the one before, as it moves) closer or clearer the other way
-        round."""
+        turn of this action (each pose solved from the one before, as its motions solve them) closer or clearer
+        the other way round."""
         arm = job.arm
         assert arm is not None
         self._sync_plan()
@@ -1631,8 +1695,8 @@ class Executor:
             poses += [(0.0, s * angle, 0.0) for s in np.linspace(0.0, 1.0, 9)]
             poses += [(s * turn, angle, 0.0) for s in np.linspace(0.0, 1.0, 17)]
             for t, a, off in poses:
-                seed, residual = arm.solve(  # pybullet's solver alone: which way round it follows better
-                    self._bob(job, t, a) + off, self._side(job, t, a), seed, tolerance=INNER_TOLERANCE, warm=False
+                seed, residual = arm.solve(  # each pose from the one before, as the arm's motions solve them
+                    self._bob(job, t, a) + off, self._side(job, t, a), seed, tolerance=INNER_TOLERANCE
                 )
                 for j, v in enumerate((t, a)):
                     pb.resetJointState(job.plan_body, j, v, 0.0, physicsClientId=self.plan_cid)
