@@ -49,3 +49,17 @@ def test_save_load_round_trip_and_errors(tmp_path):
     meta.write_text("{")
     with pytest.raises(WeightsError, match="corrupt weights config"):
         Projectile.load(path)
+
+
+@pytest.mark.parametrize("skill_id", ["throw", "slide", "swing", "hit", "bounce"])
+def test_the_inference_pass_is_the_forward_pass(skill_id):
+    """A chain's queries go through a lighter pass (layer by layer, tanh as 2·sigmoid(2x) - 1): the outputs of the
+    modules' forward pass, to float32 rounding, over the whole training range; and a row's answer does not depend on
+    where in the batch it is (torch's sigmoid kernel, tried for the activation, broke that)."""
+    skill = make_skill(skill_id)
+    lo, hi = (torch.tensor([skill.input_ranges[k][i] for k in skill.inputs]) for i in (0, 1))
+    x = lo + (hi - lo) * torch.rand(2001, len(skill.inputs), generator=torch.Generator().manual_seed(0))
+    with torch.inference_mode():
+        y = skill._infer(x.clone())
+        torch.testing.assert_close(y, skill._forward(x), rtol=0.0, atol=2e-5)
+        assert torch.equal(skill._infer(x.flip(0)), y.flip(0))

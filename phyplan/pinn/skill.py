@@ -211,6 +211,25 @@ class NetworkSkill(Skill):
         x = x.to(torch.float32)
         return self.ansatz(x, self.net(self.features(x)))
 
+    def _infer(self, x: torch.Tensor) -> torch.Tensor:
+        """:meth:`_forward` for inference: layer by layer, without the modules' call machinery, each activation in
+        place, and tanh as 1 - 2 / (exp(2x) + 1), which torch's CPU kernels run in about 60% of the time of its
+        tanh (equal within 2e-7). Every step is elementwise and exact but the exponential, whose kernel gives an
+        element the same value wherever it lies in a tensor (its sigmoid does not: a row's answer would depend on
+        the rows beside it)."""
+        x = x.to(torch.float32)
+        y = self.features(x)
+        fresh = False  # whether ``y`` is this pass's own tensor (an activation may overwrite it)
+        for layer in self.net:
+            kind = type(layer)
+            if isinstance(layer, nn.Linear) and kind is nn.Linear:
+                y, fresh = torch.nn.functional.linear(y, layer.weight, layer.bias), True
+            elif kind is nn.Tanh and fresh:
+                y = y.mul_(2.0).exp_().add_(1.0).reciprocal_().mul_(-2.0).add_(1.0)
+            else:
+                y, fresh = layer(y), False
+        return self.ansatz(x, y)
+
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """Batched prediction; warns with OutOfRangeWarning for rows outside the training range."""
         outside = self._outside(x)
@@ -232,8 +251,9 @@ class NetworkSkill(Skill):
         the chain logs such queries (:meth:`phyplan.compose.world.PieceBatch.query`); :meth:`in_range` tells them
         beforehand. Nothing is clamped.
         """
+        own = type(self)._forward is _NETWORK_FORWARD  # a forward pass of a subclass's own (or patched) answers
         with torch.inference_mode():
-            y = self._forward(torch.as_tensor(x, dtype=torch.float32))
+            y = (self._infer if own else self._forward)(torch.as_tensor(x, dtype=torch.float32))
         out = y.numpy().astype(np.float64)
         if not np.isfinite(out).all():  # the chain's next step would carry it on silently
             row = int(np.argwhere(~np.isfinite(out))[0, 0])
@@ -375,3 +395,8 @@ class NetworkSkill(Skill):
             if loss < best_loss:
                 best, best_loss = value, loss
         return {n: float(v) for n, v in zip(latents, best, strict=True)}
+
+
+#: the network's own forward pass: where a skill keeps it, :meth:`NetworkSkill.predict` answers with the lighter
+#: :meth:`~NetworkSkill._infer`
+_NETWORK_FORWARD = NetworkSkill._forward

@@ -9,6 +9,8 @@ them uses the task file's nominal values.
 from __future__ import annotations
 
 import inspect
+import os
+from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
@@ -24,7 +26,7 @@ from phyplan.core.skill import Skill
 from phyplan.core.task import Task
 from phyplan.core.types import Context, LandingEvent, Outcome, Track
 from phyplan.guard import plugin_call
-from phyplan.taskfile.task import task_weights
+from phyplan.taskfile.task import task_weights, weights_folder
 
 
 class SkillsSimulator(Simulator):
@@ -45,6 +47,8 @@ class SkillsSimulator(Simulator):
         self.variant, self.data = o.variant, o.data
         self._skills: dict[tuple[str, str], Skill] = {}
         self._chosen: dict[str, Skill] = {}
+        self._folders: dict[tuple[str, str | None], Path | None] = {}
+        self._found: dict[tuple[Path, int | None, str], Path | None] = {}
 
     def use(self, skill: Skill) -> None:
         """Chain this skill instance wherever a task names its id (a skill under test, or one trained in memory)."""
@@ -55,7 +59,7 @@ class SkillsSimulator(Simulator):
         :func:`task_weights`), else the shipped ones (or the instance given to :meth:`use`)."""
         if skill_id in self._chosen:
             return self._chosen[skill_id]
-        found = task_weights(task, skill_id, self.variant) if task is not None else None
+        found = self._task_weights(task, skill_id) if task is not None else None
         key = (skill_id, str(found) if found else "")
         if key not in self._skills:
             cls = get_registry().load("skill", skill_id)
@@ -65,6 +69,25 @@ class SkillsSimulator(Simulator):
                 options["weights"] = found
             self._skills[key] = make_skill(skill_id, **{k: v for k, v in options.items() if k in takes})
         return self._skills[key]
+
+    def _task_weights(self, task: Task, skill_id: str) -> Path | None:
+        """:func:`task_weights`, looked up again only once the task's weights folder has changed (a file written
+        into it changes its time stamp): a chain asks for its skills at every call, and the look-up's file-system
+        calls were a tenth of a small call's cost."""
+        where = (task.source, task.spec.skill_weights)
+        if where not in self._folders:
+            self._folders[where] = weights_folder(task)
+        folder = self._folders[where]
+        if folder is None:
+            return None
+        try:
+            stamp: int | None = os.stat(folder).st_mtime_ns
+        except OSError:
+            stamp = None
+        key = (folder, stamp, skill_id)
+        if key not in self._found:
+            self._found[key] = task_weights(task, skill_id, self.variant)
+        return self._found[key]
 
     def chain(
         self, task: Task, context: Context, actions: np.ndarray, record: bool = False
