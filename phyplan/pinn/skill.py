@@ -214,17 +214,15 @@ class NetworkSkill(Skill):
     def _infer(self, x: torch.Tensor) -> torch.Tensor:
         """:meth:`_forward` for inference: layer by layer, without the modules' call machinery, each activation in
         place, and tanh as 1 - 2 / (exp(2x) + 1), which torch's CPU kernels run in about 60% of the time of its
-        tanh (equal within 2e-7). Every step is elementwise and exact but the exponential, whose kernel gives an
-        element the same value wherever it lies in a tensor (its sigmoid does not: a row's answer would depend on
-        the rows beside it)."""
+        tanh (equal within 2e-7). Each of its steps gives an element the same value wherever the element lies in a
+        tensor (torch's sigmoid does not: a row's answer would depend on the rows beside it)."""
         x = x.to(torch.float32)
         y = self.features(x)
         fresh = False  # whether ``y`` is this pass's own tensor (an activation may overwrite it)
         for layer in self.net:
-            kind = type(layer)
-            if isinstance(layer, nn.Linear) and kind is nn.Linear:
+            if type(layer) is nn.Linear:
                 y, fresh = torch.nn.functional.linear(y, layer.weight, layer.bias), True
-            elif kind is nn.Tanh and fresh:
+            elif type(layer) is nn.Tanh and fresh:
                 y = y.mul_(2.0).exp_().add_(1.0).reciprocal_().mul_(-2.0).add_(1.0)
             else:
                 y, fresh = layer(y), False

@@ -126,7 +126,7 @@ class Clearance:
 
     def arm(self, name: str, only: Iterable[str] | None = None) -> Nearest:
         """The closest approach of arm ``name`` to every obstacle and every other arm (or ``only`` those named)."""
-        held, best, cid = self.holding.get(name, frozenset()), FAR, self.cid
+        held, best = self.holding.get(name, frozenset()), FAR
         targets = self._obstacles_of(name)
         if only is not None:
             wanted = set(only)
@@ -142,7 +142,7 @@ class Clearance:
                         links = [k for k in every if not ((k == -1 and mount) or (k in HAND_LINKS and b in held))]
                         if not self._reaches(boxes, links, b):
                             continue
-                    for p in pb.getClosestPoints(body, b, QUERY, physicsClientId=cid):
+                    for p in self._points(body, b):
                         link = p[3] if fixed is None else fixed
                         if (link == -1 and mount) or (link in HAND_LINKS and b in held):
                             continue

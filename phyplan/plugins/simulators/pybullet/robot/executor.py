@@ -225,6 +225,17 @@ def _slerp(a: np.ndarray, b: np.ndarray, s: float) -> tuple[float, ...]:
     return tuple(out / np.linalg.norm(out))
 
 
+def _along(route: list[np.ndarray], n: int) -> list[np.ndarray]:
+    """``n`` joint targets evenly spaced along the joint waypoints ``route``, straight between them (one target per
+    physics step; the first waypoint, where the arm's targets are now, left out)."""
+    m, out = len(route) - 1, []
+    for i in range(1, n + 1):
+        u = i / n * m
+        k = min(int(u), m - 1)
+        out.append(route[k] + (u - k) * (route[k + 1] - route[k]))
+    return out
+
+
 def _timed(route: list[np.ndarray], dt: float) -> list[np.ndarray]:
     """Joint targets at every physics step along a joint-space polyline, minimum-jerk over its length."""
     seg = [float(np.abs(b - a).max()) for a, b in itertools.pairwise(route)]
@@ -1151,14 +1162,9 @@ class Executor:
         if ratio == 1.0:
             return
         for i, (arm, targets, fingers) in enumerate(self._driving):
-            route = [arm.q, *targets]
             n = round(len(targets) * ratio)
-            out = []
-            for k in range(1, n + 1):
-                u = k / ratio
-                j = min(int(u), len(targets) - 1)
-                out.append(route[j] + (u - j) * (route[j + 1] - route[j]))
-            self._driving[i] = (arm, out, [fingers[min(int(k / ratio), len(fingers) - 1)] for k in range(n)])
+            spread = [fingers[min(k * len(fingers) // n, len(fingers) - 1)] for k in range(n)]
+            self._driving[i] = (arm, _along([arm.q, *targets], n), spread)
 
     def _park(self) -> None:
         """Put each arm that has finished its last motion to sleep once it has come to rest (pybullet wakes a sleeping
@@ -1399,12 +1405,8 @@ class Executor:
         if self._busy():
             self._sync_plan()
         if blocked is None:
-            targets, s = [], []
-            for i in range(1, n_steps + 1):
-                u = i / n_steps * n_way
-                k = min(int(u), n_way - 1)
-                targets.append(qs[k] + (u - k) * (qs[k + 1] - qs[k]))
-                s.append(_min_jerk(u / n_way))
+            targets = _along(qs, n_steps)
+            s = [_min_jerk(i / n_steps * n_way / n_way) for i in range(1, n_steps + 1)]
             return (yield from self._drive(arm, targets, follow, stage, s))
         if not free and warm:
             return (
@@ -1745,12 +1747,7 @@ class Executor:
                 near = self._check(arm, seed)
                 blocked = blocked or (near if near.distance < MARGIN else None)
             if blocked is None:
-                n_steps = max(1, round(duration / self.dt))
-                targets = []
-                for i in range(1, n_steps + 1):
-                    u = i / n_steps * n_way
-                    k = min(int(u), n_way - 1)
-                    targets.append(qs[k] + (u - k) * (qs[k + 1] - qs[k]))
+                targets = _along(qs, max(1, round(duration / self.dt)))
             else:
                 clear = lambda q, a=arm: self._check(a, q).distance >= MARGIN  # noqa: E731
                 route = rrt_connect(arm.q, qs[-1], arm.lower, arm.upper, clear, self._rng)
