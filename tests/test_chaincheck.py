@@ -169,3 +169,20 @@ def test_pendulums_released_together_are_refused_where_most_actions_release_seve
     assert f"error: {path}: skills[0]: in " in err and "more than one pendulum" in err and "actions[1]" in err
     assert main(["check", twin_pendulums(tmp_path, 1e-4), "--reach", "0"]) == 0  # the second one barely moves
     assert "more than one pendulum" not in capsys.readouterr().out
+
+
+def test_weights_written_into_a_tasks_folder_are_used_by_a_simulator_that_looked_before(tmp_path):
+    """The coarse simulator keeps what it found in a task's weights folder only while the folder's files stay
+    the same: weights written there after a first look (at once, as a training run in the same process does) are
+    the ones the next chain composes."""
+    from phyplan.plugins.simulators.skills_sim import SkillsSimulator
+
+    task = load_task(long_pendulum(tmp_path))
+    sim = SkillsSimulator()
+    shipped = sim.skill("swing", task)
+    assert sim.skill("swing", task) is shipped
+    folder = tmp_path / "long.skills"
+    folder.mkdir()
+    shipped.save(folder / "swing-pinn.pt")
+    assert sim.skill("swing", task) is not shipped
+    assert sim._task_weights(task, "swing") == folder / "swing-pinn.pt"

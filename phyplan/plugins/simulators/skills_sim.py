@@ -48,7 +48,7 @@ class SkillsSimulator(Simulator):
         self._skills: dict[tuple[str, str], Skill] = {}
         self._chosen: dict[str, Skill] = {}
         self._folders: dict[tuple[str, str | None], Path | None] = {}
-        self._found: dict[tuple[Path, int | None, str], Path | None] = {}
+        self._found: dict[tuple[Path, frozenset[str] | None, str], Path | None] = {}
 
     def use(self, skill: Skill) -> None:
         """Chain this skill instance wherever a task names its id (a skill under test, or one trained in memory)."""
@@ -71,9 +71,9 @@ class SkillsSimulator(Simulator):
         return self._skills[key]
 
     def _task_weights(self, task: Task, skill_id: str) -> Path | None:
-        """:func:`task_weights`, looked up again only once the task's weights folder has changed (a file written
-        into it changes its time stamp): a chain asks for its skills at every call, and the look-up's file-system
-        calls were a tenth of a small call's cost."""
+        """:func:`task_weights`, looked up again only once the files in the task's weights folder have changed: a
+        chain asks for its skills at every call, and the look-up's file-system calls were a tenth of a small call's
+        cost. (The folder's listing, not its time stamp, which the file system keeps to a few milliseconds.)"""
         where = (task.source, task.spec.skill_weights)
         if where not in self._folders:
             self._folders[where] = weights_folder(task)
@@ -81,10 +81,10 @@ class SkillsSimulator(Simulator):
         if folder is None:
             return None
         try:
-            stamp: int | None = os.stat(folder).st_mtime_ns
+            listing: frozenset[str] | None = frozenset(os.listdir(folder))
         except OSError:
-            stamp = None
-        key = (folder, stamp, skill_id)
+            listing = None
+        key = (folder, listing, skill_id)
         if key not in self._found:
             self._found[key] = task_weights(task, skill_id, self.variant)
         return self._found[key]
